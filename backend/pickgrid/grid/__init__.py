@@ -1,0 +1,1 @@
+"""Lattice (grid) inference from a labeller's clicks: the thesis method and ours."""

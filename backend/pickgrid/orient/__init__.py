@@ -1,0 +1,1 @@
+"""Auto-orientation: the object scan, in-hand registration, the ring view."""
