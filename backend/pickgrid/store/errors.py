@@ -1,0 +1,33 @@
+"""The storage subsystem's errors, converted to HTTP status codes in one place (api/errors.py).
+
+StoreError
+├── NotFound        a row that does not exist (404)
+├── Conflict        a state that forbids the change: already submitted, nothing to submit (409)
+│   └── LeaseLost   the caller no longer holds the job's or scan's lease (409)
+├── Invalid         input that passed the schema but not the data rules (422)
+└── BlobError       a blob that cannot be written or read (500-class, never user input)
+"""
+
+
+class StoreError(Exception):
+    """Base of every storage error."""
+
+
+class NotFound(StoreError):
+    """The row asked for does not exist."""
+
+
+class Conflict(StoreError):
+    """The row exists but its state forbids the change."""
+
+
+class LeaseLost(Conflict):
+    """The caller does not (or no longer) hold the lease."""
+
+
+class Invalid(StoreError):
+    """Input that is well-formed but breaks a data rule."""
+
+
+class BlobError(StoreError):
+    """A blob could not be written or read."""

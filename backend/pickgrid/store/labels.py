@@ -1,0 +1,124 @@
+"""Labels on scans: create, list, patch, delete, bulk changes, each recorded in the event log."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from pickgrid.store import events
+from pickgrid.store.errors import Conflict, Invalid, NotFound
+from pickgrid.store.models import Label, LabelSource, LabelStatus, Scan, ScanStatus, utcnow
+
+EDITABLE_FIELDS = ("u", "v", "yaw", "status")
+
+
+def _check_editable(scan: Scan) -> None:
+    if scan.status != ScanStatus.new.value:
+        raise Conflict(f"scan {scan.id} was already submitted; its labels are frozen")
+
+
+def _check_inside(scan: Scan, u: float, v: float) -> None:
+    if not (-0.5 <= u <= scan.width - 0.5 and -0.5 <= v <= scan.height - 0.5):
+        raise Invalid(f"label ({u:.1f}, {v:.1f}) lies outside the {scan.width}x{scan.height} image")
+
+
+def get_label(session: Session, label_id: int) -> Label:
+    label = session.get(Label, label_id)
+    if label is None:
+        raise NotFound(f"label {label_id} does not exist")
+    return label
+
+
+def list_labels(session: Session, scan_id: int) -> list[Label]:
+    return list(session.scalars(select(Label).where(Label.scan_id == scan_id).order_by(Label.id)))
+
+
+def create_labels(
+    session: Session, scan: Scan, items: Sequence[dict[str, Any]], user_id: int | None
+) -> list[Label]:
+    """Create labels from dicts with kind, u, v, yaw and optional status, source, grid_index, position.
+
+    A manual label defaults to `accepted`, a grid label to `suggested`.
+    """
+    _check_editable(scan)
+    created = []
+    for item in items:
+        _check_inside(scan, item["u"], item["v"])
+        source = item.get("source") or LabelSource.manual.value
+        default_status = (
+            LabelStatus.accepted if source == LabelSource.manual.value else LabelStatus.suggested
+        )
+        label = Label(
+            scan_id=scan.id,
+            kind=item["kind"],
+            u=float(item["u"]),
+            v=float(item["v"]),
+            yaw=float(item.get("yaw") or 0.0),
+            status=item.get("status") or default_status.value,
+            source=source,
+            grid_index=item.get("grid_index"),
+            position=item.get("position"),
+            created_by=user_id,
+        )
+        session.add(label)
+        created.append(label)
+    session.flush()
+    for label in created:
+        events.record(
+            session,
+            "label.created",
+            user_id,
+            scan.id,
+            label_id=label.id,
+            kind=label.kind,
+            source=label.source,
+            status=label.status,
+        )
+    return created
+
+
+def patch_labels(
+    session: Session, changes: Sequence[dict[str, Any]], user_id: int | None
+) -> list[Label]:
+    """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes; all or nothing."""
+    labels = []
+    for change in changes:
+        label = get_label(session, change["id"])
+        scan = session.get(Scan, label.scan_id)
+        assert scan is not None
+        _check_editable(scan)
+        fields = {k: change[k] for k in EDITABLE_FIELDS if change.get(k) is not None}
+        new_u, new_v = fields.get("u", label.u), fields.get("v", label.v)
+        _check_inside(scan, new_u, new_v)
+        if "u" in fields or "v" in fields:
+            label.position = None  # moved: the server lifts it again from depth when submitted
+        for key, value in fields.items():
+            setattr(label, key, value)
+        label.updated_at = utcnow()
+        events.record(
+            session,
+            "label.updated",
+            user_id,
+            label.scan_id,
+            label_id=label.id,
+            fields=sorted(fields),
+        )
+        labels.append(label)
+    session.flush()
+    return labels
+
+
+def delete_labels(session: Session, label_ids: Iterable[int], user_id: int | None) -> list[Label]:
+    """Delete labels by id; all must exist and belong to unsubmitted scans."""
+    labels = [get_label(session, label_id) for label_id in label_ids]
+    for label in labels:
+        scan = session.get(Scan, label.scan_id)
+        assert scan is not None
+        _check_editable(scan)
+        events.record(session, "label.deleted", user_id, label.scan_id, label_id=label.id)
+        session.delete(label)
+    session.flush()
+    return labels

@@ -1,0 +1,134 @@
+"""Scans: creation with their images as blobs, listing, and the labeller queue under a lease."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta
+from typing import Any
+
+from sqlalchemy import case, select, update
+from sqlalchemy.orm import Session
+
+from pickgrid.store.errors import Invalid, LeaseLost, NotFound
+from pickgrid.store.models import Cell, Product, Scan, ScanStatus, utcnow
+
+
+def get_scan(session: Session, scan_id: int) -> Scan:
+    scan = session.get(Scan, scan_id)
+    if scan is None:
+        raise NotFound(f"scan {scan_id} does not exist")
+    return scan
+
+
+def cell_by_name(session: Session, name: str, create: bool = True) -> Cell:
+    cell = session.scalar(select(Cell).where(Cell.name == name))
+    if cell is None:
+        if not create:
+            raise NotFound(f"cell {name!r} does not exist")
+        cell = Cell(name=name, config={})
+        session.add(cell)
+        session.flush()
+    return cell
+
+
+def create_scan(
+    session: Session,
+    *,
+    width: int,
+    height: int,
+    camera: dict[str, Any],
+    rgb_blob: str,
+    depth_blob: str,
+    kind: str = "pick",
+    product_id: int | None = None,
+    cell: str | None = None,
+    created_by: int | None = None,
+) -> Scan:
+    """Insert a scan row whose blobs are already written (in the same transaction)."""
+    if product_id is not None and session.get(Product, product_id) is None:
+        raise Invalid(f"product {product_id} does not exist")
+    cell_row = cell_by_name(session, cell) if cell else None
+    scan = Scan(
+        kind=kind,
+        width=width,
+        height=height,
+        camera=camera,
+        rgb_blob=rgb_blob,
+        depth_blob=depth_blob,
+        product_id=product_id,
+        cell_id=cell_row.id if cell_row else None,
+        created_by=created_by,
+    )
+    session.add(scan)
+    session.flush()
+    return scan
+
+
+def list_scans(
+    session: Session,
+    *,
+    status: str | None = None,
+    cell: str | None = None,
+    product_id: int | None = None,
+    limit: int = 100,
+    offset: int = 0,
+) -> list[Scan]:
+    query = select(Scan).order_by(Scan.created_at.desc(), Scan.id.desc())
+    if status:
+        query = query.where(Scan.status == status)
+    if cell:
+        query = query.join(Cell, Scan.cell_id == Cell.id).where(Cell.name == cell)
+    if product_id is not None:
+        query = query.where(Scan.product_id == product_id)
+    return list(session.scalars(query.limit(limit).offset(offset)))
+
+
+def lease_next_scan(
+    session: Session, user_id: int, lease_seconds: float, now: datetime | None = None
+) -> Scan | None:
+    """Lease the oldest unlabelled scan to `user_id` (its own lease first); None when there is none.
+
+    One UPDATE ... WHERE id = (SELECT ... FOR UPDATE SKIP LOCKED): atomic under SQLite's write lock,
+    and on PostgreSQL a scan locked by a concurrent claimer is skipped, so two labellers never get one scan.
+    """
+    now = now or utcnow()
+    available = (
+        (Scan.leased_to.is_(None)) | (Scan.lease_expires_at < now) | (Scan.leased_to == user_id)
+    )
+    candidate = (
+        select(Scan.id)
+        .where(Scan.status == ScanStatus.new.value, Scan.kind == "pick", available)
+        .order_by(case((Scan.leased_to == user_id, 0), else_=1), Scan.created_at, Scan.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+        .scalar_subquery()
+    )
+    leased_id = session.scalar(
+        update(Scan)
+        .where(Scan.id == candidate)
+        .values(leased_to=user_id, lease_expires_at=now + timedelta(seconds=lease_seconds))
+        .returning(Scan.id)
+    )
+    if leased_id is None:
+        return None
+    session.expire_all()
+    return get_scan(session, leased_id)
+
+
+def release_scan(session: Session, scan_id: int, user_id: int) -> Scan:
+    scan = get_scan(session, scan_id)
+    if scan.leased_to not in (None, user_id):
+        raise LeaseLost(f"scan {scan_id} is leased to another labeller")
+    scan.leased_to = None
+    scan.lease_expires_at = None
+    return scan
+
+
+def check_not_leased_by_other(scan: Scan, user_id: int, now: datetime | None = None) -> None:
+    """Raise LeaseLost when another labeller holds a live lease on `scan`."""
+    now = now or utcnow()
+    if (
+        scan.leased_to not in (None, user_id)
+        and scan.lease_expires_at
+        and scan.lease_expires_at > now
+    ):
+        raise LeaseLost(f"scan {scan.id} is being labelled by someone else")
