@@ -1,0 +1,158 @@
+"""The FastAPI application: routers, error mapping, request ids, the UI, and start-up (migrations)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+import uuid
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from contextvars import ContextVar
+from pathlib import Path
+
+from fastapi import FastAPI, Request, Response
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+from pickgrid.api.broadcast import Hub
+from pickgrid.api.deps import AppState
+from pickgrid.api.errors import install_error_handlers
+from pickgrid.api.routes import grid, health, jobs, labels, metrics, products, scans, users, ws
+from pickgrid.api.scan_data import ScanImages
+from pickgrid.config import Settings, get_settings
+from pickgrid.store import jobs as job_queue
+from pickgrid.store.blobs import BlobStore
+from pickgrid.store.db import make_engine, make_session_factory
+from pickgrid.store.migrate import upgrade
+from pickgrid.store.users import ensure_admin
+
+logger = logging.getLogger(__name__)
+
+FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
+request_id: ContextVar[str] = ContextVar("request_id", default="-")
+
+
+class RequestIdFilter(logging.Filter):
+    """Adds `request_id` to every log record (configure it in the entry point's handler)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        record.request_id = request_id.get()
+        return True
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app; the schema is migrated and the admin token registered at start-up."""
+    settings = settings or get_settings()
+    app = FastAPI(
+        title="pickgrid",
+        version="0.1.0",
+        lifespan=_lifespan,
+        description="Labelling pick-and-place scans for cobots: grid inference, auto-orientation, "
+        "and the robot job queue.",
+    )
+    engine = make_engine(settings.resolved_database_url)
+    blobs = BlobStore(settings.blob_dir)
+    app.state.engine = engine
+    app.state.pickgrid = AppState(
+        settings=settings,
+        sessions=make_session_factory(engine),
+        blobs=blobs,
+        hub=Hub(),
+        images=ScanImages(blobs),
+    )
+    install_error_handlers(app)
+    for module in (health, scans, labels, grid, products, jobs, users, ws, metrics):
+        app.include_router(module.router)
+    app.middleware("http")(_request_id_middleware)
+    _mount_frontend(app)
+    return app
+
+
+@asynccontextmanager
+async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
+    state: AppState = app.state.pickgrid
+    await asyncio.to_thread(_prepare_database, app)
+    state.hub.bind(asyncio.get_running_loop())
+    sweeper = asyncio.create_task(_sweep_leases(state))
+    logger.info(
+        "pickgrid ready (database %s)", app.state.engine.url.render_as_string(hide_password=True)
+    )
+    try:
+        yield
+    finally:
+        sweeper.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await sweeper
+        app.state.engine.dispose()
+
+
+def _prepare_database(app: FastAPI) -> None:
+    state: AppState = app.state.pickgrid
+    upgrade(app.state.engine)
+    if state.settings.admin_token:
+        with state.sessions() as session:
+            ensure_admin(session, state.settings.admin_token)
+            session.commit()
+
+
+async def _sweep_leases(state: AppState) -> None:
+    """Put jobs with expired leases back in the queue (or fail them) even when no robot is claiming."""
+    while True:
+        await asyncio.sleep(state.settings.lease_sweep_seconds)
+        try:
+            changes = await asyncio.to_thread(_sweep_once, state)
+        except Exception:
+            logger.exception("lease sweep failed")
+            continue
+        for change in changes:
+            logger.info(
+                "job %s lease expired: now %s",
+                change.job_id,
+                change.status,
+                extra={"job_id": change.job_id, "status": change.status},
+            )
+            state.hub.publish(
+                "job.updated", job_id=change.job_id, scan_id=change.scan_id, status=change.status
+            )
+
+
+def _sweep_once(state: AppState) -> list[job_queue.JobChange]:
+    with state.sessions() as session:
+        changes = job_queue.sweep_expired(session)
+        session.commit()
+        return changes
+
+
+async def _request_id_middleware(request: Request, call_next) -> Response:  # type: ignore[no-untyped-def]
+    rid = request.headers.get("x-request-id") or uuid.uuid4().hex[:12]
+    token = request_id.set(rid)
+    started = time.perf_counter()
+    try:
+        response: Response = await call_next(request)
+    finally:
+        request_id.reset(token)
+    response.headers["x-request-id"] = rid
+    logger.debug(
+        "%s %s -> %s in %.1f ms",
+        request.method,
+        request.url.path,
+        response.status_code,
+        1000 * (time.perf_counter() - started),
+        extra={"request_id": rid},
+    )
+    return response
+
+
+def _mount_frontend(app: FastAPI) -> None:
+    index = FRONTEND_DIR / "index.html"
+
+    @app.get("/", include_in_schema=False)
+    def ui() -> Response:
+        if not index.exists():
+            return Response("pickgrid UI is not built into this checkout", media_type="text/plain")
+        return FileResponse(index, headers={"Cache-Control": "no-cache"})
+
+    if FRONTEND_DIR.is_dir():
+        app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")

@@ -1,0 +1,95 @@
+"""Request dependencies: the database session, the signed-in user and role checks."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, WebSocket
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy.orm import Session, sessionmaker
+
+from pickgrid.api.broadcast import Hub
+from pickgrid.api.scan_data import ScanImages
+from pickgrid.config import Settings
+from pickgrid.store.blobs import BlobStore
+from pickgrid.store.models import Role, User
+from pickgrid.store.users import user_for_token
+
+bearer = HTTPBearer(auto_error=False, description="a pickgrid token (`pickgrid token create`)")
+
+
+@dataclass
+class AppState:
+    """Everything the routes share, built once by create_app."""
+
+    settings: Settings
+    sessions: sessionmaker[Session]
+    blobs: BlobStore
+    hub: Hub
+    images: ScanImages
+
+
+def get_state(request: Request) -> AppState:
+    return request.app.state.pickgrid
+
+
+def get_session(state: Annotated[AppState, Depends(get_state)]) -> Iterator[Session]:
+    """A session per request; routes commit what they change, anything else rolls back."""
+    with state.sessions() as session:
+        try:
+            yield session
+        finally:
+            session.rollback()
+
+
+StateDep = Annotated[AppState, Depends(get_state)]
+SessionDep = Annotated[Session, Depends(get_session)]
+
+
+def get_current_user(
+    session: SessionDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> User:
+    if credentials is None or credentials.scheme.lower() != "bearer" or not credentials.credentials:
+        raise HTTPException(401, "missing bearer token", headers={"WWW-Authenticate": "Bearer"})
+    user = user_for_token(session, credentials.credentials)
+    if user is None:
+        raise HTTPException(401, "unknown token", headers={"WWW-Authenticate": "Bearer"})
+    return user
+
+
+CurrentUser = Annotated[User, Depends(get_current_user)]
+
+
+def require(*roles: Role) -> Callable[[User], User]:
+    """A dependency that lets through users with one of `roles` (admin always)."""
+    allowed = {role.value for role in roles} | {Role.admin.value}
+
+    def check(user: CurrentUser) -> User:
+        if user.role not in allowed:
+            raise HTTPException(
+                403, f"role {user.role!r} may not do this; needs one of {sorted(allowed)}"
+            )
+        return user
+
+    return check
+
+
+Labeller = Annotated[User, Depends(require(Role.labeller))]
+Robot = Annotated[User, Depends(require(Role.robot))]
+Admin = Annotated[User, Depends(require())]
+AnyRole = Annotated[User, Depends(require(Role.labeller, Role.robot))]
+LabellerOrRobot = AnyRole
+
+
+def websocket_user(websocket: WebSocket, token: str | None) -> User | None:
+    state: AppState = websocket.app.state.pickgrid
+    if not token:
+        return None
+    with state.sessions() as session:
+        user = user_for_token(session, token)
+        if user is not None:
+            session.expunge(user)
+        return user

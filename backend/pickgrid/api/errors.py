@@ -1,0 +1,74 @@
+"""Every subsystem's errors become HTTP responses here, and only here.
+
+    StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409     StoreError.Invalid -> 422
+    UploadError -> its own status (413 too large, 415 not an image, 422 wrong content)
+    GeometryError, GridError, OrientError (ValueErrors of the numeric core) -> 422
+Responses are JSON ``{"detail": ...}`` as the contract requires.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+
+from pickgrid.geometry import GeometryError
+from pickgrid.store.errors import Conflict, Invalid, NotFound, StoreError
+
+logger = logging.getLogger(__name__)
+
+
+class UploadError(Exception):
+    """An uploaded file or form field that cannot be accepted; carries its HTTP status."""
+
+    def __init__(self, status_code: int, detail: str) -> None:
+        super().__init__(detail)
+        self.status_code = status_code
+        self.detail = detail
+
+
+def _core_error_types() -> tuple[type[Exception], ...]:
+    types: list[type[Exception]] = [GeometryError]
+    try:
+        from pickgrid.grid import GridError
+
+        types.append(GridError)
+    except ImportError:  # the grid core is optional while it is being built
+        pass
+    try:
+        from pickgrid.orient import OrientError
+
+        types.append(OrientError)
+    except ImportError:
+        pass
+    return tuple(types)
+
+
+def _json(status: int, detail: str) -> JSONResponse:
+    return JSONResponse(status_code=status, content={"detail": detail})
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the one mapping from our error hierarchies to HTTP status codes."""
+
+    @app.exception_handler(UploadError)
+    async def upload_error(_request: Request, exc: UploadError) -> JSONResponse:
+        return _json(exc.status_code, exc.detail)
+
+    @app.exception_handler(StoreError)
+    async def store_error(_request: Request, exc: StoreError) -> JSONResponse:
+        if isinstance(exc, NotFound):
+            return _json(404, str(exc))
+        if isinstance(exc, Conflict):
+            return _json(409, str(exc))
+        if isinstance(exc, Invalid):
+            return _json(422, str(exc))
+        logger.exception("storage failure")
+        return _json(500, "storage failure")
+
+    for error_type in _core_error_types():
+
+        @app.exception_handler(error_type)
+        async def core_error(_request: Request, exc: Exception) -> JSONResponse:
+            return _json(422, str(exc))

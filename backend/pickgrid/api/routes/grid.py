@@ -1,0 +1,166 @@
+"""Grid inference on a scan: suggest from seeds, re-render an edited grid, save and load templates."""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from threading import Lock
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter
+
+from pickgrid.api import schemas
+from pickgrid.api.deps import AnyRole, Labeller, SessionDep, StateDep
+from pickgrid.api.errors import UploadError
+from pickgrid.api.metrics import GRID_LATENCY
+from pickgrid.api.scan_data import camera_of
+from pickgrid.store import events, grids, scans
+from pickgrid.store.models import Scan
+
+router = APIRouter(prefix="/api", tags=["grid"])
+
+ONLINE_STATES = 256  # scans whose last grid is kept for online refinement
+
+
+class OnlineGrids:
+    """The last grid inferred on each scan with the seeds it came from; new seeds refine it."""
+
+    def __init__(self) -> None:
+        self._grids: OrderedDict[int, tuple[tuple[tuple[float, float], ...], Any]] = OrderedDict()
+        self._lock = Lock()
+
+    def previous(self, scan_id: int, seeds: np.ndarray) -> Any:
+        with self._lock:
+            entry = self._grids.get(scan_id)
+        if entry is None:
+            return None
+        old_seeds, grid = entry
+        new_seeds = tuple(map(tuple, np.round(seeds[:, :2], 3)))
+        if len(old_seeds) < len(new_seeds) and new_seeds[: len(old_seeds)] == old_seeds:
+            return grid
+        return None
+
+    def store(self, scan_id: int, seeds: np.ndarray, grid: Any) -> None:
+        with self._lock:
+            self._grids[scan_id] = (tuple(map(tuple, np.round(seeds[:, :2], 3))), grid)
+            self._grids.move_to_end(scan_id)
+            while len(self._grids) > ONLINE_STATES:
+                self._grids.popitem(last=False)
+
+
+ONLINE = OnlineGrids()
+
+
+def _object_size(scan: Scan, given: schemas.ObjectSize | None) -> tuple[float, float, float] | None:
+    if given is not None:
+        return (given.width, given.length, given.height)
+    if scan.product is not None:
+        return (scan.product.width, scan.product.length, scan.product.height)
+    return None
+
+
+def _scan_arrays(state: StateDep, scan: Scan) -> tuple[np.ndarray, np.ndarray, Any]:
+    return state.images.rgb(scan), state.images.depth_m(scan), camera_of(scan)
+
+
+@router.post("/scans/{scan_id}/grid/suggest")
+def suggest(
+    state: StateDep, session: SessionDep, user: Labeller, scan_id: int, body: schemas.GridSuggestIn
+) -> dict[str, Any]:
+    """Infer the whole array from the seeds (click order) and suggest every pick; creates no labels."""
+    from pickgrid.grid import suggest_grid
+
+    scan = scans.get_scan(session, scan_id)
+    seeds = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float)
+    rgb, depth_m, camera = _scan_arrays(state, scan)
+    started = time.perf_counter()
+    result = suggest_grid(
+        rgb,
+        depth_m,
+        camera,
+        seeds,
+        object_size=_object_size(scan, body.object),
+        method=body.method,
+        snap=body.snap,
+        previous=ONLINE.previous(scan_id, seeds),
+    )
+    GRID_LATENCY.observe(time.perf_counter() - started)
+    ONLINE.store(scan_id, seeds, result.grid)
+    out = result.to_dict()
+    events.record(
+        session,
+        "grid.suggested",
+        user.id,
+        scan_id,
+        seeds=len(seeds),
+        suggestions=len(out.get("suggestions", [])),
+        method=body.method,
+    )
+    session.commit()
+    return out
+
+
+@router.post("/scans/{scan_id}/grid/render")
+def render(
+    state: StateDep, session: SessionDep, _user: Labeller, scan_id: int, body: schemas.GridRenderIn
+) -> dict[str, Any]:
+    """Suggestions for a grid the labeller edited (moved, rotated, resized) on this scan."""
+    from pickgrid.grid import Grid, render_grid
+
+    scan = scans.get_scan(session, scan_id)
+    grid = Grid.from_dict(body.grid)
+    rgb, depth_m, camera = _scan_arrays(state, scan)
+    return {
+        "grid": grid.to_dict(),
+        "suggestions": render_grid(grid, rgb, depth_m, camera, snap=body.snap),
+    }
+
+
+@router.post("/grids", status_code=201, response_model=schemas.GridTemplateOut)
+def save_template(
+    session: SessionDep, user: Labeller, body: schemas.GridTemplateIn
+) -> schemas.GridTemplateOut:
+    """Save a grid as a template for the next scans of the same tray."""
+    from pickgrid.grid import Grid
+
+    product_id = (
+        scans.get_scan(session, body.scan_id).product_id if body.scan_id is not None else None
+    )
+    grid = Grid.from_dict(body.grid).to_dict()
+    template = grids.save_template(session, body.name, grid, body.scan_id, product_id, user.id)
+    session.commit()
+    return schemas.GridTemplateOut.model_validate(template, from_attributes=True)
+
+
+@router.get("/grids", response_model=list[schemas.GridTemplateOut])
+def list_templates(
+    session: SessionDep, _user: AnyRole, product_id: int | None = None, latest: bool = False
+) -> list[schemas.GridTemplateOut]:
+    rows = grids.list_templates(session, product_id=product_id, limit=1 if latest else 50)
+    return [schemas.GridTemplateOut.model_validate(row, from_attributes=True) for row in rows]
+
+
+@router.post("/scans/{scan_id}/grid/apply")
+def apply(
+    state: StateDep, session: SessionDep, _user: Labeller, scan_id: int, body: schemas.GridApplyIn
+) -> dict[str, Any]:
+    """Load a template (default: the newest for this scan's product, else the newest) onto this scan."""
+    from pickgrid.grid import apply_template
+
+    scan = scans.get_scan(session, scan_id)
+    if body.template_id is not None:
+        template = grids.get_template(session, body.template_id)
+    else:
+        candidates = grids.list_templates(
+            session, product_id=scan.product_id, limit=1
+        ) or grids.list_templates(session, limit=1)
+        if not candidates:
+            raise UploadError(409, "no grid template has been saved yet")
+        template = candidates[0]
+    anchors = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float) if body.seeds else None
+    rgb, depth_m, camera = _scan_arrays(state, scan)
+    result = apply_template(template.grid, rgb, depth_m, camera, anchor_seeds=anchors)
+    out = result.to_dict()
+    out["template_id"] = template.id
+    return out

@@ -1,0 +1,266 @@
+"""Products, their object-scan model, in-hand orientation, the ring view and the requested face."""
+
+from __future__ import annotations
+
+import logging
+import time
+from functools import lru_cache
+from typing import Any
+
+from fastapi import APIRouter, Request, Response
+from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import UploadFile
+
+from pickgrid.api import schemas
+from pickgrid.api.deps import AnyRole, Labeller, Robot, SessionDep, StateDep
+from pickgrid.api.errors import UploadError
+from pickgrid.api.metrics import ORIENT_LATENCY
+from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
+from pickgrid.api.views import product_out
+from pickgrid.geometry import CameraModel
+from pickgrid.geometry.transforms import as_pose
+from pickgrid.store import products
+from pickgrid.store.blobs import BlobStore, BlobWriter
+from pickgrid.store.models import ModelStatus, Product
+
+logger = logging.getLogger(__name__)
+router = APIRouter(prefix="/api/products", tags=["products"])
+
+CACHED_MODELS = 32  # decoded object models kept in memory
+MAX_FORM_FILES = 2 * 64 + 4
+
+
+@lru_cache(maxsize=CACHED_MODELS)
+def _model(blobs: BlobStore, sha: str) -> Any:
+    from pickgrid.orient import ObjectModel
+
+    return ObjectModel.from_bytes(blobs.read(sha))
+
+
+@lru_cache(maxsize=CACHED_MODELS)
+def _ring(blobs: BlobStore, sha: str) -> Any:
+    from pickgrid.orient import render_ring
+
+    return render_ring(_model(blobs, sha))
+
+
+@router.post("", status_code=201, response_model=schemas.ProductOut)
+def create_product(
+    session: SessionDep, _user: Robot, body: schemas.ProductIn
+) -> schemas.ProductOut:
+    product = products.create_product(session, body.name, body.width, body.length, body.height)
+    session.commit()
+    return product_out(product)
+
+
+@router.get("", response_model=list[schemas.ProductOut])
+def list_products(session: SessionDep, _user: AnyRole) -> list[schemas.ProductOut]:
+    return [product_out(p) for p in products.list_products(session)]
+
+
+@router.get("/{product_id}", response_model=schemas.ProductOut)
+def get_product(session: SessionDep, _user: AnyRole, product_id: int) -> schemas.ProductOut:
+    return product_out(products.get_product(session, product_id))
+
+
+async def _form(request: Request) -> Any:
+    try:
+        return await request.form(max_files=MAX_FORM_FILES, max_fields=16)
+    except Exception as exc:  # starlette raises its own MultiPartException for malformed bodies
+        raise UploadError(422, f"cannot read the multipart form: {exc}") from exc
+
+
+def _file(form: Any, name: str) -> UploadFile:
+    value = form.get(name)
+    if not isinstance(value, UploadFile):
+        raise UploadError(422, f"{name}: the file is missing")
+    return value
+
+
+def _read_views(state: StateDep, form: Any, count: int) -> tuple[list[bytes], list[Any], list[Any]]:
+    files = {key for key, value in form.multi_items() if isinstance(value, UploadFile)}
+    expected = {f"{kind}_{i}" for i in range(count) for kind in ("rgb", "depth")}
+    if files != expected:
+        extra, missing = sorted(files - expected), sorted(expected - files)
+        raise UploadError(
+            422,
+            f"meta lists {count} views but the files do not match: missing {missing}, "
+            f"unexpected {extra}",
+        )
+    limit, pixels = state.settings.max_upload_bytes, state.settings.max_image_pixels
+    rgb_bytes, colours, depths = [], [], []
+    for i in range(count):
+        data = read_upload(_file(form, f"rgb_{i}"), f"rgb_{i}", limit)
+        colour = decode_colour(data, f"rgb_{i}", pixels)
+        depth = decode_depth(
+            read_upload(_file(form, f"depth_{i}"), f"depth_{i}", limit), f"depth_{i}", pixels
+        )
+        if colour.shape[:2] != depth.shape:
+            raise UploadError(422, f"view {i}: rgb and depth sizes differ")
+        rgb_bytes.append(data)
+        colours.append(colour)
+        depths.append(depth)
+    return rgb_bytes, colours, depths
+
+
+@router.post("/{product_id}/model", status_code=201)
+async def upload_model(
+    request: Request, state: StateDep, _user: Robot, product_id: int
+) -> dict[str, Any]:
+    """Build the product's object model from an object scan (views while the wrist turns)."""
+    form = await _form(request)
+    meta = parse_meta(
+        form.get("meta") if isinstance(form.get("meta"), str) else None, schemas.ModelMeta
+    )
+    if len(meta.views) > state.settings.max_views:
+        raise UploadError(413, f"at most {state.settings.max_views} views, got {len(meta.views)}")
+    camera = CameraModel.from_dict(meta.camera.model_dump())
+    poses = [
+        as_pose(view.T_world_gripper, f"views[{i}].T_world_gripper")
+        for i, view in enumerate(meta.views)
+    ]
+    rgb_bytes, colours, depths = await run_in_threadpool(_read_views, state, form, len(meta.views))
+    return await run_in_threadpool(
+        _build_and_store, state, product_id, camera, poses, rgb_bytes, colours, depths
+    )
+
+
+def _build_and_store(
+    state: StateDep,
+    product_id: int,
+    camera: CameraModel,
+    poses: list[Any],
+    rgb_bytes: list[bytes],
+    colours: list[Any],
+    depths: list[Any],
+) -> dict[str, Any]:
+    from pickgrid.orient import build_object_model, render_ring
+
+    with state.sessions() as session:
+        product = products.get_product(session, product_id)
+        size = (product.width, product.length, product.height)
+
+    def progress(done: int, total: int) -> None:
+        state.hub.publish("model.progress", product_id=product_id, done=done, total=total)
+
+    views = [
+        (rgb, camera.depth_metres(depth), pose)
+        for rgb, depth, pose in zip(colours, depths, poses, strict=True)
+    ]
+    started = time.perf_counter()
+    model = build_object_model(views, camera, product_size=size, progress=progress)
+    ring = render_ring(model)
+    logger.info(
+        "built object model for product %s in %.2fs", product_id, time.perf_counter() - started
+    )
+    with state.sessions() as session:
+        writer = BlobWriter(state.blobs, session)
+        try:
+            product = products.get_product(session, product_id)
+            product.model_blob = writer.put(model.to_bytes(), "application/x-pickgrid-model")
+            product.ring_blob = writer.put(encode_png(ring.image), "image/png")
+            product.reference_blob = writer.put(rgb_bytes[0], "image/png")
+            product.model_summary = model.summary()
+            product.model_status = ModelStatus.ready.value
+            session.commit()
+        except BaseException:
+            session.rollback()
+            writer.rollback_files()
+            raise
+    state.hub.publish(
+        "model.progress", product_id=product_id, done=len(views), total=len(views), status="ready"
+    )
+    return {"product_id": product_id, **model.summary()}
+
+
+def _product_with_model(session: Any, product_id: int) -> tuple[Product, str]:
+    product = products.get_product(session, product_id)
+    return product, products.require_model(product)
+
+
+@router.post("/{product_id}/orient")
+async def orient(
+    request: Request, state: StateDep, session: SessionDep, _user: Robot, product_id: int
+) -> dict[str, Any]:
+    """How the held product is turned in the gripper: p_gripper = Rz(object_yaw) p_canonical + t."""
+    _, sha = _product_with_model(session, product_id)
+    form = await _form(request)
+    meta = parse_meta(
+        form.get("meta") if isinstance(form.get("meta"), str) else None, schemas.OrientMeta
+    )
+    camera = CameraModel.from_dict(meta.camera.model_dump())
+    T_world_gripper = as_pose(meta.T_world_gripper, "T_world_gripper")
+    limit, pixels = state.settings.max_upload_bytes, state.settings.max_image_pixels
+    rgb_file, depth_file = _file(form, "rgb"), _file(form, "depth")
+
+    def estimate() -> dict[str, Any]:
+        from pickgrid.orient import estimate_orientation
+
+        colour = decode_colour(read_upload(rgb_file, "rgb", limit), "rgb", pixels)
+        depth = decode_depth(read_upload(depth_file, "depth", limit), "depth", pixels)
+        if colour.shape[:2] != depth.shape:
+            raise UploadError(422, "rgb and depth sizes differ")
+
+        started = time.perf_counter()
+        result = estimate_orientation(
+            _model(state.blobs, sha),
+            colour,
+            camera.depth_metres(depth),
+            camera,
+            T_world_gripper,
+            method=meta.method,
+        )
+        ORIENT_LATENCY.observe(time.perf_counter() - started)
+        return result.to_dict()
+
+    return await run_in_threadpool(estimate)
+
+
+@router.get(
+    "/{product_id}/ring.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}},
+)
+def ring_png(state: StateDep, session: SessionDep, _user: AnyRole, product_id: int) -> Response:
+    """The flattened ring view of the product's sides."""
+    product, _ = _product_with_model(session, product_id)
+    assert product.ring_blob is not None
+    return Response(state.blobs.read(product.ring_blob), media_type="image/png")
+
+
+@router.get(
+    "/{product_id}/reference.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}},
+)
+def reference_png(
+    state: StateDep, session: SessionDep, _user: AnyRole, product_id: int
+) -> Response:
+    product = products.get_product(session, product_id)
+    if product.reference_blob is None:
+        raise UploadError(404, f"product {product_id} has no reference photo")
+    data = state.blobs.read(product.reference_blob)
+    return Response(data, media_type="image/png" if data[:4] == b"\x89PNG" else "image/jpeg")
+
+
+@router.put("/{product_id}/face", response_model=schemas.ProductOut)
+def set_face(
+    state: StateDep, session: SessionDep, _user: Labeller, product_id: int, body: schemas.FaceIn
+) -> schemas.ProductOut:
+    """Store the requested rotation: an angle, or a click (ring_x, ring_y) on ring.png."""
+    if body.angle is not None:
+        angle = schemas.wrap(body.angle)
+    elif body.ring_x is not None and body.ring_y is not None:
+        from pickgrid.orient import ring_angle_at
+
+        _, sha = _product_with_model(session, product_id)
+        angle = ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y)
+        if angle is None:
+            raise UploadError(422, f"({body.ring_x}, {body.ring_y}) is not on the ring")
+        angle = schemas.wrap(float(angle))
+    else:
+        raise UploadError(422, "give either angle, or ring_x and ring_y")
+    product = products.get_product(session, product_id)
+    product.requested_rotation = angle
+    session.commit()
+    return product_out(product)

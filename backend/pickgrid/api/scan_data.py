@@ -1,0 +1,77 @@
+"""Decoded scan images and camera models, cached (scans never change once uploaded)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from pickgrid.geometry import CameraModel
+from pickgrid.store.blobs import BlobStore
+from pickgrid.store.models import Scan
+
+CACHE_SCANS = 16  # decoded scans kept in memory (about 12 MB each at 1280x720)
+
+
+class ScanImages:
+    """Loads a scan's colour (H, W, 3) uint8 RGB and depth (H, W) float metres (NaN = none)."""
+
+    def __init__(self, blobs: BlobStore) -> None:
+        self._blobs = blobs
+        self._rgb = lru_cache(maxsize=CACHE_SCANS)(self._load_rgb)
+        self._depth_raw = lru_cache(maxsize=CACHE_SCANS)(self._load_depth_raw)
+
+    def _load_rgb(self, sha: str) -> np.ndarray:
+        image = cv2.imdecode(np.frombuffer(self._blobs.read(sha), np.uint8), cv2.IMREAD_COLOR)
+        rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+        rgb.setflags(write=False)
+        return rgb
+
+    def _load_depth_raw(self, sha: str) -> np.ndarray:
+        depth = cv2.imdecode(np.frombuffer(self._blobs.read(sha), np.uint8), cv2.IMREAD_UNCHANGED)
+        depth.setflags(write=False)
+        return depth
+
+    def rgb(self, scan: Scan) -> np.ndarray:
+        return self._rgb(scan.rgb_blob)
+
+    def depth_raw(self, scan: Scan) -> np.ndarray:
+        return self._depth_raw(scan.depth_blob)
+
+    def depth_m(self, scan: Scan) -> np.ndarray:
+        return camera_of(scan).depth_metres(self.depth_raw(scan))
+
+
+def camera_of(scan: Scan) -> CameraModel:
+    return CameraModel.from_dict(scan.camera)
+
+
+def colourised_depth(depth_raw: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 RGB false-colour view of raw depth, near = warm; no depth = black."""
+    valid = depth_raw > 0
+    out = np.zeros((*depth_raw.shape, 3), np.uint8)
+    if not np.any(valid):
+        return out
+    lo, hi = np.percentile(depth_raw[valid], [2, 98])
+    scaled = np.clip((depth_raw.astype(float) - lo) / max(hi - lo, 1.0), 0, 1)
+    coloured = cv2.applyColorMap((255 * (1 - scaled)).astype(np.uint8), cv2.COLORMAP_TURBO)
+    out[valid] = cv2.cvtColor(coloured, cv2.COLOR_BGR2RGB)[valid]
+    return out
+
+
+def lift_pixel(
+    camera: CameraModel, depth_m: np.ndarray, u: float, v: float, max_radius: int = 15
+) -> list[float] | None:
+    """World point [x, y, z] under pixel (u, v): median depth in the smallest window with valid depth."""
+    h, w = depth_m.shape
+    col, row = int(round(u)), int(round(v))
+    for radius in (2, 5, 9, max_radius):
+        window = depth_m[
+            max(row - radius, 0) : row + radius + 1, max(col - radius, 0) : col + radius + 1
+        ]
+        valid = window[np.isfinite(window)]
+        if valid.size:
+            z = float(np.median(valid))
+            return camera.deproject_world(np.array([[u, v]]), np.array([z]))[0].tolist()
+    return None

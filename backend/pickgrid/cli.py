@@ -1,0 +1,166 @@
+"""`pickgrid` command line: serve, migrate, worker, token, export. Logging is configured here only."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import secrets
+import sys
+from collections.abc import Sequence
+
+from pickgrid.config import Settings, get_settings
+
+logger = logging.getLogger("pickgrid")
+
+
+def _configure_logging(level: str) -> None:
+    from pickgrid.api.app import RequestIdFilter
+
+    handler = logging.StreamHandler()
+    handler.addFilter(RequestIdFilter())
+    handler.setFormatter(
+        logging.Formatter("%(asctime)s %(levelname)-7s %(name)s [%(request_id)s] %(message)s")
+    )
+    logging.basicConfig(level=level.upper(), handlers=[handler], force=True)
+
+
+def _serve(args: argparse.Namespace, settings: Settings) -> int:
+    import uvicorn
+
+    from pickgrid.api.app import create_app
+
+    if not settings.admin_token:
+        settings = settings.model_copy(
+            update={"admin_token": "pg_admin_" + secrets.token_urlsafe(16)}
+        )
+        logger.warning("no PICKGRID_ADMIN_TOKEN set; generated one for this run")
+    url = f"http://{args.host}:{args.port}"
+    print(f"pickgrid serving {url}/  (admin token: {settings.admin_token})", flush=True)
+    print(f"  sign in: {url}/?token={settings.admin_token}", flush=True)
+    uvicorn.run(
+        create_app(settings),
+        host=args.host,
+        port=args.port,
+        log_config=None,
+        log_level=settings.log_level.lower(),
+        ws="websockets-sansio",
+    )
+    return 0
+
+
+def _migrate(_args: argparse.Namespace, settings: Settings) -> int:
+    from pickgrid.store.db import make_engine
+    from pickgrid.store.migrate import upgrade
+
+    engine = make_engine(settings.resolved_database_url)
+    upgrade(engine)
+    engine.dispose()
+    return 0
+
+
+def _token_create(args: argparse.Namespace, settings: Settings) -> int:
+    from pickgrid.store.db import make_engine, make_session_factory
+    from pickgrid.store.errors import StoreError
+    from pickgrid.store.migrate import upgrade
+    from pickgrid.store.users import create_user
+
+    engine = make_engine(settings.resolved_database_url)
+    upgrade(engine)
+    with make_session_factory(engine)() as session:
+        try:
+            user, token = create_user(session, args.name, args.role)
+        except StoreError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        session.commit()
+    print(token)
+    return 0
+
+
+def _worker(args: argparse.Namespace, _settings: Settings) -> int:
+    from pickgrid.worker.main import run_worker
+
+    options = {
+        k: v
+        for k, v in vars(args).items()
+        if k
+        in ("worker_name", "poll_interval", "lease_seconds", "cell", "arm_ip", "once", "demo_scans")
+        and v is not None
+    }
+    return run_worker(args.server, args.token, args.robot, args.camera, **options) or 0
+
+
+def _export(args: argparse.Namespace, settings: Settings) -> int:
+    from pickgrid.store.export import export_dataset
+
+    summary = export_dataset(
+        settings,
+        args.out,
+        fmt=args.format,
+        cell=args.cell,
+        product_id=args.product,
+        since=args.since,
+        until=args.until,
+        progress=not args.quiet,
+    )
+    print(f"exported {summary['images']} scans, {summary['annotations']} labels to {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pickgrid", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    serve = sub.add_parser("serve", help="run the API and the browser UI")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.set_defaults(run=_serve)
+
+    sub.add_parser("migrate", help="create or migrate the database schema").set_defaults(
+        run=_migrate
+    )
+
+    token = sub.add_parser("token", help="manage tokens")
+    token_sub = token.add_subparsers(dest="token_command", required=True)
+    create = token_sub.add_parser("create", help="create a user and print its token")
+    create.add_argument("--role", required=True, choices=["admin", "labeller", "robot"])
+    create.add_argument("--name", required=True)
+    create.set_defaults(run=_token_create)
+
+    worker = sub.add_parser("worker", help="run a robot worker against a pickgrid server")
+    worker.add_argument("--server", required=True)
+    worker.add_argument("--token", required=True)
+    worker.add_argument("--robot", choices=["sim", "xarm"], default="sim")
+    worker.add_argument("--camera", choices=["sim", "realsense", "oak"], default="sim")
+    worker.add_argument("--name", dest="worker_name")
+    worker.add_argument("--cell")
+    worker.add_argument("--arm-ip", dest="arm_ip")
+    worker.add_argument("--poll-interval", dest="poll_interval", type=float)
+    worker.add_argument("--lease-seconds", dest="lease_seconds", type=float)
+    worker.add_argument("--demo-scans", dest="demo_scans", type=int)
+    worker.add_argument(
+        "--once", action="store_true", default=None, help="handle one job, then exit"
+    )
+    worker.set_defaults(run=_worker)
+
+    export = sub.add_parser("export", help="export labelled data for training")
+    export.add_argument("--out", required=True, help="output directory")
+    export.add_argument("--format", choices=["coco", "jsonl"], default="coco")
+    export.add_argument("--cell")
+    export.add_argument("--product", type=int)
+    export.add_argument("--since", help="ISO time")
+    export.add_argument("--until", help="ISO time")
+    export.add_argument("--quiet", action="store_true")
+    export.set_defaults(run=_export)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    settings = get_settings()
+    _configure_logging(settings.log_level)
+    return int(args.run(args, settings) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
