@@ -26,7 +26,9 @@ def _as_intrinsics(K: object) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise GeometryError("K: contains NaN or infinity")
     if arr[0, 0] <= 0 or arr[1, 1] <= 0:
-        raise GeometryError(f"K: focal lengths must be positive, got fx={arr[0, 0]}, fy={arr[1, 1]}")
+        raise GeometryError(
+            f"K: focal lengths must be positive, got fx={arr[0, 0]}, fy={arr[1, 1]}"
+        )
     if not np.allclose(arr[2], [0.0, 0.0, 1.0]) or abs(arr[1, 0]) > 1e-9:
         raise GeometryError("K: expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]]")
     return arr
@@ -50,9 +52,13 @@ class CameraModel:
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", _as_intrinsics(self.K))
         object.__setattr__(self, "T_world_camera", as_pose(self.T_world_camera, "T_world_camera"))
-        dist = np.asarray(self.distortion if self.distortion is not None else [], dtype=float).reshape(-1)
+        dist = np.asarray(
+            self.distortion if self.distortion is not None else [], dtype=float
+        ).reshape(-1)
         if dist.size not in VALID_DISTORTION_LENGTHS:
-            raise GeometryError(f"distortion: expected 4, 5, 8, 12 or 14 coefficients, got {dist.size}")
+            raise GeometryError(
+                f"distortion: expected 4, 5, 8, 12 or 14 coefficients, got {dist.size}"
+            )
         if not np.all(np.isfinite(dist)):
             raise GeometryError("distortion: contains NaN or infinity")
         object.__setattr__(self, "distortion", dist)
@@ -144,7 +150,9 @@ class CameraModel:
         if not np.any(front):
             return out
         if self.has_distortion:
-            uv, _ = cv2.projectPoints(pts[front].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, self.distortion)
+            uv, _ = cv2.projectPoints(
+                pts[front].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, self.distortion
+            )
             out[front] = uv.reshape(-1, 2)
         else:
             p = pts[front] @ self.K.T
@@ -163,7 +171,9 @@ class CameraModel:
         depth[np.asarray(depth_raw) == 0] = np.nan
         return depth
 
-    def depth_to_points(self, depth_m: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def depth_to_points(
+        self, depth_m: np.ndarray, mask: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Camera-frame points (N, 3) and their pixels (N, 2) for valid depths (H, W metres, NaN = none)."""
         depth_m = np.asarray(depth_m, dtype=float)
         valid = np.isfinite(depth_m) & (depth_m > 0)

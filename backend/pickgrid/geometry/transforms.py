@@ -20,7 +20,9 @@ def as_pose(T: object, name: str = "pose") -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise GeometryError(f"{name}: contains NaN or infinity")
     if not is_rigid(arr):
-        raise GeometryError(f"{name}: not a rigid transform (rotation must be orthonormal with det +1, last row 0 0 0 1)")
+        raise GeometryError(
+            f"{name}: not a rigid transform (rotation must be orthonormal with det +1, last row 0 0 0 1)"
+        )
     return arr
 
 
