@@ -17,11 +17,11 @@ PING_SECONDS = 20.0  # seconds between keep-alive pings when nothing happens
 @router.websocket("/api/ws")
 async def events(websocket: WebSocket, token: str | None = None) -> None:
     user = websocket_user(websocket, token)
-    if user is None:
+    await websocket.accept()
+    if user is None:  # accepted first so that browsers can read the close code
         await websocket.close(code=4401, reason="missing or unknown token")
         return
     hub = websocket.app.state.pickgrid.hub
-    await websocket.accept()
     queue = hub.subscribe()
     receiver = asyncio.create_task(_drain(websocket))
     try:
