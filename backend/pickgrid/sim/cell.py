@@ -1,0 +1,352 @@
+"""The simulated robot cell: a tray of products, a scan camera, a scan station and a conveyor.
+
+Frames (metres, radians): the cell's world is the robot base frame, z up. The tray renderer's own
+frame (`pickgrid.sim.tray`: tray floor z = 0, centred at its origin) sits at `CellSpec.tray_origin`;
+the in-hand renderer's scene (`pickgrid.sim.inhand`: TCP at (0, 0, 0.30)) sits at
+`CellSpec.station_origin`, so a gripper at `scan_pose()` is seen by the in-hand camera.
+
+Truth and judgement:
+- A suction pick seals only when the TCP is within `tolerance` (2 cm for cans) of a product's
+  top-face centre in xy and within `Z_TOLERANCE` of its top face in height.
+- A held product keeps its pose in the gripper: body yaw in the gripper beta = g - theta
+  (g the wrist yaw at the pick, theta the product's yaw), plus the xy grasp offset.
+- Released over the conveyor it lands with yaw theta' = g' - beta (g' the wrist yaw at release).
+- Orientation is judged on the product's canonical frame (the gripper frame of its object scan,
+  `p_gripper = Rz(phi) p_body` there): its landed yaw theta' + phi against the conveyor's yaw plus the
+  requested rotation; a half-turn-symmetric print is judged modulo a half turn.
+
+Imports nothing from api, store or worker.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from pickgrid.geometry import CameraModel, make_rigid, transform_points, wrap_angle, yaw_of
+from pickgrid.sim import inhand
+from pickgrid.sim.tray import ProductTruth, TraySpec, layout_products, render_scene, tray_camera
+
+logger = logging.getLogger(__name__)
+
+Z_TOLERANCE = 0.015  # metres between the suction cup and the product's top face for a seal
+CONVEYOR_HALF_WIDTH = 0.15  # metres either side of the conveyor's centre line that count as on it
+STATION_TOLERANCE = 0.01  # metres between the TCP and the scan pose for an in-hand view
+ACCURATE = np.deg2rad(30.0)  # radians, the study's "accurate orientation" threshold
+
+
+class CellError(ValueError):
+    """A request the cell cannot serve: an in-hand view with nothing held, an unknown cell name."""
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """One simulated cell. Sizes in metres, angles in radians, positions in the robot base frame."""
+
+    name: str = "sim-cans"
+    tray: TraySpec = field(
+        default_factory=lambda: TraySpec(
+            rows=3,
+            cols=4,
+            shape="cylinder",
+            width=0.066,
+            length=0.066,
+            height=0.11,
+            jitter=0.002,
+            yaw_jitter=0.6,
+            width_px=960,
+            height_px=540,
+            seed=0,
+        )
+    )
+    product_name: str = "soup can"
+    print_kind: str = "label"  # the in-hand print: "label", "plain" or "half_turn"
+    tolerance: float = 0.02  # metres, the pick tolerance around the top-face centre
+    requested_rotation: float | None = 0.0  # radians, the product's requested yaw on the conveyor
+    tray_origin: tuple[float, float, float] = (0.45, 0.0, 0.0)
+    station_origin: tuple[float, float, float] = (0.30, 0.40, 0.05)
+    conveyor_point: tuple[float, float, float] = (
+        0.0,
+        -0.45,
+        0.02,
+    )  # the place point on the belt surface
+    conveyor_yaw: float = 0.0  # radians, direction of travel
+    model_views: int = 12  # views in the object scan
+    seed: int = 0
+
+    @property
+    def product_size(self) -> tuple[float, float, float]:
+        """(width, length, height) metres."""
+        t = self.tray
+        return (t.width, t.width if t.shape == "cylinder" else t.length, t.height)
+
+
+CELLS = {"sim-cans": CellSpec()}
+
+
+def cell_spec(name: str | None) -> CellSpec:
+    """The named cell (None = the default soup-can cell)."""
+    if name is None:
+        return CELLS["sim-cans"]
+    if name not in CELLS:
+        raise CellError(f"cell: expected one of {sorted(CELLS)}, got {name!r}")
+    return CELLS[name]
+
+
+@dataclass
+class View:
+    """What a camera saw: rgb (H, W, 3) uint8, depth_raw (H, W) uint16 and the camera (base frame)."""
+
+    rgb: np.ndarray
+    depth_raw: np.ndarray
+    camera: CameraModel
+
+
+@dataclass
+class Held:
+    """A product in the gripper: beta radians (body yaw in the gripper), offset (2,) metres."""
+
+    truth: ProductTruth
+    beta: float
+    offset: np.ndarray
+
+
+@dataclass
+class Placement:
+    """Where a released product came to rest (base frame) and how well it was oriented."""
+
+    index: tuple[int, int]
+    tray_number: int
+    position: np.ndarray  # (3,) metres, top-face centre
+    yaw: float  # radians, the body's yaw
+    canonical_yaw: float  # radians, the canonical frame's yaw
+    on_conveyor: bool
+    orientation_error: float | None  # radians, None when no rotation was requested
+
+    def to_dict(self) -> dict:
+        return {
+            "index": list(self.index),
+            "tray": self.tray_number,
+            "position": self.position.tolist(),
+            "yaw": self.yaw,
+            "canonical_yaw": self.canonical_yaw,
+            "on_conveyor": self.on_conveyor,
+            "orientation_error": self.orientation_error,
+        }
+
+
+class SimCell:
+    """The cell's state: what is left in the tray, what the gripper holds, what reached the belt."""
+
+    def __init__(self, spec: CellSpec | None = None) -> None:
+        self.spec = spec or CellSpec()
+        self._lock = threading.RLock()
+        self.T_base_tray = make_rigid(np.eye(3), self.spec.tray_origin)
+        self.T_base_station = make_rigid(np.eye(3), self.spec.station_origin)
+        self._tray_camera = tray_camera(self.spec.tray)
+        self.product = inhand.make_product(
+            self.spec.tray.shape, self.spec.print_kind, self.spec.product_size, seed=self.spec.seed
+        )
+        self._object_scan: inhand.ObjectScanViews | None = None
+        self.tray_number = 0
+        self.products: list[ProductTruth] = []
+        self.held: Held | None = None
+        self.placements: list[Placement] = []
+        self.failed_seals = 0
+        self._views = 0
+        self.refill()
+
+    # -- the tray --------------------------------------------------------------------------------
+
+    def refill(self) -> None:
+        """A fresh, full tray (a new seed each time, so products sit a little differently)."""
+        with self._lock:
+            self.tray_number += 1
+            spec = replace(self.spec.tray, seed=self.spec.seed * 1000 + self.tray_number)
+            self._tray_spec = spec
+            self.products = layout_products(spec, self._tray_camera)
+            logger.info("tray %d refilled with %d products", self.tray_number, len(self.products))
+
+    @property
+    def camera(self) -> CameraModel:
+        """The tray camera in the base frame."""
+        cam = self._tray_camera
+        return CameraModel(
+            cam.K, cam.depth_scale, self.T_base_tray @ cam.T_world_camera, cam.distortion
+        )
+
+    def scan(self) -> View:
+        """A scan of what is left in the tray (camera in the base frame)."""
+        with self._lock:
+            spec = replace(self._tray_spec, seed=self._tray_spec.seed + 7919 * self._views)
+            self._views += 1
+            rgb, depth_raw = render_scene(self._tray_camera, list(self.products), spec)
+        return View(rgb, depth_raw, self.camera)
+
+    def centres_base(self) -> np.ndarray:
+        """(N, 3) top-face centres of the products left, base frame, metres."""
+        with self._lock:
+            if not self.products:
+                return np.zeros((0, 3))
+            return transform_points(
+                self.T_base_tray, np.array([p.centre_world for p in self.products])
+            )
+
+    # -- suction ---------------------------------------------------------------------------------
+
+    def suction(self, on: bool, T_base_gripper: np.ndarray) -> bool:
+        """The vacuum switched at the gripper pose (4, 4); returns whether the cup holds a product."""
+        with self._lock:
+            if on:
+                if self.held is None:
+                    self.held = self._grasp(np.asarray(T_base_gripper, float))
+                    if self.held is None:
+                        self.failed_seals += 1
+                return self.held is not None
+            if self.held is not None:
+                self._release(np.asarray(T_base_gripper, float))
+            return False
+
+    def _grasp(self, T: np.ndarray) -> Held | None:
+        centres = self.centres_base()
+        if len(centres) == 0:
+            return None
+        tcp = T[:3, 3]
+        d_xy = np.linalg.norm(centres[:, :2] - tcp[:2], axis=1)
+        k = int(np.argmin(d_xy))
+        if d_xy[k] > self.spec.tolerance or abs(centres[k, 2] - tcp[2]) > Z_TOLERANCE:
+            logger.info(
+                "no seal: nearest product %.1f mm off centre, %.1f mm off its top",
+                1000 * d_xy[k],
+                1000 * abs(centres[k, 2] - tcp[2]),
+            )
+            return None
+        truth = self.products.pop(k)
+        theta = wrap_angle(truth.yaw + yaw_of(self.T_base_tray[:3, :3]))
+        offset = (T[:3, :3].T @ (centres[k] - tcp))[:2]
+        return Held(truth, float(wrap_angle(yaw_of(T[:3, :3]) - theta)), offset)
+
+    def _release(self, T: np.ndarray) -> None:
+        held, self.held = self.held, None
+        g = yaw_of(T[:3, :3])
+        position = T[:3, 3] + T[:3, :3] @ np.array([held.offset[0], held.offset[1], 0.0])
+        yaw = float(wrap_angle(g - held.beta))
+        canonical = float(wrap_angle(yaw + self.canonical_offset))
+        on_belt = self._over_conveyor(position)
+        placement = Placement(
+            held.truth.index,
+            self.tray_number,
+            position,
+            yaw,
+            canonical,
+            on_belt,
+            self._orientation_error(canonical),
+        )
+        self.placements.append(placement)
+        logger.info(
+            "product %s released %s",
+            held.truth.index,
+            "on the conveyor" if on_belt else "off the conveyor",
+        )
+
+    def _over_conveyor(self, position: np.ndarray) -> bool:
+        c = np.asarray(self.spec.conveyor_point)
+        across = np.array([-np.sin(self.spec.conveyor_yaw), np.cos(self.spec.conveyor_yaw)])
+        return bool(abs((position[:2] - c[:2]) @ across) <= CONVEYOR_HALF_WIDTH)
+
+    def _orientation_error(self, canonical_yaw: float) -> float | None:
+        if self.spec.requested_rotation is None:
+            return None
+        error = abs(
+            float(wrap_angle(canonical_yaw - self.spec.conveyor_yaw - self.spec.requested_rotation))
+        )
+        if self.spec.print_kind == "half_turn":
+            error = min(error, np.pi - error)
+        return error
+
+    # -- the scan station ------------------------------------------------------------------------
+
+    @property
+    def object_scan(self) -> inhand.ObjectScanViews:
+        """The product's object scan (rendered once), views in the in-hand scene frame."""
+        if self._object_scan is None:
+            self._object_scan = inhand.render_object_scan(
+                self.product, self.spec.model_views, seed=self.spec.seed
+            )
+        return self._object_scan
+
+    @property
+    def canonical_offset(self) -> float:
+        """phi, radians: the body's yaw in the canonical frame's gripper (the object scan's grasp)."""
+        return float(yaw_of(self.object_scan.T_gripper_body[:3, :3]))
+
+    def model_views(self) -> tuple[CameraModel, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+        """The object scan in the base frame: camera and [(rgb, depth_raw, T_base_gripper)]."""
+        scan = self.object_scan
+        views = [(rgb, depth, self.T_base_station @ T) for rgb, depth, T in scan.views]
+        return self._station_camera(scan.camera), views
+
+    def scan_pose(self, wrist_yaw: float = 0.0) -> np.ndarray:
+        """T_base_gripper (4, 4) where the in-hand camera sees the held product."""
+        return self.T_base_station @ inhand.gripper_pose(wrist_yaw)
+
+    def inhand_view(self, T_base_gripper: np.ndarray, seed: int | None = None) -> View:
+        """The in-hand camera's view of the held product; the gripper must be at the scan pose."""
+        T = np.asarray(T_base_gripper, float)
+        with self._lock:
+            if self.held is None:
+                raise CellError("in-hand view: the gripper holds nothing")
+            station = self.scan_pose(0.0)[:3, 3]
+            if np.linalg.norm(T[:3, 3] - station) > STATION_TOLERANCE:
+                raise CellError(
+                    f"in-hand view: TCP at {T[:3, 3].round(3).tolist()} is not at the scan station {station.round(3).tolist()}"
+                )
+            wrist = float(yaw_of((np.linalg.inv(self.T_base_station) @ T)[:3, :3]))
+            psi = float(wrap_angle(self.held.beta - self.canonical_offset))
+            self._views += 1
+            view = inhand.render_inhand_view(
+                self.product,
+                psi,
+                seed=self.spec.seed * 7 + self._views,
+                T_gripper_body_scan=self.object_scan.T_gripper_body,
+                wrist_yaw=wrist,
+            )
+        return View(view.rgb, view.depth_raw, self._station_camera(view.camera))
+
+    def held_object_yaw(self) -> float | None:
+        """The true psi (radians) of the held product, for tests; None when nothing is held."""
+        with self._lock:
+            return (
+                None
+                if self.held is None
+                else float(wrap_angle(self.held.beta - self.canonical_offset))
+            )
+
+    def _station_camera(self, camera: CameraModel) -> CameraModel:
+        return CameraModel(
+            camera.K,
+            camera.depth_scale,
+            self.T_base_station @ camera.T_world_camera,
+            camera.distortion,
+        )
+
+    # -- the conveyor and the report -------------------------------------------------------------
+
+    def place_pose(self) -> tuple[np.ndarray, float]:
+        """The configured place point (3,) metres on the belt surface and its yaw (radians)."""
+        return np.asarray(self.spec.conveyor_point, float), float(self.spec.conveyor_yaw)
+
+    def report(self) -> dict:
+        """JSON-able summary: trays served, placements with their orientation errors."""
+        with self._lock:
+            return {
+                "cell": self.spec.name,
+                "tray": self.tray_number,
+                "left_in_tray": len(self.products),
+                "holding": self.held is not None,
+                "failed_seals": self.failed_seals,
+                "placements": [p.to_dict() for p in self.placements],
+            }

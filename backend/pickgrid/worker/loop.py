@@ -1,0 +1,259 @@
+"""The job loop: claim under a lease, work the picks with a heartbeat running, report, repeat.
+
+Stopping (SIGTERM sets `stop_event`): the current pick is finished - a product is never left hanging
+in the gripper - then the job is reported and the loop exits. Picks not yet started are reported
+with ``attempted: false``; a job stopped before its first pick is handed back (`fail`, retry=True).
+
+Arm errors: the pick in progress is reported with the error, the remaining picks as not attempted,
+and the job is completed with those per-label results. The controller error is then cleared only
+when it is one of `RECOVERABLE_ERRORS` (collisions, limits - the arm is stopped and intact); any other
+error leaves the arm alone and the worker claims no more jobs until someone clears it.
+
+A lost lease (409 on heartbeat) stops the job after the current pick without reporting: another
+worker may own it now.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pickgrid.worker.client import JobClient
+from pickgrid.worker.errors import ArmError, LeaseLost, ServerError
+from pickgrid.worker.heartbeat import Heartbeat
+from pickgrid.worker.picking import PickRunner
+from pickgrid.worker.robot import Robot
+
+logger = logging.getLogger(__name__)
+
+POLL_INTERVAL = 2.0  # seconds between claims while the queue is empty
+LEASE_SECONDS = 30.0  # seconds a claim or heartbeat holds the job
+REPORT_RETRIES = 3  # attempts at complete/fail when the server is unreachable
+REPORT_BACKOFF = 1.0  # seconds before the first retry, doubling
+# Controller errors after which the arm is stopped but intact and may be re-enabled by software:
+# 22 self-collision, 23 joint angle limit, 24 speed limit, 31 collision (abnormal current),
+# 35 safety boundary, 38 abnormal joint angle.
+RECOVERABLE_ERRORS = frozenset({22, 23, 24, 31, 35, 38})
+
+
+@dataclass(frozen=True)
+class WorkerConfig:
+    worker_name: str = "robot-1"
+    poll_interval: float = POLL_INTERVAL  # seconds
+    lease_seconds: float = LEASE_SECONDS  # seconds
+    heartbeat_interval: float | None = None  # seconds; None = a third of the lease
+    once: bool = False  # stop after one job (or one empty poll)
+    auto_clear: bool = True  # clear RECOVERABLE_ERRORS without an operator
+
+
+class Worker:
+    """Claims and carries out jobs until `stop_event` is set.
+
+    on_job_done : optional callback(job, results) after each reported job (the demo refills its tray).
+    """
+
+    def __init__(
+        self,
+        client: JobClient,
+        robot: Robot,
+        config: WorkerConfig | None = None,
+        stop_event: threading.Event | None = None,
+        on_job_done: Callable[[dict[str, Any], list[dict[str, Any]]], None] | None = None,
+    ) -> None:
+        self.client = client
+        self.robot = robot
+        self.config = config or WorkerConfig()
+        self.stop_event = stop_event or threading.Event()
+        self.on_job_done = on_job_done
+        self.runner = PickRunner(robot, client)
+        self.jobs_done = 0
+        self.arm_blocked = False  # an arm error that software must not clear
+
+    # -- the loop ----------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Work until stopped (or after one poll with `once`); returns the number of jobs reported."""
+        logger.info("worker started", extra={"worker": self.config.worker_name})
+        while not self.stop_event.is_set():
+            claimed = self.run_once()
+            if self.config.once:
+                break
+            if not claimed:
+                self.stop_event.wait(self.config.poll_interval)
+        logger.info(
+            "worker stopped", extra={"worker": self.config.worker_name, "jobs": self.jobs_done}
+        )
+        return self.jobs_done
+
+    def run_once(self) -> bool:
+        """Claim and work one job; False when there was none (or the arm or server is unavailable)."""
+        if self.arm_blocked and not self._arm_recovered():
+            return False
+        try:
+            job = self.client.claim(self.config.worker_name, self.config.lease_seconds)
+        except ServerError as exc:
+            logger.warning("claim failed: %s", exc, extra={"worker": self.config.worker_name})
+            return False
+        if job is None:
+            return False
+        self.process(job)
+        return True
+
+    # -- one job -------------------------------------------------------------------------------------
+
+    def process(self, job: dict[str, Any]) -> list[dict[str, Any]] | None:
+        """Work every pick of `job` and report; returns the results (None when nothing was reported)."""
+        log = {
+            "job_id": job.get("id"),
+            "worker": self.config.worker_name,
+            "attempts": job.get("attempts"),
+        }
+        picks = list(job.get("picks") or [])
+        logger.info("job claimed", extra={**log, "picks": len(picks)})
+        results: list[dict[str, Any]] = []
+        arm_error: ArmError | None = None
+        with Heartbeat(
+            self.client,
+            job["id"],
+            self.config.worker_name,
+            self.config.lease_seconds,
+            self.config.heartbeat_interval,
+        ) as beat:
+            for k, pick in enumerate(picks):
+                if self.stop_event.is_set() or beat.lost.is_set():
+                    break
+                try:
+                    results.append(self.runner.run(job, pick, self._place_for(job, k)))
+                except ArmError as exc:
+                    arm_error = exc
+                    results.append(_arm_error_result(pick, exc))
+                    logger.error(
+                        "arm error: %s",
+                        exc,
+                        extra={
+                            **log,
+                            "label_id": pick.get("label_id"),
+                            "controller_error": exc.controller_error,
+                        },
+                    )
+                    break
+            if beat.lost.is_set():
+                logger.error("job abandoned: lease lost", extra=log)
+                return None
+            reported = self._report(job, picks, results, arm_error, log)
+        if arm_error is not None:
+            self._after_arm_error(arm_error)
+        if reported is not None and self.on_job_done is not None:
+            self.on_job_done(job, reported)
+        return reported
+
+    def _place_for(self, job: dict[str, Any], k: int) -> dict[str, Any]:
+        places = job.get("places") or []
+        if places:
+            return places[k % len(places)]
+        if self.robot.place_position is None:
+            raise ArmError("the job has no place labels and this cell has no configured place pose")
+        return {
+            "position": np.asarray(self.robot.place_position).tolist(),
+            "yaw": self.robot.place_yaw,
+        }
+
+    def _report(self, job, picks, results, arm_error, log) -> list[dict[str, Any]] | None:
+        done = {r["label_id"] for r in results}
+        reason = f"arm error: {arm_error}" if arm_error else "worker stopped"
+        rest = [_not_attempted(p, reason) for p in picks if p.get("label_id") not in done]
+        if not results and picks:  # stopped before the first pick: let another worker have it
+            self._send(
+                lambda: self.client.fail(job["id"], self.config.worker_name, reason, True), log
+            )
+            logger.info("job handed back before its first pick", extra=log)
+            return None
+        full = results + rest
+        if (
+            self._send(lambda: self.client.complete(job["id"], self.config.worker_name, full), log)
+            is None
+        ):
+            return None
+        self.jobs_done += 1
+        ok = sum(bool(r["success"]) for r in full)
+        logger.info("job reported", extra={**log, "succeeded": ok, "picks": len(full)})
+        return full
+
+    def _send(self, request: Callable[[], Any], log: dict[str, Any]) -> Any:
+        delay = REPORT_BACKOFF
+        for attempt in range(REPORT_RETRIES):
+            try:
+                return request()
+            except LeaseLost as exc:
+                logger.error("report refused, lease lost: %s", exc, extra=log)
+                return None
+            except ServerError as exc:
+                if exc.status is not None and exc.status < 500:
+                    logger.error("report refused: %s", exc, extra=log)
+                    return None
+                logger.warning("report failed (attempt %d): %s", attempt + 1, exc, extra=log)
+                time.sleep(delay)
+                delay *= 2
+        return None
+
+    # -- arm errors ------------------------------------------------------------------------------------
+
+    def _after_arm_error(self, error: ArmError) -> None:
+        try:
+            status = self.robot.arm.status()
+        except ArmError as exc:
+            logger.error("arm status unavailable after an error: %s", exc)
+            self.arm_blocked = True
+            return
+        if status.error in RECOVERABLE_ERRORS and self.config.auto_clear:
+            try:
+                self.robot.arm.clear_error()
+                logger.info("arm error %d cleared", status.error)
+                return
+            except ArmError as exc:
+                logger.error("arm error %d would not clear: %s", status.error, exc)
+        elif status.ok and error.controller_error == 0:
+            return  # a refused or timed-out call without a controller error: the arm is usable
+        logger.error(
+            "arm error %d needs an operator; no more jobs until it is cleared", status.error
+        )
+        self.arm_blocked = True
+
+    def _arm_recovered(self) -> bool:
+        try:
+            status = self.robot.arm.status()
+        except ArmError:
+            return False
+        if status.ok:
+            logger.info("arm error cleared by the operator; claiming jobs again")
+            self.arm_blocked = False
+        return not self.arm_blocked
+
+
+def _arm_error_result(pick: dict[str, Any], error: ArmError) -> dict[str, Any]:
+    return {
+        "label_id": pick.get("label_id"),
+        "success": False,
+        "measured_yaw": None,
+        "place_yaw": None,
+        "error": f"arm error: {error}",
+        "attempted": True,
+        "arm_error": error.controller_error or error.code,
+    }
+
+
+def _not_attempted(pick: dict[str, Any], reason: str) -> dict[str, Any]:
+    return {
+        "label_id": pick.get("label_id"),
+        "success": False,
+        "measured_yaw": None,
+        "place_yaw": None,
+        "error": f"not attempted: {reason}",
+        "attempted": False,
+    }

@@ -1,0 +1,145 @@
+"""One pick-and-place: approach, suction, lift, (orient), place, release, report.
+
+The pick point arrives in the robot base frame (the server lifts the label's pixel through the
+scan's depth to the product's top face). The gripper comes straight down on it with its wrist at the
+label's yaw, so the product's x axis and the gripper's roughly agree. When the product has an object
+model and a requested rotation, the held product is shown to the in-hand camera at the scan pose, the
+server measures psi (``p_gripper = Rz(psi) p_canonical``) and the place yaw is composed from it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from pickgrid.geometry import wrap_angle
+from pickgrid.worker.arm.poses import pose_down
+from pickgrid.worker.client import JobClient
+from pickgrid.worker.errors import CameraError, ServerError
+from pickgrid.worker.robot import Robot
+
+logger = logging.getLogger(__name__)
+
+APPROACH_HEIGHT = 0.10  # metres above the pick and place points where straight-down moves start
+DESCEND_SPEED = 0.05  # m/s for the last approach and the lift
+PLACE_CLEARANCE = 0.005  # metres between the held product's bottom and the belt at release
+DEFAULT_PRODUCT_HEIGHT = 0.10  # metres, when the job names no product
+MIN_CONFIDENCE = 0.5  # orientation answers below this are not trusted
+
+
+def compose_yaw(object_yaw: float, requested_rotation: float, place_yaw: float) -> float:
+    """The wrist yaw at release that turns the canonical frame to `place_yaw + requested_rotation`.
+
+    Uses `pickgrid.orient.compose_place_yaw` when it is available; the formula it implements for a
+    top-down gripper is g = place_yaw + requested_rotation + object_yaw (the held canonical frame's
+    world yaw is g - psi).
+    """
+    try:
+        from pickgrid.orient import compose_place_yaw
+    except ImportError:
+        return float(wrap_angle(place_yaw + requested_rotation + object_yaw))
+    return float(compose_place_yaw(object_yaw, requested_rotation, place_yaw))
+
+
+class PickRunner:
+    """Carries out picks with `robot`, asking `client` for orientation; ArmError propagates."""
+
+    def __init__(self, robot: Robot, client: JobClient) -> None:
+        self.robot = robot
+        self.client = client
+
+    def run(
+        self, job: dict[str, Any], pick: dict[str, Any], place: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Pick `pick` and put it at `place`; returns the contract's result item (with extras)."""
+        started = time.monotonic()
+        log = {"job_id": job.get("id"), "label_id": pick.get("label_id")}
+        product = job.get("product") or {}
+        position = np.asarray(pick["position"], dtype=float)
+        yaw = float(pick.get("yaw") or 0.0)
+        result: dict[str, Any] = {
+            "label_id": pick.get("label_id"),
+            "success": False,
+            "measured_yaw": None,
+            "place_yaw": None,
+            "error": None,
+            "attempted": True,
+        }
+        if not self._grasp(position, yaw, log):
+            result["error"] = "no seal at the pick point"
+            result["duration_s"] = round(time.monotonic() - started, 3)
+            logger.info("pick missed", extra={**log, "step": "grasp"})
+            return result
+        place_yaw = float(place.get("yaw") or 0.0)
+        orientation = self._orient(product, log)
+        result.update(orientation)
+        if orientation.get("measured_yaw") is not None:
+            place_yaw = compose_yaw(
+                orientation["measured_yaw"], float(product["requested_rotation"]), place_yaw
+            )
+        height = float(product.get("height") or DEFAULT_PRODUCT_HEIGHT)
+        self._place(np.asarray(place["position"], dtype=float), place_yaw, height, log)
+        result.update(
+            success=True, place_yaw=place_yaw, duration_s=round(time.monotonic() - started, 3)
+        )
+        logger.info("pick placed", extra={**log, "step": "placed", "place_yaw": place_yaw})
+        return result
+
+    # -- steps -----------------------------------------------------------------------------------
+
+    def _grasp(self, position: np.ndarray, yaw: float, log: dict[str, Any]) -> bool:
+        arm = self.robot.arm
+        above = position + [0.0, 0.0, APPROACH_HEIGHT]
+        logger.info(
+            "approach", extra={**log, "step": "approach", "position": position.round(4).tolist()}
+        )
+        arm.move_to(pose_down(above, yaw))
+        arm.move_to(pose_down(position, yaw), speed=DESCEND_SPEED)
+        sealed = arm.vacuum(True)
+        if not sealed:
+            arm.vacuum(False)
+        arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
+        return sealed
+
+    def _orient(self, product: dict[str, Any], log: dict[str, Any]) -> dict[str, Any]:
+        """{"measured_yaw", "orient_confidence", "orient_error"?}; measured_yaw None when unknown."""
+        if not product.get("has_model") or product.get("requested_rotation") is None:
+            return {}
+        if self.robot.inhand_camera is None or self.robot.scan_pose is None:
+            return {"orient_error": "this cell has no in-hand camera or scan pose"}
+        arm = self.robot.arm
+        arm.move_to(self.robot.scan_pose)
+        try:
+            frame = self.robot.inhand_camera.capture()
+            answer = self.client.orient(
+                product["id"], frame.rgb, frame.depth_raw, frame.camera, arm.pose()
+            )
+        except (CameraError, ServerError) as exc:
+            logger.warning("orientation failed: %s", exc, extra={**log, "step": "orient"})
+            return {"orient_error": str(exc)}
+        psi, confidence = answer.get("object_yaw"), float(answer.get("confidence") or 0.0)
+        out: dict[str, Any] = {"orient_confidence": confidence}
+        if psi is not None and math.isfinite(psi) and confidence >= MIN_CONFIDENCE:
+            out["measured_yaw"] = float(wrap_angle(psi))
+        else:
+            out["orient_error"] = (
+                f"no confident orientation (object_yaw={psi}, confidence={confidence:.2f})"
+            )
+        logger.info("oriented", extra={**log, "step": "orient", **out})
+        return out
+
+    def _place(self, point: np.ndarray, yaw: float, height: float, log: dict[str, Any]) -> None:
+        arm = self.robot.arm
+        release = point + [0.0, 0.0, height + PLACE_CLEARANCE]
+        above = release + [0.0, 0.0, APPROACH_HEIGHT]
+        logger.info(
+            "place", extra={**log, "step": "place", "position": point.round(4).tolist(), "yaw": yaw}
+        )
+        arm.move_to(pose_down(above, yaw))
+        arm.move_to(pose_down(release, yaw), speed=DESCEND_SPEED)
+        arm.vacuum(False)
+        arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)

@@ -1,0 +1,192 @@
+"""An in-memory stand-in for the pickgrid server's robot endpoints, behind `httpx.MockTransport`.
+
+It speaks the contract's shapes (claim 200/204, heartbeat 200/409, complete/fail 200/409, scan and
+model uploads 201, orient 200) with the lease rules that matter to a worker: only the holder may
+heartbeat or report, and `expire_lease` lets a test take the job away mid-run.
+
+`orient` answers with `oracle()` when one is given (the simulated cell's true psi), so the worker's
+rotation composition can be checked against ground truth without the orientation module.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import httpx
+
+
+class FakeJobServer:
+    def __init__(
+        self, token: str = "robot-token", oracle: Callable[[], float | None] | None = None
+    ) -> None:
+        self.token = token
+        self.oracle = oracle
+        self.lock = threading.Lock()
+        self.queue: list[dict[str, Any]] = []
+        self.jobs: dict[int, dict[str, Any]] = {}
+        self.holder: dict[int, str | None] = {}
+        self.status: dict[int, str] = {}
+        self.results: dict[int, list[dict[str, Any]]] = {}
+        self.failures: dict[int, dict[str, Any]] = {}
+        self.heartbeats: dict[int, int] = {}
+        self.scans: list[dict[str, Any]] = []
+        self.products: dict[int, dict[str, Any]] = {}
+        self.models: dict[int, dict[str, Any]] = {}
+        self.orient_calls: list[dict[str, Any]] = []
+        self.requests: list[tuple[str, str]] = []
+        self.fail_claims = 0  # the next n claims answer 503
+        self._ids = itertools.count(1)
+
+    @property
+    def transport(self) -> httpx.MockTransport:
+        return httpx.MockTransport(self.handle)
+
+    # -- test controls ---------------------------------------------------------------------------
+
+    def add_job(
+        self,
+        picks: list[dict[str, Any]],
+        product: dict[str, Any] | None = None,
+        places: list[dict[str, Any]] | None = None,
+    ) -> int:
+        job_id = next(self._ids)
+        job = {
+            "id": job_id,
+            "scan_id": 100 + job_id,
+            "picks": picks,
+            "product": product,
+            "places": places or [],
+            "cell": "sim-cans",
+            "attempts": 0,
+        }
+        with self.lock:
+            self.jobs[job_id] = job
+            self.queue.append(job)
+            self.status[job_id] = "queued"
+        return job_id
+
+    def expire_lease(self, job_id: int) -> None:
+        """The lease ran out and another worker took the job."""
+        with self.lock:
+            self.holder[job_id] = "someone-else"
+
+    # -- the handler -----------------------------------------------------------------------------
+
+    def handle(self, request: httpx.Request) -> httpx.Response:
+        path, method = request.url.path, request.method
+        with self.lock:
+            self.requests.append((method, path))
+        if request.headers.get("authorization") != f"Bearer {self.token}":
+            return httpx.Response(401, json={"detail": "unknown token"})
+        parts = path.strip("/").split("/")
+        if parts[:2] == ["api", "jobs"]:
+            return self._jobs(method, parts[2:], request)
+        if path == "/api/scans" and method == "POST":
+            return self._upload_scan(request)
+        if parts[:2] == ["api", "products"]:
+            return self._products(method, parts[2:], request)
+        return httpx.Response(404, json={"detail": f"no route {method} {path}"})
+
+    def _jobs(self, method: str, rest: list[str], request: httpx.Request) -> httpx.Response:
+        body = json.loads(request.content or b"{}")
+        if rest == ["claim"]:
+            return self._claim(body)
+        job_id, action = int(rest[0]), rest[1]
+        with self.lock:
+            if (
+                self.holder.get(job_id) != body.get("worker")
+                or self.status.get(job_id) != "running"
+            ):
+                return httpx.Response(409, json={"detail": "lease not held"})
+            if action == "heartbeat":
+                self.heartbeats[job_id] = self.heartbeats.get(job_id, 0) + 1
+                return httpx.Response(200, json={"id": job_id})
+            if action == "complete":
+                self.results[job_id] = body["results"]
+                self.status[job_id] = "done"
+            elif action == "fail":
+                self.failures[job_id] = body
+                self.status[job_id] = "queued" if body["retry"] else "failed"
+                if body["retry"]:
+                    self.queue.append(self.jobs[job_id])
+            self.holder[job_id] = None
+            return httpx.Response(200, json={"id": job_id, "status": self.status[job_id]})
+
+    def _claim(self, body: dict[str, Any]) -> httpx.Response:
+        with self.lock:
+            if self.fail_claims > 0:
+                self.fail_claims -= 1
+                return httpx.Response(503, json={"detail": "database unavailable"})
+            if not self.queue:
+                return httpx.Response(204)
+            job = self.queue.pop(0)
+            job["attempts"] += 1
+            self.holder[job["id"]] = body["worker"]
+            self.status[job["id"]] = "running"
+            return httpx.Response(
+                200, json={**job, "lease_expires_at": "2030-01-01T00:00:00+00:00"}
+            )
+
+    def _upload_scan(self, request: httpx.Request) -> httpx.Response:
+        meta, files = _multipart(request)
+        with self.lock:
+            scan_id = 1000 + len(self.scans)
+            self.scans.append({"id": scan_id, "meta": meta, "files": sorted(files)})
+        return httpx.Response(201, json={"id": scan_id, "width": 0, "height": 0})
+
+    def _products(self, method: str, rest: list[str], request: httpx.Request) -> httpx.Response:
+        if not rest:
+            if method == "GET":
+                return httpx.Response(200, json=list(self.products.values()))
+            body = json.loads(request.content)
+            product_id = 500 + len(self.products)
+            self.products[product_id] = {
+                "id": product_id,
+                **body,
+                "requested_rotation": None,
+                "has_model": False,
+            }
+            return httpx.Response(201, json=self.products[product_id])
+        product_id = int(rest[0])
+        if product_id not in self.products:
+            return httpx.Response(404, json={"detail": "no such product"})
+        product = self.products[product_id]
+        if len(rest) == 1:
+            return httpx.Response(200, json=product)
+        if rest[1] == "face":
+            product["requested_rotation"] = json.loads(request.content)["angle"]
+            return httpx.Response(200, json=product)
+        meta, files = _multipart(request)
+        if rest[1] == "model":
+            self.models[product_id] = {"meta": meta, "files": sorted(files)}
+            product["has_model"] = True
+            return httpx.Response(201, json={"views": len(meta["views"]), "keypoints": 100})
+        self.orient_calls.append({"product_id": product_id, "meta": meta, "files": sorted(files)})
+        psi = self.oracle() if self.oracle else None
+        return httpx.Response(
+            200,
+            json={"object_yaw": psi, "confidence": 0.9 if psi is not None else 0.0, "inliers": 40},
+        )
+
+
+def _multipart(request: httpx.Request) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """(meta JSON, {field: bytes}) of a multipart request, parsed with the standard library."""
+    from email.parser import BytesParser
+    from email.policy import HTTP
+
+    head = f"Content-Type: {request.headers['content-type']}\r\n\r\n".encode()
+    message = BytesParser(policy=HTTP).parsebytes(head + request.content)
+    meta: dict[str, Any] = {}
+    files: dict[str, bytes] = {}
+    for part in message.iter_parts():
+        name = part.get_param("name", header="content-disposition")
+        payload = part.get_payload(decode=True)
+        if name == "meta":
+            meta = json.loads(payload)
+        else:
+            files[name] = payload
+    return meta, files
