@@ -1,0 +1,176 @@
+// The grid tool: manual labels are seeds; after AUTO_SEEDS of them the server infers the grid and
+// its suggestions become "suggested" labels on the server; edits of the grid re-render them.
+
+import * as gm from "./gridmath.js";
+import { freshSuggestions, minSpacing, wrapAngle } from "./geometry2d.js";
+
+export const AUTO_SEEDS = 3; // suggestions appear by themselves after this many seeds
+export const MOVE_M = 0.005; // metres per translate press
+export const TURN_RAD = (2 * Math.PI) / 180; // grid rotation per press
+export const YAW_RAD = (15 * Math.PI) / 180; // suggestion yaw turn per press
+export const STEP_M = 0.002; // metres per grow/shrink press
+
+export class GridTool extends EventTarget {
+  /** @param {{api, store, scan, kind: () => string, record: (name, rec, gridBefore, gridAfter) => void}} o */
+  constructor({ api, store, scan, kind, record }) {
+    super();
+    this.api = api;
+    this.store = store;
+    this.scan = scan;
+    this.kind = kind;
+    this.record = record;
+    this.enabled = true;
+    this.grid = null;
+    this.suggestions = [];
+    this.yawOffset = 0;
+    this.warnings = [];
+    this._storageKey = `pickgrid.grid.${scan.id}`;
+    this._restore();
+  }
+
+  /** Manual labels in the order they were made: the seeds. */
+  seeds() {
+    return this.store
+      .list()
+      .filter((l) => l.source !== "grid" && l.status !== "rejected" && l.kind === this.kind())
+      .map((l) => ({ u: l.u, v: l.v, yaw: l.yaw }));
+  }
+
+  suggested() {
+    return this.store.list().filter((l) => l.status === "suggested");
+  }
+
+  /** Called after every manual label; refreshes the suggestions once there are enough seeds. */
+  async onManualLabel() {
+    if (this.enabled && this.seeds().length >= AUTO_SEEDS) await this.suggest();
+  }
+
+  async suggest() {
+    const seeds = this.seeds();
+    if (seeds.length < 2) throw new Error("place at least 2 labels (the first two in one row) first");
+    const res = await this.api.post(`/api/scans/${this.scan.id}/grid/suggest`, { seeds });
+    this.yawOffset = 0;
+    await this._show(res, "grid suggestions");
+  }
+
+  /** Apply a pure grid edit (gridmath) and re-render on the server. */
+  _needGrid() {
+    if (!this.grid) throw new Error("no grid yet: place 3 labels or press generate");
+  }
+
+  async edit(name, fn) {
+    this._needGrid();
+    const next = fn(this.grid);
+    const res = await this.api.post(`/api/scans/${this.scan.id}/grid/render`, { grid: next, snap: false });
+    await this._show(res, name);
+  }
+
+  move(dir) {
+    this._needGrid();
+    const vec = gm.screenMove(this.grid, this.suggestions, dir, MOVE_M);
+    return this.edit("move grid", (g) => gm.translateGrid(g, vec));
+  }
+
+  rotate(clockwise) {
+    this._needGrid();
+    const sign = gm.clockwiseSign(this.grid, this.suggestions) * (clockwise ? 1 : -1);
+    return this.edit("rotate grid", (g) => gm.rotateGrid(g, sign * TURN_RAD));
+  }
+
+  step(k, grow) {
+    return this.edit("grid step", (g) => gm.changeStep(g, k, grow ? STEP_M : -STEP_M));
+  }
+
+  count(k, add) {
+    return this.edit(add ? "add row/column" : "remove row/column", (g) => gm.changeCount(g, k, add ? 1 : -1));
+  }
+
+  /** Turn every suggestion's yaw (image clockwise for a positive turn). */
+  async turnYaw(clockwise) {
+    const d = clockwise ? YAW_RAD : -YAW_RAD;
+    this.yawOffset = wrapAngle(this.yawOffset + d);
+    const update = this.suggested().map((l) => ({ id: l.id, yaw: wrapAngle(l.yaw + d) }));
+    const rec = await this.store.change({ update });
+    this.record("turn suggestions", rec, this.grid, this.grid);
+    this._save();
+  }
+
+  async saveTemplate() {
+    if (!this.grid) throw new Error("no grid to save");
+    const name = `${this.scan.product?.name ?? "scan"} ${this.grid.counts.join("x")}`;
+    return this.api.post("/api/grids", { name, scan_id: this.scan.id, grid: this.grid });
+  }
+
+  async loadTemplate() {
+    const templates = await this.api.get("/api/grids?latest=1");
+    if (!templates?.length) throw new Error("no saved grid template yet");
+    const res = await this.api.post(`/api/scans/${this.scan.id}/grid/apply`, { template_id: templates[0].id });
+    this.yawOffset = 0;
+    await this._show(res, `template ${templates[0].name ?? templates[0].id}`);
+    return templates[0];
+  }
+
+  /** Remove every suggestion and forget the grid. */
+  async clear() {
+    const before = this.grid;
+    const rec = await this.store.change({ remove: this.suggested().map((l) => l.id) });
+    this.grid = null;
+    this.suggestions = [];
+    this.record("clear grid", rec, before, null);
+    this._save();
+    this._emit();
+  }
+
+  /** Replace the suggested labels by the response's suggestions (cells already labelled are skipped). */
+  async _show(res, name) {
+    const before = this.grid;
+    this.grid = res.grid;
+    this.suggestions = res.suggestions ?? [];
+    this.warnings = res.warnings ?? [];
+    const kept = this.store.list().filter((l) => l.status !== "suggested");
+    const radius = Math.max(4, 0.45 * Math.min(minSpacing(this.suggestions), 200));
+    const fresh = freshSuggestions(this.suggestions, kept, radius);
+    const create = fresh.map((s) => ({
+      kind: this.kind(),
+      u: s.u,
+      v: s.v,
+      yaw: wrapAngle(s.yaw + this.yawOffset),
+      status: "suggested",
+      source: "grid",
+      grid_index: s.index,
+    }));
+    const rec = await this.store.change({ remove: this.suggested().map((l) => l.id), create });
+    this.record(name, rec, before, this.grid);
+    this._save();
+    this._emit();
+  }
+
+  /** Put a grid back (undo/redo). */
+  setGrid(grid) {
+    this.grid = grid;
+    this._save();
+    this._emit();
+  }
+
+  _save() {
+    try {
+      if (this.grid) localStorage.setItem(this._storageKey, JSON.stringify({ grid: this.grid, suggestions: this.suggestions, yawOffset: this.yawOffset }));
+      else localStorage.removeItem(this._storageKey);
+    } catch {
+      /* storage full or disabled: the labels themselves are on the server */
+    }
+  }
+
+  _restore() {
+    try {
+      const saved = JSON.parse(localStorage.getItem(this._storageKey) ?? "null");
+      if (saved?.grid) Object.assign(this, { grid: saved.grid, suggestions: saved.suggestions ?? [], yawOffset: saved.yawOffset ?? 0 });
+    } catch {
+      /* ignore a corrupt entry */
+    }
+  }
+
+  _emit() {
+    this.dispatchEvent(new Event("change"));
+  }
+}

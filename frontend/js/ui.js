@@ -1,0 +1,90 @@
+// Small DOM helpers: the toolbar of action buttons, the help overlay with the key map, toasts.
+
+import { ACTIONS, prettyKey } from "./keymap.js";
+
+const SHORT = {
+  "grid.suggest": "Suggest", "grid.up": "↑", "grid.down": "↓", "grid.left": "←", "grid.right": "→",
+  "grid.rotate_cw": "⟳", "grid.rotate_ccw": "⟲", "grid.yaw_cw": "Yaw ⟳", "grid.yaw_ccw": "Yaw ⟲",
+  "grid.grow_1": "Step1 +", "grid.shrink_1": "Step1 −", "grid.grow_2": "Step2 +", "grid.shrink_2": "Step2 −",
+  "grid.add_col": "Col +", "grid.remove_col": "Col −", "grid.add_row": "Row +", "grid.remove_row": "Row −",
+  "grid.next": "Next", "grid.prev": "Prev", "grid.accept": "Accept", "grid.reject": "Reject",
+  "grid.accept_all": "Accept all", "grid.reject_all": "Reject all", "grid.save_template": "Save tmpl",
+  "grid.load_template": "Load tmpl", "grid.clear": "Clear", "grid.mode": "Grid mode",
+  "label.delete": "Delete", "label.delete_alt": "Delete", "label.rotate_cw": "Turn ⟳",
+  "label.rotate_ccw": "Turn ⟲", "label.kind": "Pick/Place", "label.deselect": "Deselect",
+  "edit.undo": "Undo", "edit.redo": "Redo", "view.zoom_in": "Zoom +", "view.zoom_out": "Zoom −",
+  "view.fit": "Fit", "view.depth": "Depth", "view.help": "Help ?", "orient.ring": "Ring view",
+  "orient.mode": "Auto-orient", "scan.submit": "Submit ▶", "scan.skip": "Skip",
+};
+
+/** Fill `root` with one button per action, grouped; each button carries data-action. */
+export function renderToolbar(root, keymap) {
+  const groups = new Map();
+  for (const a of ACTIONS) {
+    if (a.id === "label.delete_alt") continue; // same as label.delete
+    if (!groups.has(a.group)) groups.set(a.group, []);
+    groups.get(a.group).push(a);
+  }
+  root.replaceChildren(
+    ...[...groups].map(([group, actions]) => {
+      const box = document.createElement("fieldset");
+      const legend = document.createElement("legend");
+      legend.textContent = group;
+      box.append(legend);
+      for (const a of actions) {
+        const b = document.createElement("button");
+        b.type = "button";
+        b.dataset.action = a.id;
+        b.title = `${a.label} [${prettyKey(keymap.keyFor(a.id))}]`;
+        const k = document.createElement("kbd");
+        k.textContent = prettyKey(keymap.keyFor(a.id));
+        b.append(SHORT[a.id] ?? a.label, " ", k);
+        box.append(b);
+      }
+      return box;
+    }),
+  );
+}
+
+/** Fill the help table: every action, its key and a button to remap it. */
+export function renderHelp(tbody, keymap, capturing) {
+  tbody.replaceChildren(
+    ...ACTIONS.map((a) => {
+      const tr = document.createElement("tr");
+      tr.dataset.actionRow = a.id;
+      const group = document.createElement("td");
+      group.textContent = a.group;
+      const label = document.createElement("td");
+      label.textContent = a.label;
+      const key = document.createElement("td");
+      const kbd = document.createElement("kbd");
+      kbd.textContent = capturing === a.id ? "press a key… (Esc cancels)" : prettyKey(keymap.keyFor(a.id));
+      key.append(kbd);
+      const change = document.createElement("td");
+      const b = document.createElement("button");
+      b.type = "button";
+      b.dataset.remap = a.id;
+      b.textContent = "change";
+      change.append(b);
+      tr.append(group, label, key, change);
+      return tr;
+    }),
+  );
+}
+
+export class Toasts {
+  constructor(root) {
+    this.root = root;
+  }
+
+  /** @param {"ok"|"info"|"warn"|"error"} kind */
+  show(message, kind = "info") {
+    const div = document.createElement("div");
+    div.className = `toast ${kind}`;
+    div.setAttribute("role", kind === "error" ? "alert" : "status");
+    div.textContent = message;
+    this.root.append(div);
+    setTimeout(() => div.remove(), kind === "error" ? 8000 : 3500);
+    while (this.root.children.length > 5) this.root.firstChild.remove();
+  }
+}

@@ -1,0 +1,1 @@
+"""Browser tests: the annotator in real headless Chromium against the real server."""

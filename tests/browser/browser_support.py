@@ -1,0 +1,153 @@
+"""Helpers of the browser tests: simulated trays uploaded through the API, a labeller whose clicks
+and key presses are counted, and comparisons of the server's labels with the ground truth."""
+
+from __future__ import annotations
+
+import io
+import json
+import sys
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan
+
+
+@dataclass
+class UploadedTray:
+    scan_id: int
+    product_id: int
+    truth: TrayScan
+
+
+def upload_tray(server, spec: TraySpec | None = None, cell: str = "cell-A") -> UploadedTray:
+    """Render a simulated tray, create its product and upload the scan with the admin token."""
+    tray = render_tray_scan(spec or TraySpec(rows=3, cols=4, seed=1))
+    s = tray.spec
+    r = server.admin.post(
+        "/api/products",
+        json={
+            "name": f"{s.shape} {s.width * 1000:.0f} mm",
+            "width": s.width,
+            "length": s.length,
+            "height": s.height,
+        },
+    )
+    assert r.status_code == 201, r.text
+    product_id = r.json()["id"]
+    ok, rgb = cv2.imencode(".png", cv2.cvtColor(tray.rgb, cv2.COLOR_RGB2BGR))
+    assert ok
+    ok, depth = cv2.imencode(".png", tray.depth_raw.astype(np.uint16))
+    assert ok
+    meta = {"camera": tray.camera.to_dict(), "kind": "pick", "product_id": product_id, "cell": cell}
+    r = server.admin.post(
+        "/api/scans",
+        files={
+            "rgb": ("rgb.png", io.BytesIO(rgb.tobytes()), "image/png"),
+            "depth": ("depth.png", io.BytesIO(depth.tobytes()), "image/png"),
+        },
+        data={"meta": json.dumps(meta)},
+    )
+    assert r.status_code == 201, r.text
+    return UploadedTray(scan_id=r.json()["id"], product_id=product_id, truth=tray)
+
+
+@dataclass
+class Labeller:
+    """A labeller at the browser: every click and key press goes through here and is counted."""
+
+    page: object
+    actions: int = 0
+    log: list[str] = field(default_factory=list)
+
+    def click_pixel(self, u: float, v: float, **kw) -> None:
+        p = self.page.evaluate("([u, v]) => window.pickgrid.canvas.imageToClient(u, v)", [u, v])
+        self.page.mouse.click(p["x"], p["y"], **kw)
+        self._count(f"click ({u:.0f}, {v:.0f})")
+
+    def drag_pixels(
+        self, a: tuple[float, float], b: tuple[float, float], modifiers: tuple[str, ...] = ()
+    ) -> None:
+        pa = self.page.evaluate("([u, v]) => window.pickgrid.canvas.imageToClient(u, v)", list(a))
+        pb = self.page.evaluate("([u, v]) => window.pickgrid.canvas.imageToClient(u, v)", list(b))
+        for m in modifiers:
+            self.page.keyboard.down(m)
+        self.page.mouse.move(pa["x"], pa["y"])
+        self.page.mouse.down()
+        self.page.mouse.move((pa["x"] + pb["x"]) / 2, (pa["y"] + pb["y"]) / 2, steps=4)
+        self.page.mouse.move(pb["x"], pb["y"], steps=4)
+        self.page.mouse.up()
+        for m in reversed(modifiers):
+            self.page.keyboard.up(m)
+        self._count(f"drag {a} -> {b} {'+'.join(modifiers)}")
+
+    def click(self, selector: str) -> None:
+        self.page.click(selector)
+        self._count(f"click {selector}")
+
+    def press(self, key: str) -> None:
+        self.page.keyboard.press(key)
+        self._count(f"key {key}")
+
+    def settle(self, timeout: float = 20_000) -> None:
+        """Wait until every change the page sent has been answered (not an action)."""
+        self.page.wait_for_function("document.body.dataset.pending === '0'", timeout=timeout)
+
+    def _count(self, what: str) -> None:
+        self.actions += 1
+        self.log.append(what)
+
+
+def open_annotator(browser, server, token: str, scan_id: int | None = None, scale: float = 1):
+    """A new page signed in with token, showing scan_id (or the queue's next scan)."""
+    context = browser.new_context(
+        viewport={"width": 1400, "height": 860}, device_scale_factor=scale
+    )
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+    hash_part = f"#scan={scan_id}" if scan_id is not None else ""
+    page.goto(f"{server.url}/?token={token}{hash_part}")
+    page.wait_for_function(
+        "document.body.dataset.scan && document.body.dataset.pending === '0'", timeout=20_000
+    )
+    page.js_errors = errors
+    return page
+
+
+def server_labels(server, scan_id: int) -> list[dict]:
+    r = server.admin.get(f"/api/scans/{scan_id}/labels")
+    assert r.status_code == 200, r.text
+    return r.json()
+
+
+def lift_to_top(tray: TrayScan, u: float, v: float) -> np.ndarray:
+    """World point (3,) metres where the ray through pixel (u, v) meets the products' top plane."""
+    origin, dirs = tray.camera.rays_world(np.array([[u, v]], dtype=float))
+    top_z = tray.products[0].centre_world[2]
+    t = (top_z - origin[2]) / dirs[0, 2]
+    return origin + t * dirs[0]
+
+
+def match_to_truth(tray: TrayScan, labels: list[dict]) -> dict[tuple[int, int], float]:
+    """For each label, the nearest product (by top-face distance): {product index: error metres}.
+    A product matched twice keeps its worst error, so duplicates cannot hide a missed product."""
+    matched: dict[tuple[int, int], float] = {}
+    for label in labels:
+        p = lift_to_top(tray, label["u"], label["v"])
+        errors = [
+            (float(np.linalg.norm(p[:2] - t.centre_world[:2])), tuple(t.index))
+            for t in tray.products
+        ]
+        err, index = min(errors)
+        matched[index] = max(err, matched.get(index, 0.0))
+    return matched
+
+
+def print_actions(labeller: Labeller, title: str) -> None:
+    print(
+        f"\n{title}: {labeller.actions} labeller actions: {'; '.join(labeller.log)}",
+        file=sys.stdout,
+    )

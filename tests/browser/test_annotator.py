@@ -1,0 +1,209 @@
+"""The annotator driven like a labeller would, in real headless Chromium against the real server.
+
+Every assertion about labels is made on what the SERVER holds, not on what the page shows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.browser.browser_support import (
+    Labeller,
+    match_to_truth,
+    open_annotator,
+    print_actions,
+    server_labels,
+    upload_tray,
+)
+
+pytestmark = pytest.mark.browser
+
+MAX_TRAY_ACTIONS = 6  # the issue's bound; labelling by hand takes 12 clicks
+TOLERANCE_M = 0.02
+SEED_CELLS = [(0, 0), (0, 1), (1, 0)]  # first two in one row, as the grid tool asks
+SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "annotator.png"
+
+
+def _pixel(tray, cell):
+    (product,) = [p for p in tray.truth.products if tuple(p.index) == cell]
+    return float(product.pixel[0]), float(product.pixel[1])
+
+
+def _seed_and_wait(lab: Labeller, tray) -> None:
+    for cell in SEED_CELLS:
+        lab.click_pixel(*_pixel(tray, cell))
+    lab.page.wait_for_function("Number(document.body.dataset.suggested) > 0", timeout=30_000)
+    lab.settle()
+
+
+def test_grid_tool_labels_a_3x4_tray_and_submits_in_at_most_6_actions(live_server, browser):
+    tray = upload_tray(live_server)
+    following = upload_tray(live_server, cell="cell-B")
+    page = open_annotator(browser, live_server, live_server.labeller())
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
+    lab = Labeller(page)
+
+    _seed_and_wait(lab, tray)  # 3 clicks; suggestions appear by themselves
+    lab.press("a")  # accept all
+    lab.settle()
+    lab.press("Enter")  # submit and take the next scan
+    page.wait_for_function(f"document.body.dataset.scan === '{following.scan_id}'", timeout=20_000)
+    lab.settle()
+
+    print_actions(lab, "3x4 tray with the grid tool")
+    assert lab.actions <= MAX_TRAY_ACTIONS
+    labels = server_labels(live_server, tray.scan_id)
+    accepted = [label for label in labels if label["status"] == "accepted"]
+    assert len(accepted) == 12, labels
+    matched = match_to_truth(tray.truth, accepted)
+    assert len(matched) == 12, f"products labelled: {sorted(matched)}"
+    assert max(matched.values()) < TOLERANCE_M, matched
+    scan = live_server.admin.get(f"/api/scans/{tray.scan_id}").json()
+    assert scan["status"] != "new" and scan["job"] is not None, scan
+    assert page.js_errors == []
+
+
+def test_one_suggestion_is_deleted_by_clicking_it_and_pressing_delete(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    _seed_and_wait(lab, tray)
+    before = server_labels(live_server, tray.scan_id)
+    target = [
+        label
+        for label in before
+        if label["status"] == "suggested" and label["grid_index"] == [2, 3]
+    ]
+    if (
+        not target
+    ):  # the grid's own index order may differ: take the suggestion farthest from the seeds
+        target = sorted(
+            (label for label in before if label["status"] == "suggested"),
+            key=lambda x: -(x["u"] + x["v"]),
+        )
+    victim = target[0]
+
+    lab.click_pixel(victim["u"], victim["v"])
+    lab.press("Delete")
+    lab.settle()
+
+    after = server_labels(live_server, tray.scan_id)
+    assert lab.actions == 3 + 2
+    assert victim["id"] not in {label["id"] for label in after}
+    assert len(after) == len(before) - 1
+
+
+def test_a_box_selected_group_moves_together(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    _seed_and_wait(lab, tray)
+    before = {label["id"]: label for label in server_labels(live_server, tray.scan_id)}
+    bottom = before_row_v(before)
+    row = sorted((x for x in before.values() if abs(x["v"] - bottom) < 20), key=lambda x: x["u"])
+    assert len(row) == 4, row
+    pad = 25
+    lab.drag_pixels(
+        (row[0]["u"] - pad, row[0]["v"] - pad), (row[-1]["u"] + pad, row[-1]["v"] + pad), ("Shift",)
+    )
+    page.wait_for_function("window.pickgrid.selection.size === 4")
+    lab.drag_pixels((row[1]["u"], row[1]["v"]), (row[1]["u"] + 30, row[1]["v"] + 12))
+    lab.settle()
+
+    after = {label["id"]: label for label in server_labels(live_server, tray.scan_id)}
+    moved = {label["id"] for label in row}
+    for label_id, label in after.items():
+        du = label["u"] - before[label_id]["u"]
+        dv = label["v"] - before[label_id]["v"]
+        if label_id in moved:
+            assert du == pytest.approx(30, abs=2) and dv == pytest.approx(12, abs=2), (
+                label,
+                before[label_id],
+            )
+        else:
+            assert du == pytest.approx(0, abs=1e-6) and dv == pytest.approx(0, abs=1e-6)
+
+
+def before_row_v(labels: dict) -> float:
+    """v of the bottom row (largest v) of the labelled tray."""
+    return max(label["v"] for label in labels.values())
+
+
+def test_remapped_key_is_saved_and_works_after_a_reload(live_server, browser):
+    tray = upload_tray(live_server)
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token, tray.scan_id)
+    lab = Labeller(page)
+    lab.press("?")
+    page.wait_for_selector("#help:not([hidden])")
+    help_actions = page.eval_on_selector_all(
+        "#help-table tr", "rows => rows.map(r => r.dataset.actionRow)"
+    )
+    buttons = set(
+        page.eval_on_selector_all("#toolbar [data-action]", "bs => bs.map(b => b.dataset.action)")
+    )
+    assert len(help_actions) >= 40
+    assert set(help_actions) - {"label.delete_alt"} <= buttons
+    lab.click('[data-remap="grid.accept_all"]')
+    lab.press("j")
+    page.wait_for_function("window.pickgrid.keymap.keyFor('grid.accept_all') === 'j'")
+    saved = live_server.client(token).get("/api/me").json()["keymap"]
+    assert saved["grid.accept_all"] == "j"
+    lab.press("Escape")
+
+    page.reload()
+    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+    _seed_and_wait(lab, tray)
+    lab.press("a")  # no longer bound: nothing happens
+    lab.settle()
+    grid_accepted = [
+        x
+        for x in server_labels(live_server, tray.scan_id)
+        if x["status"] == "accepted" and x["source"] == "grid"
+    ]
+    assert not grid_accepted
+    lab.press("j")
+    lab.settle()
+    labels = server_labels(live_server, tray.scan_id)
+    assert labels and all(label["status"] == "accepted" for label in labels)
+
+
+def test_work_survives_a_reload(live_server, browser):
+    tray = upload_tray(live_server)
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token)
+    lab = Labeller(page)
+    _seed_and_wait(lab, tray)
+    lab.click_pixel(*_pixel(tray, (1, 0)))  # select the third seed
+    lab.press("Delete")
+    lab.settle()
+    before = sorted(
+        (x["id"], x["status"], round(x["u"], 3)) for x in server_labels(live_server, tray.scan_id)
+    )
+
+    page.reload()
+    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
+    shown = page.evaluate(
+        "window.pickgrid.store.list().map(l => [l.id, l.status, Math.round(l.u * 1000) / 1000])"
+    )
+    assert sorted(tuple(x) for x in shown) == before
+    assert (
+        page.evaluate("document.body.dataset.grid") == "4x3"
+        or page.evaluate("document.body.dataset.grid") == "3x4"
+    )
+
+
+def test_screenshot_of_the_annotator_for_the_readme(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id, scale=1)
+    lab = Labeller(page)
+    _seed_and_wait(lab, tray)
+    lab.click_pixel(*_pixel(tray, (2, 3)))  # select one suggestion
+    page.wait_for_timeout(300)  # one animation frame for the redraw; not an assertion
+    SCREENSHOT.parent.mkdir(exist_ok=True)
+    page.screenshot(path=str(SCREENSHOT))
+    assert SCREENSHOT.stat().st_size > 10_000
