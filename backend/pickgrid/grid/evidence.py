@@ -1,0 +1,219 @@
+"""What the scan itself says about where products are: top-face depth and the first seed's look.
+
+Everything is computed once per suggestion on a downscaled copy of the scan (products about
+`TARGET_PX` pixels across), so that a 1280x720 scan costs a few milliseconds:
+
+- top : pixels whose depth lies on the pick-face plane (within `tol` metres), valid : depth present;
+- depth_match : the share of valid pixels that are top face inside a disc of the product's footprint,
+  a matched filter that peaks at the centre of every separated product;
+- ncc : normalised cross-correlation with the patch around the first seed (when it has texture).
+
+`presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
+pixel onto the product seen nearby, `detect` lists every product-like peak.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pickgrid.geometry import CameraModel
+from pickgrid.geometry.plane import Plane
+
+logger = logging.getLogger(__name__)
+
+TARGET_PX = 18.0  # product footprint in pixels after downscaling
+MIN_TEXTURE = 6.0  # 8-bit standard deviation below which the seed patch has no texture to match
+NCC_PRESENT = 0.55  # correlation above which the template says "product here"
+DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
+_RAY_CACHE: dict[tuple, np.ndarray] = {}
+
+
+@dataclass
+class Evidence:
+    factor: int
+    footprint_px: float  # product footprint (smaller side) in downscaled pixels
+    valid: np.ndarray  # (h, w) float32 share of valid depth
+    depth_match: np.ndarray  # (h, w) float32, NaN where there is (almost) no depth
+    ncc: np.ndarray | None  # (h, w) float32 in [-1, 1], or None without texture
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.depth_match.shape
+
+    def to_small(self, uv: np.ndarray) -> np.ndarray:
+        return (np.asarray(uv, dtype=float) - (self.factor - 1) / 2.0) / self.factor
+
+    def to_full(self, uv_small: np.ndarray) -> np.ndarray:
+        return np.asarray(uv_small, dtype=float) * self.factor + (self.factor - 1) / 2.0
+
+    def localisation(self) -> np.ndarray:
+        """The map whose peaks are product centres: the template when there is one, else depth."""
+        if self.ncc is not None:
+            return self.ncc
+        return np.nan_to_num(self.depth_match, nan=0.0)
+
+    def presence(self, uv: np.ndarray, radius_frac: float = 0.2) -> np.ndarray:
+        """(N,) evidence of a product at pixels `uv` (N, 2), scaled so that >= 1 means "present".
+
+        The best cue within radius_frac * footprint; depth that shows no top face there overrules the
+        template. NaN: the scan cannot tell (no depth, no texture, off the image).
+        """
+        uvs = np.round(self.to_small(uv)).astype(int)
+        h, w = self.shape
+        r = max(1, int(round(radius_frac * self.footprint_px)))
+        out = np.full(len(uvs), np.nan)
+        for n, (u, v) in enumerate(uvs):
+            if not (0 <= u < w and 0 <= v < h):
+                continue
+            win = (slice(max(v - r, 0), v + r + 1), slice(max(u - r, 0), u + r + 1))
+            dm = self.depth_match[win]
+            d = float(np.nanmax(dm)) / DEPTH_PRESENT if np.any(np.isfinite(dm)) else np.nan
+            c = float(np.max(self.ncc[win])) / NCC_PRESENT if self.ncc is not None else np.nan
+            if np.isfinite(d) and d < 0.5:
+                out[n] = d
+            elif np.isfinite(d) or np.isfinite(c):
+                out[n] = np.nanmax([d, c])
+        return out
+
+    def locate(self, uv: np.ndarray, radius_frac: float) -> tuple[np.ndarray, np.ndarray]:
+        """Move pixels `uv` (N, 2) to the localisation peak within radius_frac * footprint.
+
+        Returns the new pixels (N, 2), full resolution, sub-pixel, and the peak values (N,) (NaN off the image).
+        """
+        L = self.localisation()
+        h, w = L.shape
+        r = max(1, int(round(radius_frac * self.footprint_px)))
+        uvs = self.to_small(uv)
+        out = np.array(uv, dtype=float, copy=True)
+        score = np.full(len(uvs), np.nan)
+        for n, (uf, vf) in enumerate(uvs):
+            u, v = int(round(uf)), int(round(vf))
+            if not (0 <= u < w and 0 <= v < h):
+                continue
+            u0, v0 = max(u - r, 0), max(v - r, 0)
+            win = L[v0 : v + r + 1, u0 : u + r + 1]
+            dv, du = np.unravel_index(int(np.argmax(win)), win.shape)
+            pu, pv = u0 + du, v0 + dv
+            score[n] = float(L[pv, pu])
+            out[n] = self.to_full(
+                np.array([pu + _subpixel(L, pv, pu, 1), pv + _subpixel(L, pv, pu, 0)])
+            )
+        return out, score
+
+    def detect(self, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+        """Product-like peaks: pixels (M, 2) full resolution and their values (M,), strongest first."""
+        L = self.localisation().astype(np.float32)
+        k = max(3, int(round(0.6 * self.footprint_px)) | 1)
+        big = max(5, int(round(1.2 * self.footprint_px)) | 1)
+        dil = cv2.dilate(L, np.ones((k, k), np.uint8))
+        ero = cv2.erode(L, np.ones((big, big), np.uint8))
+        peak = (dil <= L) & (threshold < L) & (L - ero > 0.25)
+        v, u = np.nonzero(peak)
+        vals = L[v, u]
+        order = np.argsort(-vals)
+        uv_small = np.column_stack([u, v]).astype(float)[order]
+        for n, (pu, pv) in enumerate(uv_small.astype(int)):
+            uv_small[n] += [_subpixel(L, pv, pu, 1), _subpixel(L, pv, pu, 0)]
+        return self.to_full(uv_small), vals[order]
+
+
+def _subpixel(L: np.ndarray, v: int, u: int, axis: int) -> float:
+    """Offset in (-0.5, 0.5) of a parabola through the peak and its two neighbours along `axis`."""
+    h, w = L.shape
+    if axis == 1 and 0 < u < w - 1:
+        a, b, c = L[v, u - 1], L[v, u], L[v, u + 1]
+    elif axis == 0 and 0 < v < h - 1:
+        a, b, c = L[v - 1, u], L[v, u], L[v + 1, u]
+    else:
+        return 0.0
+    denom = a - 2 * b + c
+    if not np.isfinite(denom) or denom >= -1e-9:
+        return 0.0
+    return float(np.clip(0.5 * (a - c) / denom, -0.5, 0.5))
+
+
+def build_evidence(
+    rgb: np.ndarray,
+    depth_m: np.ndarray,
+    camera: CameraModel,
+    plane: Plane,
+    footprint_px: float,
+    template_uv: np.ndarray | None,
+    tol: float,
+) -> Evidence:
+    """Evidence maps for a scan. footprint_px : the product's smaller side in full-resolution pixels;
+    template_uv : (2,) the first seed's pixel; tol : metres from the plane that still count as top face.
+    """
+    f = max(1, int(round(footprint_px / TARGET_PX)))
+    H, W = depth_m.shape
+    h, w = H // f, W // f
+    small_rgb = cv2.resize(rgb[: h * f, : w * f], (w, h), interpolation=cv2.INTER_AREA).astype(
+        np.float32
+    )
+    depth = depth_m[f // 2 : h * f : f, f // 2 : w * f : f][:h, :w]
+    plane_depth = _plane_depth(camera, plane, (H, W), f, (h, w))
+    valid = np.isfinite(depth).astype(np.float32)
+    top = (np.abs(np.nan_to_num(depth, nan=-1.0) - plane_depth) < tol).astype(np.float32) * valid
+    fp = footprint_px / f
+    disc = _disc(0.42 * fp)
+    cover = cv2.filter2D(valid, -1, disc, borderType=cv2.BORDER_CONSTANT)
+    hits = cv2.filter2D(top, -1, disc, borderType=cv2.BORDER_CONSTANT)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        depth_match = np.where(cover > 0.15, hits / np.maximum(cover, 1e-6), np.nan).astype(
+            np.float32
+        )
+    ncc = (
+        None
+        if template_uv is None
+        else _template_ncc(small_rgb, (np.asarray(template_uv) - (f - 1) / 2) / f, fp)
+    )
+    return Evidence(factor=f, footprint_px=fp, valid=valid, depth_match=depth_match, ncc=ncc)
+
+
+def _disc(radius: float) -> np.ndarray:
+    r = max(1, int(np.ceil(radius)))
+    y, x = np.mgrid[-r : r + 1, -r : r + 1]
+    return (np.hypot(x, y) <= max(radius, 1.0)).astype(np.float32)
+
+
+def _plane_depth(
+    camera: CameraModel, plane: Plane, full: tuple[int, int], f: int, small: tuple[int, int]
+) -> np.ndarray:
+    """(h, w) z-depth (metres) at which each downscaled pixel's ray meets `plane`."""
+    key = (camera.K.tobytes(), camera.distortion.tobytes(), full, f)
+    xy = _RAY_CACHE.get(key)
+    if xy is None:
+        h, w = small
+        v, u = np.mgrid[0:h, 0:w]
+        uv = np.column_stack([u.ravel(), v.ravel()]) * f + (f - 1) / 2.0
+        xy = camera.normalized(uv).reshape(h, w, 2)
+        if len(_RAY_CACHE) > 16:
+            _RAY_CACHE.clear()
+        _RAY_CACHE[key] = xy
+    R, t = camera.T_world_camera[:3, :3], camera.T_world_camera[:3, 3]
+    n_c = R.T @ plane.normal
+    offset = float(n_c @ (R.T @ (plane.point - t)))
+    denom = xy[..., 0] * n_c[0] + xy[..., 1] * n_c[1] + n_c[2]
+    with np.errstate(divide="ignore"):
+        z = offset / denom
+    return np.where(z > 0, z, np.nan)
+
+
+def _template_ncc(small_rgb: np.ndarray, centre: np.ndarray, fp: float) -> np.ndarray | None:
+    """NCC map (h, w), centred on each pixel, of the footprint-sized patch at `centre` (small pixels)."""
+    h, w = small_rgb.shape[:2]
+    half = max(3, int(round(0.5 * fp)))
+    u, v = int(round(centre[0])), int(round(centre[1]))
+    if u - half < 0 or v - half < 0 or u + half >= w or v + half >= h:
+        return None
+    patch = small_rgb[v - half : v + half + 1, u - half : u + half + 1]
+    if float(patch.reshape(-1, 3).std(axis=0).max()) < MIN_TEXTURE:
+        return None
+    res = cv2.matchTemplate(small_rgb, patch, cv2.TM_CCOEFF_NORMED)
+    out = np.full((h, w), -1.0, dtype=np.float32)
+    out[half : half + res.shape[0], half : half + res.shape[1]] = np.nan_to_num(res, nan=-1.0)
+    return out

@@ -1,0 +1,104 @@
+"""One- and two-dimensional lattice estimates from incomplete, noisy positions.
+
+The period of points x_k = a + s * n_k + noise (n_k unknown integers, most cells unobserved) is
+estimated as in quasi-ML period estimation from incomplete data (Sidiropoulos, Swami and Sadler 2005):
+the Rayleigh periodogram R(f) = |sum_k w_k exp(2 pi i f x_k)| / sum_k w_k over a continuous range of
+frequencies picks the candidates, then a least-squares fit x = a + s k over the rounded integer indices
+k refines the step, so that the error shrinks as cells are added instead of being fixed by a bin width.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import find_peaks
+
+PHASE_RESOLUTION = 0.01  # cycles of phase error at the farthest point between frequency samples
+
+
+def rayleigh(x: np.ndarray, freqs: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """R(f) (F,) in [0, 1] for positions `x` (N,) metres at frequencies `freqs` (F,) cycles per metre."""
+    x = np.asarray(x, dtype=float).reshape(-1)
+    w = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    phase = np.exp(2j * np.pi * np.outer(np.asarray(freqs, dtype=float), x))
+    return np.abs(phase @ w) / max(float(w.sum()), 1e-12)
+
+
+def period_candidates(
+    x: np.ndarray,
+    period_range: tuple[float, float],
+    weights: np.ndarray | None = None,
+    keep: float = 0.8,
+) -> list[tuple[float, float]]:
+    """Candidate periods (metres) of positions `x` (N,) within `period_range` (min, max), best-first pairs
+    (period, R). Local maxima of the Rayleigh periodogram with R >= keep * max R, sorted by period,
+    largest first. With two points every D / k is a candidate: the caller breaks the tie with evidence.
+    """
+    x = np.asarray(x, dtype=float).reshape(-1)
+    lo, hi = period_range
+    extent = float(np.ptp(x)) if len(x) else 0.0
+    if extent <= 0.5 * lo:
+        return []
+    df = PHASE_RESOLUTION / extent
+    freqs = np.arange(1.0 / hi, 1.0 / lo + df, df)
+    if len(freqs) < 3:
+        freqs = np.linspace(1.0 / hi, 1.0 / lo, 3)
+    R = rayleigh(x - x.mean(), freqs, weights)
+    padded = np.concatenate([[-1.0], R, [-1.0]])
+    peaks, _ = find_peaks(padded)
+    peaks = peaks - 1
+    if peaks.size == 0:
+        return []
+    best = R[peaks].max()
+    out = [(1.0 / freqs[p], float(R[p])) for p in peaks if R[p] >= keep * best]
+    return sorted(out, key=lambda c: -c[0])
+
+
+def integer_indices(x: np.ndarray, period: float, anchor: float) -> np.ndarray:
+    """Nearest integer index (N,) of each position `x` (N,) on the lattice anchor + period * k."""
+    return np.round((np.asarray(x, dtype=float) - anchor) / period).astype(int)
+
+
+def fit_step(
+    x: np.ndarray, k: np.ndarray, weights: np.ndarray | None = None
+) -> tuple[float, float]:
+    """Weighted least-squares (offset a, step s) of x = a + s k over integer indices `k` (N,), >= 2 distinct."""
+    x = np.asarray(x, dtype=float).reshape(-1)
+    k = np.asarray(k, dtype=float).reshape(-1)
+    w = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    A = np.column_stack([np.ones(len(x)), k]) * np.sqrt(w)[:, None]
+    (a, s), *_ = np.linalg.lstsq(A, x * np.sqrt(w), rcond=None)
+    return float(a), float(s)
+
+
+def fit_lattice_2d(
+    points: np.ndarray,
+    ij: np.ndarray,
+    stagger: float,
+    weights: np.ndarray | None = None,
+    directions: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least-squares origin (2,), A1 (2,), A2 (2,) of points (N, 2) = o + (i + stagger (j mod 2)) A1 + j A2.
+
+    With `directions` (2, 2) unit vectors the lattice directions stay fixed and only the origin and the
+    two step lengths are fitted (the online update once the basis is set).
+    """
+    pts = np.asarray(points, dtype=float)
+    i = ij[:, 0] + stagger * np.mod(ij[:, 1], 2)
+    j = ij[:, 1].astype(float)
+    w = np.sqrt(np.ones(len(pts)) if weights is None else np.asarray(weights, dtype=float))
+    n = len(pts)
+    if directions is None:
+        A = np.zeros((2 * n, 6))
+        A[0::2, 0] = A[1::2, 1] = 1.0
+        A[0::2, 2] = A[1::2, 3] = i
+        A[0::2, 4] = A[1::2, 5] = j
+    else:
+        A = np.zeros((2 * n, 4))
+        A[0::2, 0] = A[1::2, 1] = 1.0
+        A[:, 2] = np.repeat(i, 2) * np.tile(directions[0], n)
+        A[:, 3] = np.repeat(j, 2) * np.tile(directions[1], n)
+    ww = np.repeat(w, 2)
+    sol, *_ = np.linalg.lstsq(A * ww[:, None], pts.reshape(-1) * ww, rcond=None)
+    if directions is None:
+        return sol[0:2], sol[2:4], sol[4:6]
+    return sol[0:2], sol[2] * directions[0], sol[3] * directions[1]

@@ -1,0 +1,142 @@
+"""The grid state and the result of one suggestion, with their JSON forms.
+
+A grid lives in the world frame (metres): cell (i, j) sits at
+
+    origin + (i + stagger * (j mod 2)) * steps[0] * axes[0] + j * steps[1] * axes[1]
+
+for 0 <= i < counts[0], 0 <= j < counts[1]. `axes` are unit vectors in the pick-face plane; they are
+not necessarily perpendicular (oblique packing). `stagger` is 0 for a lattice, +-0.5 for hexagonal
+packing where every other row is shifted by half a step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pickgrid.geometry.plane import Plane
+from pickgrid.grid.errors import GridSpecError
+
+
+@dataclass
+class Grid:
+    """origin : (3,) metres.  axes : (2, 3) unit vectors.  steps : (2,) metres.  counts : (2,) int."""
+
+    origin: np.ndarray
+    axes: np.ndarray
+    steps: np.ndarray
+    counts: tuple[int, int]
+    plane: Plane
+    stagger: float = 0.0
+    yaw: float = 0.0
+    object_size: tuple[float, float, float] | None = None
+    method: str = "ours"
+
+    def indices(self) -> np.ndarray:
+        """(n1 * n2, 2) int cell indices (i, j) in row-major order over (i, j)."""
+        i, j = np.meshgrid(np.arange(self.counts[0]), np.arange(self.counts[1]), indexing="ij")
+        return np.column_stack([i.ravel(), j.ravel()])
+
+    def positions(self, ij: np.ndarray | None = None) -> np.ndarray:
+        """World positions (N, 3) of cells `ij` (N, 2) (default: every cell), metres."""
+        ij = self.indices() if ij is None else np.asarray(ij, dtype=float).reshape(-1, 2)
+        i = ij[:, 0] + self.stagger * np.mod(ij[:, 1], 2)
+        return (
+            self.origin
+            + np.outer(i * self.steps[0], self.axes[0])
+            + np.outer(ij[:, 1] * self.steps[1], self.axes[1])
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "origin": self.origin.tolist(),
+            "axes": self.axes.tolist(),
+            "steps": [float(s) for s in self.steps],
+            "counts": [int(c) for c in self.counts],
+            "plane": self.plane.to_dict(),
+            "stagger": float(self.stagger),
+            "yaw": float(self.yaw),
+            "object_size": None
+            if self.object_size is None
+            else [float(x) for x in self.object_size],
+            "method": self.method,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Grid:
+        """Parse the JSON of `to_dict` (the contract's grid plus optional extras)."""
+        if not isinstance(data, dict):
+            raise GridSpecError(f"grid: expected an object, got {type(data).__name__}")
+        missing = [k for k in ("origin", "axes", "steps", "counts", "plane") if k not in data]
+        if missing:
+            raise GridSpecError(f"grid: missing fields {missing}")
+        try:
+            origin = _vector(data["origin"], (3,), "origin")
+            axes = _vector(data["axes"], (2, 3), "axes")
+            steps = _vector(data["steps"], (2,), "steps")
+            counts = tuple(int(c) for c in data["counts"])
+            plane = Plane(
+                _vector(data["plane"]["point"], (3,), "plane.point"),
+                _vector(data["plane"]["normal"], (3,), "plane.normal"),
+            )
+            size = data.get("object_size")
+            size = (
+                None
+                if size is None
+                else tuple(float(x) for x in _vector(size, (3,), "object_size"))
+            )
+        except (TypeError, KeyError, ValueError) as exc:
+            if isinstance(exc, GridSpecError):
+                raise
+            raise GridSpecError(f"grid: {exc}") from exc
+        norms = np.linalg.norm(axes, axis=1)
+        if np.any(norms < 1e-9):
+            raise GridSpecError("grid: axes must be non-zero vectors")
+        if np.any(steps <= 0) or len(counts) != 2 or min(counts) < 1:
+            raise GridSpecError(
+                f"grid: steps must be positive and counts >= 1, got {steps.tolist()} and {list(counts)}"
+            )
+        if max(counts) > 1000:
+            raise GridSpecError(f"grid: counts {list(counts)} exceed 1000 cells per axis")
+        return cls(
+            origin=origin,
+            axes=axes / norms[:, None],
+            steps=steps,
+            counts=(counts[0], counts[1]),
+            plane=plane,
+            stagger=float(data.get("stagger", 0.0)),
+            yaw=float(data.get("yaw", 0.0)),
+            object_size=size,
+            method=str(data.get("method", "ours")),
+        )
+
+
+def _vector(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise GridSpecError(f"grid: {name} expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise GridSpecError(f"grid: {name} contains NaN or infinity")
+    return arr
+
+
+@dataclass
+class GridResult:
+    """A grid, its suggestions (contract dicts), per-axis support and warnings."""
+
+    grid: Grid
+    suggestions: list[dict[str, Any]]
+    axis_support: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    method: str = "ours"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "grid": self.grid.to_dict(),
+            "suggestions": self.suggestions,
+            "axis_support": self.axis_support,
+            "warnings": list(self.warnings),
+            "method": self.method,
+        }

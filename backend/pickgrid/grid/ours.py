@@ -1,0 +1,469 @@
+"""Our grid inference: the seeds set the basis, the product size bounds the steps, the scan decides.
+
+1. Plane: RANSAC over valid depth only, in windows on the seeds' top faces (holes and tilt tolerated).
+2. Seeds go onto the plane (ray intersection, no depth needed at the seed pixel itself).
+3. Evidence (`pickgrid.grid.evidence`): top-face depth and the first seed's patch matched over the scan;
+   its peaks are product detections.
+4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
+   periods [0.92, 2.5] x the footprint along u; each candidate is checked against the scan (is there a
+   product at every node between the extreme points?) and the smallest period the scan accepts wins,
+   so that corners-only clicks and gapped arrays are counted from the scan, with the size as prior.
+5. Second axis: row spacing the same way from the perpendicular offsets; the row shift from the
+   seeds' phases decides rectangular, hexagonal (every other row shifted by half) or oblique (each row
+   shifted by sigma) packing; v is not forced perpendicular to u.
+6. Least-squares fit of origin and both lattice vectors over every point with its integer index.
+7. Extent: the seeds' index box grown line by line while the scan shows products in the next line.
+8. Suggestions snap onto the product seen nearby; cells where the scan shows no product are dropped.
+
+Online: with `previous`, the basis (axis directions and stagger) stays as set; origin, steps and
+counts are refitted.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from pickgrid.geometry import CameraModel
+from pickgrid.geometry.plane import Plane, fit_plane_ransac
+from pickgrid.grid.errors import DepthError, SeedError
+from pickgrid.grid.evidence import Evidence, build_evidence
+from pickgrid.grid.lattice import fit_lattice_2d, fit_step, period_candidates
+from pickgrid.grid.model import Grid, GridResult
+from pickgrid.grid.scene import (
+    pixels_per_metre,
+    seeds_on_plane,
+    suggestion_dicts,
+    typical_depth,
+    window_pixels,
+)
+
+logger = logging.getLogger(__name__)
+
+WINDOW_FRACTION = 0.35  # plane sampling window half-size, times the smaller footprint side
+POINTS_PER_SEED = 400
+RANSAC_TOL = 0.004  # metres
+DUPLICATE_FRACTION = 0.3  # seeds closer than this share of the footprint are one product
+PERIOD_RANGE = (0.92, 2.5)  # allowed pitch, times the footprint along the axis
+ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
+EVIDENCE_SLACK = 0.15  # candidates within this of the best scan support count as accepted
+DETECT_NCC = 0.5
+DETECT_DEPTH = 0.8
+SNAP_NCC = 0.35
+SNAP_DEPTH = 0.7
+MAX_GROW = 60  # lines added per side at most
+
+
+@dataclass
+class _Frame:
+    """The in-plane frame: origin (3,) at seed 0, basis (2, 3) e1 along u, e2 = normal x e1."""
+
+    origin: np.ndarray
+    basis: np.ndarray
+    plane: Plane
+    camera: CameraModel
+    shape: tuple[int, int]
+
+    def to2(self, pts: np.ndarray) -> np.ndarray:
+        return (pts - self.origin) @ self.basis.T
+
+    def to3(self, xy: np.ndarray) -> np.ndarray:
+        return self.origin + np.asarray(xy, dtype=float).reshape(-1, 2) @ self.basis
+
+    def pixels(self, xy: np.ndarray) -> np.ndarray:
+        return self.camera.project_world(self.to3(xy))
+
+    def from_pixels(self, uv: np.ndarray) -> np.ndarray:
+        origin, dirs = self.camera.rays_world(uv)
+        return self.to2(self.plane.intersect(origin, dirs))
+
+
+@dataclass
+class _Lattice:
+    """o (2,), A1 (2,), A2 (2,) in the plane frame; cell (i, j) at o + (i + stagger (j mod 2)) A1 + j A2."""
+
+    o: np.ndarray
+    A1: np.ndarray
+    A2: np.ndarray
+    stagger: float = 0.0
+
+    def at(self, ij: np.ndarray) -> np.ndarray:
+        ij = np.asarray(ij, dtype=float).reshape(-1, 2)
+        i = ij[:, 0] + self.stagger * np.mod(ij[:, 1], 2)
+        return self.o + np.outer(i, self.A1) + np.outer(ij[:, 1], self.A2)
+
+    def cells(self, xy: np.ndarray) -> np.ndarray:
+        M = np.column_stack([self.A1, self.A2])
+        c = np.linalg.solve(M, (np.asarray(xy, dtype=float).reshape(-1, 2) - self.o).T).T
+        j = np.round(c[:, 1])
+        i = np.round(c[:, 0] - self.stagger * np.mod(j, 2))
+        return np.column_stack([i, j]).astype(int)
+
+
+# -- plane and size --------------------------------------------------------------------------------
+
+
+def ours_plane(depth_m: np.ndarray, camera: CameraModel, uv: np.ndarray, half_px: float) -> Plane:
+    """RANSAC plane over the valid depth in windows of half-size `half_px` around seed pixels `uv`."""
+    pix = np.concatenate(window_pixels(uv, half_px, depth_m.shape, POINTS_PER_SEED))
+    z = depth_m[pix[:, 1], pix[:, 0]]
+    ok = np.isfinite(z)
+    if ok.sum() < 3:
+        raise DepthError(
+            f"depth: only {int(ok.sum())} valid depth pixels within {half_px:.0f} px of the seeds; need 3 to fit the plane"
+        )
+    pts = camera.deproject_world(pix[ok].astype(float), z[ok])
+    try:
+        plane, inliers = fit_plane_ransac(pts, threshold=RANSAC_TOL)
+    except ValueError as exc:
+        raise DepthError(
+            f"depth: the valid points around the seeds do not span a plane ({exc})"
+        ) from exc
+    logger.debug("plane: %d of %d points inliers", int(inliers.sum()), len(pts))
+    return plane.facing(camera.T_world_camera[:3, 3])
+
+
+def infer_size(pts: np.ndarray) -> tuple[float, float, float]:
+    """A footprint guess when the product is unknown: the closest two seeds are at least one pitch apart."""
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts)) * 1e9
+    side = float(min(d.min(), 0.3))
+    return (0.95 * side, 0.95 * side, 0.05)
+
+
+def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> tuple[float, float]:
+    """Product extent along e1 and e2 (metres): its width lies along yaw (the first seed's)."""
+    w, length, _ = size
+    x_prod = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    along = abs(float(frame.basis[0] @ x_prod)) / max(np.linalg.norm(frame.basis @ x_prod), 1e-9)
+    return (w, length) if along >= np.sqrt(0.5) else (length, w)
+
+
+# -- evidence-checked step estimates ---------------------------------------------------------------
+
+
+def _support(ev: Evidence, frame: _Frame, xy: np.ndarray) -> float:
+    """Mean capped presence at plane points `xy` (N, 2); 1 when the scan cannot tell."""
+    p = ev.presence(frame.pixels(xy), radius_frac=0.15)
+    p = p[np.isfinite(p)]
+    return float(np.mean(np.minimum(p, 1.0))) if p.size else 1.0
+
+
+def _choose(cands: list[tuple[float, float]], supports: list[float]) -> int:
+    """Index of the smallest period whose scan support is within EVIDENCE_SLACK of the best."""
+    best = max(supports)
+    ok = [k for k, s in enumerate(supports) if s >= best - EVIDENCE_SLACK]
+    return min(ok, key=lambda k: cands[k][0])
+
+
+def row_step(
+    xs: np.ndarray, w: np.ndarray, fp: float, ev: Evidence, frame: _Frame, prior_gap: float
+) -> tuple[float, float, str]:
+    """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,)."""
+    lo, hi = PERIOD_RANGE[0] * fp, PERIOD_RANGE[1] * fp
+    cands = period_candidates(xs, (lo, hi), w, keep=0.7)
+    if not cands:
+        return fp + prior_gap, float(xs[0]), "prior"
+    supports = []
+    for s, _ in cands:
+        k = np.round(xs / s)
+        nodes = np.arange(k.min(), k.max() + 1) * s
+        supports.append(_support(ev, frame, np.column_stack([nodes, np.zeros(len(nodes))])))
+    s = cands[_choose(cands, supports)][0]
+    a, s = fit_step(xs, np.round(xs / s), w)
+    return s, a, "scan" if len(xs) > np.sum(w >= 2) else "seeds"
+
+
+def _shift_model(
+    xy: np.ndarray, w: np.ndarray, s1: float, a1: float, s2: float
+) -> tuple[float, float]:
+    """(stagger, sigma): hexagonal (0.5, 0), oblique (0, sigma) or rectangular (0, 0) from row phases."""
+    j = np.round(xy[:, 1] / s2)
+    off = j != 0
+    if not np.any(off):
+        return 0.0, 0.0
+    phi, jj, ww = (xy[off, 0] - a1) / s1, j[off], w[off]
+
+    def score(shift: np.ndarray) -> float:
+        return float(np.abs(np.sum(ww * np.exp(2j * np.pi * (phi - shift)))) / ww.sum())
+
+    rect, hexa = score(np.zeros_like(jj)), score(0.5 * np.mod(jj, 2))
+    sigmas = np.linspace(-0.5, 0.5, 101)
+    obl = [score(sg * jj) for sg in sigmas]
+    best = max(rect, hexa, max(obl))
+    if rect >= best - 0.05:
+        return 0.0, 0.0
+    if hexa >= best - 0.05:
+        return 0.5, 0.0
+    return 0.0, float(sigmas[int(np.argmax(obl))])
+
+
+def _lattice_from(a1: float, s1: float, s2: float, stagger: float, sigma: float) -> _Lattice:
+    return _Lattice(np.array([a1, 0.0]), np.array([s1, 0.0]), np.array([sigma * s1, s2]), stagger)
+
+
+def second_axis(
+    xy: np.ndarray,
+    w: np.ndarray,
+    s1: float,
+    a1: float,
+    fp_v: float,
+    gap: float,
+    ev: Evidence,
+    frame: _Frame,
+) -> tuple[_Lattice, str]:
+    """The lattice with the row spacing and row shift chosen from the points and the scan."""
+    lo, hi = ROW_SPACING_MIN * fp_v, PERIOD_RANGE[1] * fp_v
+    cands = period_candidates(xy[:, 1], (lo, hi), w, keep=0.7)
+    options = []
+    for s2, _ in cands:
+        stagger, sigma = _shift_model(xy, w, s1, a1, s2)
+        options.append((s2, _lattice_from(a1, s1, s2, stagger, sigma)))
+    source = "seeds" if options else "prior"
+    if not options:  # one row only: try the packings the size allows on both sides, ask the scan
+        tight = fp_v + gap
+        for s2, stagger in (
+            (tight, 0.0),
+            (np.sqrt(max(tight**2 - (0.5 * s1) ** 2, 0.0)) or tight, 0.5),
+        ):
+            if s2 >= lo:
+                options.append((s2, _lattice_from(a1, s1, s2, stagger, 0.0)))
+    supports = []
+    for _, lat in options:
+        ij = lat.cells(xy)
+        j_lo, j_hi = ij[:, 1].min() - (source == "prior"), ij[:, 1].max() + (source == "prior")
+        i_lo, i_hi = ij[:, 0].min(), ij[:, 0].max()
+        box = np.array([(i, j) for i in range(i_lo, i_hi + 1) for j in range(j_lo, j_hi + 1)])
+        supports.append(_support(ev, frame, lat.at(box)))
+    k = _choose([(o[0], 0.0) for o in options], supports)
+    return options[k][1], source
+
+
+# -- refinement, extent, suggestions ---------------------------------------------------------------
+
+
+def refine(lat: _Lattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> _Lattice:
+    """Least-squares lattice over points `xy` (N, 2) at their integer cells (directions kept if `fixed`)."""
+    ij = lat.cells(xy)
+    near = np.linalg.norm(lat.at(ij) - xy, axis=1) < 0.3 * min(
+        np.linalg.norm(lat.A1), np.linalg.norm(lat.A2)
+    )
+    ij, xy, w = ij[near], xy[near], w[near]
+    if len(np.unique(ij[:, 0])) < 2 and len(np.unique(ij[:, 1])) < 2:
+        return lat
+    dirs = np.stack([lat.A1 / np.linalg.norm(lat.A1), lat.A2 / np.linalg.norm(lat.A2)])
+    free = not fixed and len(np.unique(ij[:, 0])) >= 2 and len(np.unique(ij[:, 1])) >= 2
+    if free:
+        o, A1, A2 = fit_lattice_2d(xy, ij, lat.stagger, w)
+    elif (
+        len(np.unique(ij[:, 1])) >= 2
+        and len(np.unique(ij[:, 0] + lat.stagger * (ij[:, 1] % 2))) >= 2
+    ):
+        o, A1, A2 = fit_lattice_2d(xy, ij, lat.stagger, w, directions=dirs)
+    else:
+        return lat
+    out = _Lattice(o, A1, A2, lat.stagger)
+    if abs(np.cross(A1, A2)) < 0.3 * np.linalg.norm(A1) * np.linalg.norm(A2):
+        return lat  # a degenerate fit (nearly parallel vectors): keep the estimate
+    return out
+
+
+def grow(
+    lat: _Lattice, ij_seeds: np.ndarray, ev: Evidence, frame: _Frame
+) -> tuple[int, int, int, int]:
+    """Index box (i0, i1, j0, j1) of the seeds, grown a line at a time while the scan shows products."""
+    box = [
+        int(ij_seeds[:, 0].min()),
+        int(ij_seeds[:, 0].max()),
+        int(ij_seeds[:, 1].min()),
+        int(ij_seeds[:, 1].max()),
+    ]
+    H, W = frame.shape
+    for _ in range(MAX_GROW):
+        grew = False
+        for side in range(4):
+            line = _line(box, side)
+            uv = frame.pixels(lat.at(line))
+            inside = (
+                np.all(np.isfinite(uv), axis=1)
+                & (uv[:, 0] >= 0)
+                & (uv[:, 0] < W)
+                & (uv[:, 1] >= 0)
+                & (uv[:, 1] < H)
+            )
+            if inside.mean() < 0.5:
+                continue
+            p = ev.presence(uv[inside], radius_frac=0.25)
+            known = p[np.isfinite(p)]
+            if known.size and np.mean(known >= 1.0) >= 0.5:
+                box[side] += -1 if side in (0, 2) else 1
+                grew = True
+        if not grew:
+            break
+    return box[0], box[1], box[2], box[3]
+
+
+def _line(box: list[int], side: int) -> np.ndarray:
+    i0, i1, j0, j1 = box
+    if side in (0, 1):
+        i = i0 - 1 if side == 0 else i1 + 1
+        return np.array([(i, j) for j in range(j0, j1 + 1)])
+    j = j0 - 1 if side == 2 else j1 + 1
+    return np.array([(i, j) for i in range(i0, i1 + 1)])
+
+
+def _to_grid(lat: _Lattice, box, frame: _Frame, yaw: float, size) -> Grid:
+    i0, i1, j0, j1 = box
+    stagger = lat.stagger if j0 % 2 == 0 else -lat.stagger
+    origin2 = lat.at(np.array([[i0, j0]]))[0]
+    A1, A2 = lat.A1 @ frame.basis, lat.A2 @ frame.basis
+    return Grid(
+        origin=frame.to3(origin2)[0],
+        axes=np.stack([A1 / np.linalg.norm(A1), A2 / np.linalg.norm(A2)]),
+        steps=np.array([np.linalg.norm(A1), np.linalg.norm(A2)]),
+        counts=(i1 - i0 + 1, j1 - j0 + 1),
+        plane=frame.plane,
+        stagger=stagger,
+        yaw=yaw,
+        object_size=tuple(size),
+        method="ours",
+    )
+
+
+def snap_cells(
+    grid: Grid, ev: Evidence | None, camera: CameraModel, keep: np.ndarray | None = None
+):
+    """Cells (K, 2), their pixels (K, 2) moved onto the product seen, and presence (K,).
+
+    Cells where the scan shows no product are dropped, except those listed in `keep` (M, 2) (the seeds).
+    """
+    ij = grid.indices()
+    uv = camera.project_world(grid.positions(ij))
+    if ev is None:
+        return ij, uv, np.full(len(ij), np.nan)
+    pres = ev.presence(uv, radius_frac=0.25)
+    fp = min(grid.object_size[:2]) if grid.object_size else 0.9 * min(grid.steps)
+    radius = 0.3 * min(grid.steps) / fp
+    moved, score = ev.locate(uv, radius)
+    good = score >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
+    uv = np.where(good[:, None], moved, uv)
+    keep_set = {tuple(c) for c in (keep if keep is not None else np.zeros((0, 2), int))}
+    seen = ~(np.isfinite(pres) & (pres < 1.0)) | np.array(
+        [tuple(c) in keep_set for c in ij], dtype=bool
+    )
+    return ij[seen], uv[seen], pres[seen]
+
+
+def suggest_ours(
+    rgb: np.ndarray,
+    depth_m: np.ndarray,
+    camera: CameraModel,
+    seeds: np.ndarray,
+    object_size: tuple[float, float, float] | None,
+    snap: bool = True,
+    previous: Grid | None = None,
+) -> GridResult:
+    """Our method on checked inputs (see the module docstring)."""
+    uv = seeds[:, :2]
+    warnings: list[str] = []
+    ppm = pixels_per_metre(camera, typical_depth(depth_m, camera, uv))
+    size0 = object_size or (previous.object_size if previous is not None else None)
+    half = WINDOW_FRACTION * min(size0[:2]) * ppm if size0 else 10.0
+    plane = ours_plane(depth_m, camera, uv, half)
+    pts = seeds_on_plane(camera, plane, uv)
+    size = size0 or infer_size(pts)
+    if size0 is None:
+        warnings.append(
+            f"object size unknown: assumed a {size[0] * 1000:.0f} mm footprint from the seed spacing"
+        )
+    _check_duplicates(pts, size)
+    u_dir = previous.axes[0] if previous is not None else pts[1] - pts[0]
+    frame = _Frame(pts[0], plane.basis(u_dir), plane, camera, depth_m.shape)
+    fp_u, fp_v = footprints(frame, float(seeds[0, 2]), size)
+    tol = float(np.clip(0.3 * size[2], 0.004, 0.015))
+    ev = build_evidence(rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol)
+    xy_seeds = frame.to2(pts)
+    xy_det = _detections(ev, frame)
+    xy = np.vstack([xy_seeds, xy_det])
+    w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
+    if previous is not None:
+        lat, sources = _from_previous(previous, frame, xy_seeds), ("previous", "previous")
+    else:
+        lat, sources = _estimate(xy, w, len(xy_seeds), fp_u, fp_v, ev, frame)
+    lat = refine(lat, xy, w, fixed=previous is not None)
+    ij_seeds = lat.cells(xy_seeds)
+    box = grow(lat, ij_seeds, ev, frame)
+    grid = _to_grid(lat, box, frame, float(seeds[0, 2]), size)
+    if snap:
+        ij, uv_s, pres = snap_cells(grid, ev, camera, keep=ij_seeds - [box[0], box[2]])
+        suggestions = suggestion_dicts(
+            grid, camera, depth_m.shape, ij=ij, uv=uv_s, extras={"score": pres}
+        )
+    else:
+        suggestions = suggestion_dicts(grid, camera, depth_m.shape)
+    support, more = axis_support(ij_seeds, sources)
+    return GridResult(
+        grid=grid,
+        suggestions=suggestions,
+        axis_support=support,
+        warnings=warnings + more,
+        method="ours",
+    )
+
+
+def _check_duplicates(pts: np.ndarray, size) -> None:
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts)) * 1e9
+    a, b = np.unravel_index(int(np.argmin(d)), d.shape)
+    limit = DUPLICATE_FRACTION * min(size[:2])
+    if d[a, b] < limit:
+        raise SeedError(
+            f"seeds: seeds {min(a, b)} and {max(a, b)} are {d[a, b] * 1000:.0f} mm apart on the tray, less than "
+            f"{limit * 1000:.0f} mm: both on one product (duplicates); click each product once"
+        )
+
+
+def _detections(ev: Evidence, frame: _Frame) -> np.ndarray:
+    """Plane points (M, 2) of product-like peaks on the pick face."""
+    threshold = DETECT_NCC if ev.ncc is not None else DETECT_DEPTH
+    uv, _ = ev.detect(threshold)
+    if len(uv) == 0:
+        return np.zeros((0, 2))
+    p = ev.presence(uv, radius_frac=0.15)
+    uv = uv[~(np.isfinite(p) & (p < 1.0))]
+    if len(uv) == 0:
+        return np.zeros((0, 2))
+    xy = frame.from_pixels(uv)
+    return xy[np.all(np.isfinite(xy), axis=1)]
+
+
+def _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame) -> tuple[_Lattice, tuple[str, str]]:
+    in_row = np.abs(xy[:, 1]) < np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
+    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002)
+    gap = max(s1 - fp_u, 0.0)
+    lat, src_v = second_axis(xy, w, s1, a1, fp_v, gap, ev, frame)
+    return lat, (src_u, src_v)
+
+
+def _from_previous(previous: Grid, frame: _Frame, xy_seeds: np.ndarray) -> _Lattice:
+    A1 = frame.basis @ (previous.axes[0] * previous.steps[0])
+    A2 = frame.basis @ (previous.axes[1] * previous.steps[1])
+    o = frame.to2(previous.origin[None])[0]
+    lat = _Lattice(o, A1, A2, previous.stagger)
+    ij0 = lat.cells(xy_seeds[:1])
+    lat.o = lat.o + (xy_seeds[0] - lat.at(ij0)[0])  # re-anchor on the first seed, basis unchanged
+    return lat
+
+
+def axis_support(ij_seeds: np.ndarray, sources: tuple[str, str]) -> tuple[dict, list[str]]:
+    """Per-axis distinct seed rows/columns and where each step came from, with warnings below 3."""
+    support, warnings = {}, []
+    for k, (name, what) in enumerate((("u", "columns"), ("v", "rows"))):
+        n = int(len(np.unique(ij_seeds[:, k])))
+        support[name] = {"distinct": n, "step_from": sources[k], "enough": n >= 3}
+        if n < 3:
+            warnings.append(
+                f"axis {name}: only {n} distinct {what} among the seeds; the step came from the "
+                f"{'scan and the product size' if sources[k] != 'seeds' else 'seeds alone'} - click one more product along this axis to confirm"
+            )
+    return support, warnings
