@@ -98,7 +98,10 @@ class App {
     this._renderKeys();
     document.addEventListener("click", (ev) => {
       const button = ev.target.closest("[data-action]");
-      if (button) this.dispatch(button.dataset.action);
+      if (button) {
+        button.blur(); // keys go to the annotator, not to the last button clicked
+        this.dispatch(button.dataset.action);
+      }
       const remap = ev.target.closest("[data-remap]");
       if (remap) this._startRemap(remap.dataset.remap);
     });
@@ -237,8 +240,21 @@ class App {
 
   // ---------------------------------------------------------------- scans
 
-  async nextScan() {
+  /** Give this scan back and take the next one (the queue hands out the oldest scan first). */
+  async _skip() {
+    const current = this.scan;
+    if (current) await this.api.post(`/api/scans/${current.id}/release`, {});
     const scan = await this.api.post("/api/queue/next", {});
+    if (current && scan && String(scan.id) === String(current.id)) {
+      this.toasts.show("no other scan is waiting: this one stays", "info");
+      return;
+    }
+    await this.nextScan(scan);
+  }
+
+  /** Show the next scan of the queue (or `leased`, already taken from it). */
+  async nextScan(leased = undefined) {
+    const scan = leased === undefined ? await this.api.post("/api/queue/next", {}) : leased;
     this._updateQueueCount();
     if (!scan) {
       await this._leave();
@@ -283,9 +299,9 @@ class App {
     this._showOutcomes(scan);
     this._recentEntry(scan);
     this._renderRecent();
-    this._showScanInfo();
     this._labelsChanged();
     await this._event("shown");
+    this._showScanInfo(); // sets body[data-scan]: the scan is fully shown
   }
 
   _clearScan() {
@@ -494,10 +510,7 @@ class App {
         return this._event("tools");
       },
       "scan.submit": () => this._submit(),
-      "scan.skip": async () => {
-        if (this.scan) await this.api.post(`/api/scans/${this.scan.id}/release`, {});
-        await this.nextScan();
-      },
+      "scan.skip": () => this._skip(),
     };
   }
 

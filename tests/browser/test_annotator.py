@@ -207,3 +207,91 @@ def test_screenshot_of_the_annotator_for_the_readme(live_server, browser):
     SCREENSHOT.parent.mkdir(exist_ok=True)
     page.screenshot(path=str(SCREENSHOT))
     assert SCREENSHOT.stat().st_size > 10_000
+
+
+def test_undo_removes_a_new_label_on_the_server_and_redo_brings_it_back(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    lab.click_pixel(*_pixel(tray, (0, 0)))
+    lab.settle()
+    assert len(server_labels(live_server, tray.scan_id)) == 1
+    lab.press("Control+z")
+    lab.settle()
+    assert server_labels(live_server, tray.scan_id) == []
+    lab.press("Control+y")
+    lab.settle()
+    (label,) = server_labels(live_server, tray.scan_id)
+    assert label["u"] == pytest.approx(_pixel(tray, (0, 0))[0], abs=1.0)
+
+
+def test_drag_from_a_new_label_sets_its_yaw(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    u, v = _pixel(tray, (0, 0))
+    lab.drag_pixels((u, v), (u, v + 30))  # straight down the image
+    lab.settle()
+    (label,) = server_labels(live_server, tray.scan_id)
+    assert label["yaw"] == pytest.approx(1.5708, abs=0.05)
+    assert (label["u"], label["v"]) == pytest.approx((u, v), abs=1.0)
+
+
+def test_server_errors_are_shown_to_the_labeller(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    Labeller(page).press("Enter")  # submit with no accepted labels: the server says 409
+    alert = page.wait_for_selector(".toast.error")
+    assert alert.text_content().startswith("409")
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)  # still here
+
+
+def test_canvas_is_crisp_on_hi_dpi_and_depth_overlay_toggles(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id, scale=2)
+    size = page.evaluate(
+        "(() => { const c = document.querySelector('#view'); const r = c.getBoundingClientRect();"
+        " return [c.width, c.height, r.width, r.height]; })()"
+    )
+    assert size[0] == round(size[2] * 2) and size[1] == round(size[3] * 2)
+    with page.expect_response(lambda r: "/depth.png?view=color" in r.url) as depth:
+        Labeller(page).press("d")
+    assert depth.value.status == 200
+    page.wait_for_function("document.querySelector('#view').dataset.depth === 'on'")
+
+
+def test_shown_left_and_tools_events_reach_the_server(live_server, browser):
+    first = upload_tray(live_server)
+    upload_tray(live_server, cell="cell-B")
+    page_events: list[tuple[str, int]] = []
+
+    def on_response(response):
+        if response.url.endswith("/events") and response.request.method == "POST":
+            page_events.append((response.request.post_data_json["type"], response.status))
+
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token)
+    page.on("response", on_response)
+    lab = Labeller(page)
+    lab.press("G")  # grid mode off: a "tools" event
+    lab.click_pixel(*_pixel(first, (0, 0)))
+    lab.settle()
+    lab.press("Enter")  # submit and go on: "left", then "shown" for the next scan
+    page.wait_for_function(
+        f"document.body.dataset.scan && document.body.dataset.scan !== '{first.scan_id}'"
+    )
+    lab.settle()
+    assert [t for t, _ in page_events] == ["tools", "left", "shown"]
+    assert all(status == 201 for _, status in page_events)
+
+
+def test_ring_view_opens_for_the_scan_product(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    lab.press("f")
+    page.wait_for_selector("#ring:not([hidden])")
+    caption = page.text_content("#ring .ring-caption")
+    assert "cylinder" in caption  # the product's name
+    lab.press("Escape")
+    page.wait_for_selector("#ring", state="hidden")
