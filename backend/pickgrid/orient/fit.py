@@ -133,24 +133,38 @@ def kabsch_umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.nda
     return R, cd - R @ cs
 
 
+def kabsch_umeyama_batch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Kabsch-Umeyama for K samples at once: src, dst (K, n, 3) -> R (K, 3, 3), t (K, 3)."""
+    cs, cd = src.mean(axis=1, keepdims=True), dst.mean(axis=1, keepdims=True)
+    H = np.einsum("kni,knj->kij", src - cs, dst - cd)
+    U, _, Vt = np.linalg.svd(H)
+    V = np.transpose(Vt, (0, 2, 1))
+    d = np.sign(np.linalg.det(V @ np.transpose(U, (0, 2, 1))))
+    d[d == 0] = 1.0
+    D = np.tile(np.eye(3), (len(src), 1, 1))
+    D[:, 2, 2] = d
+    R = V @ D @ np.transpose(U, (0, 2, 1))
+    t = cd[:, 0] - np.einsum("kij,kj->ki", R, cs[:, 0])
+    return R, t
+
+
 def ransac_kabsch(
     src: np.ndarray, dst: np.ndarray, iterations: int = 500, threshold: float = 0.001, seed: int = 0
 ):
     """The thesis RANSAC: best 3-point Kabsch-Umeyama hypothesis by inlier count, no final refit.
 
-    Returns R (3, 3), t (3,), inlier mask (N,), or None when fewer than 3 correspondences exist.
+    The `iterations` random triples are evaluated at once (vectorised); the first hypothesis with the
+    most inliers wins, as in a sequential loop. Returns R (3, 3), t (3,), inlier mask (N,), or None
+    when fewer than 3 correspondences exist.
     """
     src, dst = _check_pairs(src, dst, 3)
     n = len(src)
     if n < 3:
         return None
     rng = np.random.default_rng(seed)
-    best = (-1, None, None, None)
-    for _ in range(iterations):
-        idx = rng.choice(n, size=3, replace=False)
-        R, t = kabsch_umeyama(src[idx], dst[idx])
-        inl = np.linalg.norm(dst - src @ R.T - t, axis=1) <= threshold
-        count = int(inl.sum())
-        if count > best[0]:
-            best = (count, R, t, inl)
-    return best[1], best[2], best[3]
+    idx = np.argsort(rng.random((iterations, n)), axis=1)[:, :3]
+    R, t = kabsch_umeyama_batch(src[idx], dst[idx])
+    pred = np.einsum("kij,nj->kni", R, src) + t[:, None, :]
+    inliers = np.linalg.norm(pred - dst[None], axis=2) <= threshold
+    best = int(np.argmax(inliers.sum(axis=1)))
+    return R[best], t[best], inliers[best]

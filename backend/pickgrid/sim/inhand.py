@@ -47,6 +47,7 @@ R_GRIPPER_DOWN = np.diag(
 )  # gripper z pointing down, x along world x at wrist yaw 0
 
 PRINTS = ("label", "plain", "half_turn")
+SURFACES = {"none": -1, "held": 0, "next_product": 1, "cup": 2, "gripper": 3, "wall": 4, "belt": 5}
 KINDS = ("cylinder", "box")
 
 
@@ -130,6 +131,7 @@ class InHandView:
     true_yaw: float  # radians, wrapped to (-pi, pi]
     T_gripper_body: np.ndarray  # (4, 4) the product's pose in the gripper in this view
     product: SimProduct
+    surfaces: np.ndarray  # (H, W) int8: which surface each pixel shows, see SURFACES
 
 
 def make_product(
@@ -187,7 +189,7 @@ def render_object_scan(
     views = []
     for k in range(int(n_views)):
         T_world_gripper = gripper_pose(start + 2 * np.pi * k / n_views)
-        rgb, depth = _render(product, camera, T_world_gripper, T_gripper_body, conditions, rng)
+        rgb, depth, _ = _render(product, camera, T_world_gripper, T_gripper_body, conditions, rng)
         views.append((rgb, depth, T_world_gripper))
     return ObjectScanViews(camera, views, product, T_gripper_body)
 
@@ -219,9 +221,13 @@ def render_inhand_view(
     wrist = rng.uniform(-np.pi, np.pi) if wrist_yaw is None else float(wrist_yaw)
     camera = sim_camera()
     T_world_gripper = gripper_pose(wrist)
-    rgb, depth = _render(product, camera, T_world_gripper, T_gripper_body, conditions, rng)
+    rgb, depth, surfaces = _render(
+        product, camera, T_world_gripper, T_gripper_body, conditions, rng
+    )
     true_yaw = float(np.pi - np.mod(np.pi - object_yaw, 2 * np.pi))
-    return InHandView(rgb, depth, camera, T_world_gripper, true_yaw, T_gripper_body, product)
+    return InHandView(
+        rgb, depth, camera, T_world_gripper, true_yaw, T_gripper_body, product, surfaces
+    )
 
 
 # -- the scene -----------------------------------------------------------------------------------
@@ -304,8 +310,8 @@ def _render(
     T_gripper_body: np.ndarray,
     cond: Conditions,
     rng: np.random.Generator,
-) -> tuple[np.ndarray, np.ndarray]:
-    """rgb (H, W, 3) uint8 and depth_raw (H, W) uint16 of the scene."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rgb (H, W, 3) uint8, depth_raw (H, W) uint16 and surface ids (H, W) int8 (SURFACES)."""
     w, h = IMAGE_SIZE
     origin, dirs = _rays(b"sim")
     t, normals, albedo, ids = cast(
@@ -328,8 +334,11 @@ def _render(
         | ~np.isfinite(depth)
     )
     raw = np.where(holes, 0, np.round(np.nan_to_num(depth, posinf=0.0) / camera.depth_scale))
-    return np.clip(rgb, 0, 255).astype(np.uint8), np.clip(raw, 0, 65535).astype(np.uint16).reshape(
-        h, w
+    rgb8 = np.clip(rgb, 0, 255).astype(np.uint8)
+    return (
+        rgb8,
+        np.clip(raw, 0, 65535).astype(np.uint16).reshape(h, w),
+        ids.astype(np.int8).reshape(h, w),
     )
 
 
