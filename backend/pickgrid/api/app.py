@@ -19,7 +19,7 @@ from fastapi.staticfiles import StaticFiles
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import install_error_handlers
-from pickgrid.api.routes import grid, health, jobs, labels, metrics, products, scans, users, ws
+from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
 from pickgrid.store import jobs as job_queue
@@ -63,7 +63,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         images=ScanImages(blobs),
     )
     install_error_handlers(app)
-    for module in (health, scans, labels, grid, products, jobs, users, ws, metrics):
+    for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
         app.include_router(module.router)
     app.middleware("http")(_request_id_middleware)
     _mount_frontend(app)

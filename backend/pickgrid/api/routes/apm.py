@@ -1,0 +1,39 @@
+"""Annotations per minute per labeller and condition, as JSON and as a page of plots."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any, Literal
+
+from fastapi import APIRouter, Response
+from fastapi.responses import FileResponse
+
+from pickgrid.api.deps import Labeller, SessionDep
+from pickgrid.store.apm import annotation_rates
+
+router = APIRouter(tags=["metrics"])
+
+
+@router.get("/api/metrics/apm")
+def apm(
+    session: SessionDep,
+    _user: Labeller,
+    since: datetime | None = None,
+    until: datetime | None = None,
+    bucket: Literal["hour", "day"] | None = None,
+) -> dict[str, Any]:
+    """Successful, accurate and inaccurate annotations per minute of scan-on-screen time."""
+    since, until = (_utc(moment) for moment in (since, until))
+    return {"bucket": bucket or "all", "rows": annotation_rates(session, since, until, bucket)}
+
+
+def _utc(moment: datetime | None) -> datetime | None:
+    """Query times without a zone are taken as UTC."""
+    return moment.replace(tzinfo=UTC) if moment is not None and moment.tzinfo is None else moment
+
+
+@router.get("/apm", include_in_schema=False)
+def apm_page() -> Response:
+    from pickgrid.api.app import FRONTEND_DIR
+
+    return FileResponse(FRONTEND_DIR / "apm.html", headers={"Cache-Control": "no-cache"})
