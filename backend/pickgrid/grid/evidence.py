@@ -29,6 +29,8 @@ TARGET_PX = 18.0  # product footprint in pixels after downscaling
 MIN_TEXTURE = 6.0  # 8-bit standard deviation below which the seed patch has no texture to match
 NCC_PRESENT = 0.55  # correlation above which the template says "product here"
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
+RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
+MIN_CONTRAST = 0.1  # a snap target must stand this far above the median of its search window
 _RAY_CACHE: dict[tuple, np.ndarray] = {}
 
 
@@ -82,7 +84,8 @@ class Evidence:
     def locate(self, uv: np.ndarray, radius_frac: float) -> tuple[np.ndarray, np.ndarray]:
         """Move pixels `uv` (N, 2) to the localisation peak within radius_frac * footprint.
 
-        Returns the new pixels (N, 2), full resolution, sub-pixel, and the peak values (N,) (NaN off the image).
+        Returns the new pixels (N, 2), full resolution, sub-pixel, and the peak values (N,); NaN
+        (pixel left as it is) off the image or where the window is flat (nothing distinct to snap to).
         """
         L = self.localisation()
         h, w = L.shape
@@ -97,6 +100,8 @@ class Evidence:
             u0, v0 = max(u - r, 0), max(v - r, 0)
             win = L[v0 : v + r + 1, u0 : u + r + 1]
             dv, du = np.unravel_index(int(np.argmax(win)), win.shape)
+            if win[dv, du] - float(np.median(win)) < MIN_CONTRAST:
+                continue
             pu, pv = u0 + du, v0 + dv
             score[n] = float(L[pv, pu])
             out[n] = self.to_full(
@@ -111,7 +116,12 @@ class Evidence:
         big = max(5, int(round(1.2 * self.footprint_px)) | 1)
         dil = cv2.dilate(L, np.ones((k, k), np.uint8))
         ero = cv2.erode(L, np.ones((big, big), np.uint8))
-        peak = (dil <= L) & (threshold < L) & (L - ero > 0.25)
+        ring = cv2.dilate(
+            L,
+            _ring(0.4 * self.footprint_px, 0.6 * self.footprint_px),
+            borderType=cv2.BORDER_REPLICATE,
+        )
+        peak = (dil <= L) & (threshold < L) & (L - ero > 0.25) & (L - ring > RING_MARGIN)
         v, u = np.nonzero(peak)
         vals = L[v, u]
         order = np.argsort(-vals)
@@ -174,6 +184,14 @@ def build_evidence(
     return Evidence(factor=f, footprint_px=fp, valid=valid, depth_match=depth_match, ncc=ncc)
 
 
+def _ring(inner: float, outer: float) -> np.ndarray:
+    """uint8 kernel of the pixels between `inner` and `outer` pixels from the centre."""
+    r = max(1, int(np.ceil(outer)))
+    y, x = np.mgrid[-r : r + 1, -r : r + 1]
+    d = np.hypot(x, y)
+    return ((d >= inner) & (d <= max(outer, inner + 1))).astype(np.uint8)
+
+
 def _disc(radius: float) -> np.ndarray:
     r = max(1, int(np.ceil(radius)))
     y, x = np.mgrid[-r : r + 1, -r : r + 1]
@@ -211,7 +229,9 @@ def _template_ncc(small_rgb: np.ndarray, centre: np.ndarray, fp: float) -> np.nd
     if u - half < 0 or v - half < 0 or u + half >= w or v + half >= h:
         return None
     patch = small_rgb[v - half : v + half + 1, u - half : u + half + 1]
-    if float(patch.reshape(-1, 3).std(axis=0).max()) < MIN_TEXTURE:
+    inner = max(1, int(round(0.3 * fp)))  # texture must be on the product, not only its outline
+    core = small_rgb[v - inner : v + inner + 1, u - inner : u + inner + 1]
+    if float(core.reshape(-1, 3).std(axis=0).max()) < MIN_TEXTURE:
         return None
     res = cv2.matchTemplate(small_rgb, patch, cv2.TM_CCOEFF_NORMED)
     out = np.full((h, w), -1.0, dtype=np.float32)

@@ -236,7 +236,12 @@ def second_axis(
         i_lo, i_hi = ij[:, 0].min(), ij[:, 0].max()
         box = np.array([(i, j) for i in range(i_lo, i_hi + 1) for j in range(j_lo, j_hi + 1)])
         supports.append(_support(ev, frame, lat.at(box)))
-    k = _choose([(o[0], 0.0) for o in options], supports)
+    best = max(supports)
+    ok = [k for k, sup in enumerate(supports) if sup >= best - EVIDENCE_SLACK]
+    if source == "prior":  # the scan cannot tell (e.g. tight plain boxes): rectangular first
+        k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, options[k][0]))
+    else:
+        k = min(ok, key=lambda k: options[k][0])
     return options[k][1], source
 
 
@@ -346,7 +351,7 @@ def snap_cells(
     fp = min(grid.object_size[:2]) if grid.object_size else 0.9 * min(grid.steps)
     radius = 0.3 * min(grid.steps) / fp
     moved, score = ev.locate(uv, radius)
-    good = score >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
+    good = np.nan_to_num(score, nan=-1.0) >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
     uv = np.where(good[:, None], moved, uv)
     keep_set = {tuple(c) for c in (keep if keep is not None else np.zeros((0, 2), int))}
     seen = ~(np.isfinite(pres) & (pres < 1.0)) | np.array(
