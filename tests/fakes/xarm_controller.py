@@ -133,6 +133,7 @@ class FakeXArmController:
         self._motion: Motion | None = None
         self._fail_next_move: int | None = None
         self._trans_id, self._prot_id = 0, 2
+        self.muted = threading.Event()  # set: control requests are read but never answered
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._servers: list[socket.socket] = []
@@ -243,7 +244,7 @@ class FakeXArmController:
                 if len(buffer) < length:
                     break
                 frame, buffer = buffer[:length], buffer[length:]
-                reply = self._handle_frame(frame)
+                reply = None if self.muted.is_set() else self._handle_frame(frame)
                 if reply is not None and not self._send(conn, reply):
                     return
 
@@ -276,7 +277,12 @@ class FakeXArmController:
                 payload = b""
             else:
                 self._trans_id, self._prot_id = trans_id, prot_id
-                payload = handler(params)
+                try:
+                    payload = handler(params)
+                except Exception:  # a broken world or frame must not kill the controller thread
+                    logger.exception("fake xArm: register %d failed", register)
+                    body = bytes([register, self._status_byte() | 0x08])  # 0x08: result invalid
+                    return struct.pack(">HHH", trans_id, prot_id, len(body)) + body
             status = self._status_byte()
         body = bytes([register, status]) + payload
         return struct.pack(">HHH", trans_id, prot_id, len(body)) + body

@@ -116,26 +116,13 @@ class Held:
 
 @dataclass
 class Placement:
-    """Where a released product came to rest (base frame) and how well it was oriented."""
+    """Where a released product came to rest (base frame): top-face centre (3,) metres, body yaw radians."""
 
     index: tuple[int, int]
     tray_number: int
-    position: np.ndarray  # (3,) metres, top-face centre
-    yaw: float  # radians, the body's yaw
-    canonical_yaw: float  # radians, the canonical frame's yaw
+    position: np.ndarray
+    yaw: float
     on_conveyor: bool
-    orientation_error: float | None  # radians, None when no rotation was requested
-
-    def to_dict(self) -> dict:
-        return {
-            "index": list(self.index),
-            "tray": self.tray_number,
-            "position": self.position.tolist(),
-            "yaw": self.yaw,
-            "canonical_yaw": self.canonical_yaw,
-            "on_conveyor": self.on_conveyor,
-            "orientation_error": self.orientation_error,
-        }
 
 
 class SimCell:
@@ -234,18 +221,10 @@ class SimCell:
         g = yaw_of(T[:3, :3])
         position = T[:3, 3] + T[:3, :3] @ np.array([held.offset[0], held.offset[1], 0.0])
         yaw = float(wrap_angle(g - held.beta))
-        canonical = float(wrap_angle(yaw + self.canonical_offset))
         on_belt = self._over_conveyor(position)
-        placement = Placement(
-            held.truth.index,
-            self.tray_number,
-            position,
-            yaw,
-            canonical,
-            on_belt,
-            self._orientation_error(canonical),
+        self.placements.append(
+            Placement(held.truth.index, self.tray_number, position, yaw, on_belt)
         )
-        self.placements.append(placement)
         logger.info(
             "product %s released %s",
             held.truth.index,
@@ -257,15 +236,25 @@ class SimCell:
         across = np.array([-np.sin(self.spec.conveyor_yaw), np.cos(self.spec.conveyor_yaw)])
         return bool(abs((position[:2] - c[:2]) @ across) <= CONVEYOR_HALF_WIDTH)
 
-    def _orientation_error(self, canonical_yaw: float) -> float | None:
-        if self.spec.requested_rotation is None:
-            return None
-        error = abs(
-            float(wrap_angle(canonical_yaw - self.spec.conveyor_yaw - self.spec.requested_rotation))
-        )
-        if self.spec.print_kind == "half_turn":
-            error = min(error, np.pi - error)
-        return error
+    def judge(self, placement: Placement) -> dict:
+        """A placement with its canonical yaw and orientation error (radians, None if none requested)."""
+        canonical = float(wrap_angle(placement.yaw + self.canonical_offset))
+        error = None
+        if self.spec.requested_rotation is not None:
+            requested = self.spec.conveyor_yaw + self.spec.requested_rotation
+            error = abs(float(wrap_angle(canonical - requested)))
+            if self.spec.print_kind == "half_turn":
+                error = min(error, np.pi - error)
+        return {
+            "index": list(placement.index),
+            "tray": placement.tray_number,
+            "position": placement.position.tolist(),
+            "yaw": placement.yaw,
+            "canonical_yaw": canonical,
+            "on_conveyor": placement.on_conveyor,
+            "orientation_error": error,
+            "accurate": None if error is None else bool(error <= ACCURATE),
+        }
 
     # -- the scan station ------------------------------------------------------------------------
 
@@ -348,5 +337,5 @@ class SimCell:
                 "left_in_tray": len(self.products),
                 "holding": self.held is not None,
                 "failed_seals": self.failed_seals,
-                "placements": [p.to_dict() for p in self.placements],
+                "placements": [self.judge(p) for p in self.placements],
             }
