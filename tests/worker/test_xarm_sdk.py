@@ -94,10 +94,15 @@ def test_emergency_stop_leaves_the_arm_stopped(controller, arm):
     assert controller.s.state == 4
 
 
-def test_a_controller_that_stops_answering_is_an_arm_error_not_a_hang(controller, arm):
-    controller.muted.set()
-    with pytest.raises(ArmError):
-        arm.move_to(pose_down(np.array([0.3, 0.1, 0.2]), 0.0))
+def test_a_controller_that_stops_answering_is_an_arm_error_not_a_hang(controller):
+    arm = XArm(controller.host, call_timeout=1.0, motion_timeout=1.0)
+    try:
+        controller.muted.set()
+        with pytest.raises(ArmError, match="did not return"):
+            arm.move_to(pose_down(np.array([0.3, 0.1, 0.2]), 0.0))
+    finally:
+        controller.muted.clear()
+        arm.close()
 
 
 def test_worker_drives_the_fake_controller_through_the_real_sdk(cell):

@@ -74,14 +74,10 @@ class RealSenseCamera:
         )
         self._deadline = Deadline(f"realsense-{serial or recording or 'first'}")
         self._pipeline = rs.pipeline()
-        config = rs.config()
-        if recording is not None:
-            config.enable_device_from_file(str(recording), repeat_playback=True)
-        else:
-            if serial:
-                config.enable_device(serial)
-            config.enable_stream(rs.stream.depth, size[0], size[1], rs.format.z16, fps)
-            config.enable_stream(rs.stream.color, size[0], size[1], rs.format.rgb8, fps)
+        try:
+            config = self._config(rs, serial, recording, size, fps)
+        except RuntimeError as exc:
+            raise CameraError(f"RealSense: {exc}") from exc
         profile = self._call("start", self._pipeline.start, config, timeout=START_TIMEOUT)
         device = profile.get_device()
         if recording is not None:
@@ -94,6 +90,20 @@ class RealSenseCamera:
             "RealSense started",
             extra={"serial": serial, "recording": recording, "depth_scale": self.depth_scale},
         )
+
+    @staticmethod
+    def _config(
+        rs: Any, serial: str | None, recording: str | None, size: tuple[int, int], fps: int
+    ) -> Any:
+        config = rs.config()
+        if recording is not None:
+            config.enable_device_from_file(str(recording), repeat_playback=True)
+            return config
+        if serial:
+            config.enable_device(serial)
+        config.enable_stream(rs.stream.depth, size[0], size[1], rs.format.z16, fps)
+        config.enable_stream(rs.stream.color, size[0], size[1], rs.format.rgb8, fps)
+        return config
 
     def _call(self, what: str, fn: Any, *args: Any, timeout: float) -> Any:
         try:
