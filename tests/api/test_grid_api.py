@@ -1,0 +1,155 @@
+"""`POST /api/scans/{id}/grid/suggest` and the grid editing/template routes on a rendered tray."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pickgrid.sim.tray import TraySpec, click_seeds, render_tray_scan
+from tests.api.scanfactory import png
+from tests.conftest import LiveServer
+
+SPEC = TraySpec(rows=3, cols=4, seed=3)
+
+
+@pytest.fixture(scope="module")
+def tray():  # type: ignore[no-untyped-def]
+    return render_tray_scan(SPEC)
+
+
+@pytest.fixture(scope="module")
+def tray_scan(server: LiveServer, tray) -> int:  # type: ignore[no-untyped-def]
+    with server.client() as admin:
+        product = admin.post(
+            "/api/products",
+            json={
+                "name": "soup can",
+                "width": SPEC.width,
+                "length": SPEC.length,
+                "height": SPEC.height,
+            },
+        ).json()
+        meta = {
+            "camera": tray.camera.to_dict(),
+            "kind": "pick",
+            "product_id": product["id"],
+            "cell": "grid-cell",
+        }
+        response = admin.post(
+            "/api/scans",
+            data={"meta": json.dumps(meta)},
+            files={
+                "rgb": ("rgb.png", png(tray.rgb), "image/png"),
+                "depth": ("depth.png", png(tray.depth_raw), "image/png"),
+            },
+        )
+        assert response.status_code == 201, response.text
+        return response.json()["id"]
+
+
+def _seeds(tray, protocol: str) -> list[dict]:  # type: ignore[no-untyped-def]
+    seeds = click_seeds(tray, protocol, None, np.random.default_rng(0))
+    return [{"u": u, "v": v, "yaw": yaw} for u, v, yaw in seeds]
+
+
+def _matched(tray, suggestions: list[dict], tolerance: float = 0.02) -> int:  # type: ignore[no-untyped-def]
+    truth = np.array([p.centre_world for p in tray.products])
+    found = np.array([s["position"] for s in suggestions])
+    distances = np.linalg.norm(truth[:, None, :2] - found[None, :, :2], axis=2)
+    return int(np.sum(distances.min(axis=1) <= tolerance))
+
+
+@pytest.mark.parametrize("method", ["ours", "thesis"])
+def test_suggest_covers_the_whole_array(admin, tray, tray_scan: int, method: str) -> None:
+    body = {"seeds": _seeds(tray, "neighbours_far"), "method": method}
+    response = admin.post(f"/api/scans/{tray_scan}/grid/suggest", json=body)
+    assert response.status_code == 200, response.text
+    out = response.json()
+    assert set(out["grid"]) >= {"origin", "axes", "steps", "counts", "plane"}
+    assert set(out["suggestions"][0]) >= {"u", "v", "yaw", "position", "index"}
+    if method == "ours":
+        assert sorted(out["grid"]["counts"]) == [3, 4]
+        assert _matched(tray, out["suggestions"]) == 12 and len(out["suggestions"]) == 12
+    assert admin.get(f"/api/scans/{tray_scan}/labels").json() == []  # suggesting creates no labels
+
+
+def test_object_size_comes_from_the_request_or_the_product(admin, tray, tray_scan: int) -> None:
+    given = {"width": SPEC.width, "length": SPEC.length, "height": SPEC.height}
+    with_object = admin.post(
+        f"/api/scans/{tray_scan}/grid/suggest",
+        json={"seeds": _seeds(tray, "corners"), "object": given},
+    ).json()
+    from_product = admin.post(
+        f"/api/scans/{tray_scan}/grid/suggest", json={"seeds": _seeds(tray, "corners")}
+    ).json()
+    assert with_object["grid"]["counts"] == from_product["grid"]["counts"]
+
+
+def test_render_edited_grid_and_templates(admin, tray, tray_scan: int) -> None:
+    grid = admin.post(
+        f"/api/scans/{tray_scan}/grid/suggest", json={"seeds": _seeds(tray, "row")}
+    ).json()["grid"]
+    grown = {**grid, "counts": [grid["counts"][0] + 1, grid["counts"][1]]}
+    rendered = admin.post(
+        f"/api/scans/{tray_scan}/grid/render", json={"grid": grown, "snap": False}
+    ).json()
+    assert len(rendered["suggestions"]) == grown["counts"][0] * grown["counts"][1]
+    saved = admin.post("/api/grids", json={"name": "soup 3x4", "scan_id": tray_scan, "grid": grid})
+    assert saved.status_code == 201
+    latest = admin.get("/api/grids", params={"latest": True}).json()
+    assert [t["id"] for t in latest] == [saved.json()["id"]]
+    applied = admin.post(f"/api/scans/{tray_scan}/grid/apply", json={}).json()
+    assert applied["template_id"] == saved.json()["id"]
+    assert _matched(tray, applied["suggestions"]) == 12
+
+
+BAD_SEEDS = {
+    "fewer than 2 seeds": {"seeds": [{"u": 100, "v": 100}]},
+    "seeds off the image": {"seeds": [{"u": -50, "v": 100}, {"u": 5000, "v": 100}]},
+    "duplicate seeds": {"seeds": [{"u": 300, "v": 200}, {"u": 300, "v": 200}]},
+    "zero width": {
+        "seeds": [{"u": 300, "v": 200}, {"u": 400, "v": 200}],
+        "object": {"width": 0, "length": 0.1, "height": 0.1},
+    },
+    "negative height": {
+        "seeds": [{"u": 300, "v": 200}, {"u": 400, "v": 200}],
+        "object": {"width": 0.1, "length": 0.1, "height": -1},
+    },
+    "seed not a number": {"seeds": [{"u": "x", "v": 200}, {"u": 400, "v": 200}]},
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SEEDS))
+def test_bad_suggest_input_is_422_with_a_message(admin, tray_scan: int, case: str) -> None:
+    response = admin.post(f"/api/scans/{tray_scan}/grid/suggest", json=BAD_SEEDS[case])
+    assert response.status_code == 422, response.text
+    assert response.json()["detail"]
+
+
+def test_no_depth_around_the_seeds_is_422(admin, tray) -> None:  # type: ignore[no-untyped-def]
+    depth = tray.depth_raw.copy()
+    depth[:, : depth.shape[1] // 2] = 0
+    meta = {"camera": tray.camera.to_dict(), "kind": "pick"}
+    scan_id = admin.post(
+        "/api/scans",
+        data={"meta": json.dumps(meta)},
+        files={
+            "rgb": ("rgb.png", png(tray.rgb), "image/png"),
+            "depth": ("depth.png", png(depth), "image/png"),
+        },
+    ).json()["id"]
+    seeds = [{"u": 100, "v": 300}, {"u": 200, "v": 300}]
+    response = admin.post(
+        f"/api/scans/{scan_id}/grid/suggest",
+        json={"seeds": seeds, "object": {"width": 0.066, "length": 0.066, "height": 0.1}},
+    )
+    assert response.status_code == 422 and "depth" in response.json()["detail"].lower()
+
+
+def test_suggest_on_unknown_scan_is_404(admin) -> None:
+    response = admin.post(
+        "/api/scans/99999999/grid/suggest", json={"seeds": [{"u": 1, "v": 1}, {"u": 9, "v": 1}]}
+    )
+    assert response.status_code == 404
