@@ -87,7 +87,9 @@ def _worker(args: argparse.Namespace, _settings: Settings) -> int:
         in ("worker_name", "poll_interval", "lease_seconds", "cell", "arm_ip", "once", "demo_scans")
         and v is not None
     }
-    return run_worker(args.server, args.token, args.robot, args.camera, **options) or 0
+    jobs = run_worker(args.server, args.token, args.robot, args.camera, **options)
+    logger.info("worker stopped after %s jobs", jobs)
+    return 0
 
 
 def _export(args: argparse.Namespace, settings: Settings) -> int:
