@@ -1,0 +1,59 @@
+"""Rendered object scans and their models, built once per test session (a few seconds each)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from pickgrid.orient import ObjectModel, build_object_model
+from pickgrid.sim.inhand import (
+    ObjectScanViews,
+    make_product,
+    render_inhand_view,
+    render_object_scan,
+)
+
+
+@dataclass
+class Scanned:
+    scan: ObjectScanViews
+    model: ObjectModel
+
+    @property
+    def views_m(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        cam = self.scan.camera
+        return [(rgb, cam.depth_metres(d), T) for rgb, d, T in self.scan.views]
+
+    def inhand(self, yaw: float, seed: int, **kwargs):
+        view = render_inhand_view(
+            self.scan.product,
+            yaw,
+            seed=seed,
+            T_gripper_body_scan=self.scan.T_gripper_body,
+            **kwargs,
+        )
+        return view, view.camera.depth_metres(view.depth_raw)
+
+
+def _scanned(kind: str, print_kind: str, seed: int) -> Scanned:
+    product = make_product(kind, print_kind, seed=seed)
+    scan = render_object_scan(product, 12, seed=seed)
+    views = [(rgb, scan.camera.depth_metres(d), T) for rgb, d, T in scan.views]
+    return Scanned(scan, build_object_model(views, scan.camera, product.size))
+
+
+@pytest.fixture(scope="session")
+def labelled_can() -> Scanned:
+    return _scanned("cylinder", "label", 11)
+
+
+@pytest.fixture(scope="session")
+def plain_can() -> Scanned:
+    return _scanned("cylinder", "plain", 12)
+
+
+@pytest.fixture(scope="session")
+def half_turn_can() -> Scanned:
+    return _scanned("cylinder", "half_turn", 13)

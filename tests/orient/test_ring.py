@@ -1,0 +1,62 @@
+"""The ring view: the strip's column -> angle map and click <-> marker round trips."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from pickgrid.geometry import wrap_angle
+from pickgrid.orient import RingError, render_ring, ring_angle_at, ring_point_at
+from pickgrid.orient.ring import column_angle_map
+
+
+@pytest.fixture(scope="module")
+def ring(labelled_can):
+    return render_ring(labelled_can.model)
+
+
+def test_column_map_gives_each_crop_centre_its_face_azimuth():
+    phi = wrap_angle(np.deg2rad(170.0) - np.deg2rad(30.0) * np.arange(12))
+    angles = column_angle_map(phi, 100)
+    centres = angles[np.arange(12) * 100 + 49] * 0.5 + angles[np.arange(12) * 100 + 50] * 0.5
+    assert_allclose(wrap_angle(centres - phi), 0.0, atol=1e-9)
+    assert np.all(np.diff(angles) < 0)
+    assert abs(angles[0] - angles[-1]) == pytest.approx(2 * np.pi * (1 - 1 / 1200), abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(angle=st.floats(-np.pi, np.pi, allow_nan=False), share=st.floats(0.05, 0.95))
+def test_marker_for_an_angle_is_clicked_back_to_the_same_angle(ring, angle, share):
+    x, y = ring_point_at(ring, angle, share)
+    assert abs(wrap_angle(ring_angle_at(ring, x, y) - angle)) < 1e-6
+
+
+def test_ring_angles_match_the_faces_that_looked_at_the_camera(labelled_can, ring):
+    # the centre column of crop i shows face_azimuths[i]; on the ring it sits at that direction
+    model = labelled_can.model
+    for phi in model.face_azimuths:
+        x, y = ring_point_at(ring, phi)
+        assert abs(
+            wrap_angle(np.arctan2(y - ring.centre[1], x - ring.centre[0]) - phi)
+        ) < np.deg2rad(2)
+
+
+def test_ring_is_large_and_encodes_as_png(ring):
+    assert ring.image.shape == (1000, 1000, 3) and ring.r_outer - ring.r_inner > 200
+    decoded = cv2.imdecode(np.frombuffer(ring.to_png(), np.uint8), cv2.IMREAD_COLOR)
+    assert decoded.shape == ring.image.shape
+
+
+def test_ring_angle_accepts_the_model_directly(labelled_can, ring):
+    x, y = ring_point_at(ring, 0.5)
+    assert ring_angle_at(labelled_can.model, x, y) == pytest.approx(0.5, abs=1e-6)
+
+
+@pytest.mark.parametrize("where", [(500, 500), (0, 0), (999, 500)])
+def test_a_click_off_the_ring_raises_ring_error(ring, where):
+    with pytest.raises(RingError, match="off the ring"):
+        ring_angle_at(ring, *where)
