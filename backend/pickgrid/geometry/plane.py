@@ -13,6 +13,7 @@ from pickgrid.geometry.errors import GeometryError
 
 RANSAC_ITERATIONS = 64
 RANSAC_THRESHOLD = 0.003  # metres, inlier distance
+MAX_SCORED = 1000  # points each hypothesis is scored on
 
 
 @dataclass(frozen=True)
@@ -97,10 +98,12 @@ def fit_plane_pca(points: np.ndarray) -> Plane:
     """
     pts = _finite_points(points, 3)
     centre = pts.mean(axis=0)
-    _, sv, vt = np.linalg.svd(pts - centre, full_matrices=False)
-    if sv[1] <= 1e-9 * max(sv[0], 1e-12):
+    d = pts - centre
+    cov = np.array([[np.dot(d[:, r], d[:, c]) for c in range(3)] for r in range(3)])
+    evals, evecs = np.linalg.eigh(cov)  # ascending: the smallest component is the normal
+    if evals[1] <= 1e-12 * max(evals[2], 1e-18):
         raise GeometryError("plane fit: the points are collinear")
-    return Plane(centre, vt[2])
+    return Plane(centre, evecs[:, 0])
 
 
 def fit_plane_ransac(
@@ -128,10 +131,19 @@ def fit_plane_ransac(
     if not np.any(ok):
         return fit_plane_pca(pts), _mask(finite, np.ones(len(pts), dtype=bool))
     normals = normals[ok] / lengths[ok, None]
-    dist = np.abs(pts @ normals.T - np.sum(a[ok] * normals, axis=1))  # (N, iterations)
+    scoring = (
+        pts if len(pts) <= MAX_SCORED else pts[rng.choice(len(pts), MAX_SCORED, replace=False)]
+    )
+    offsets = np.sum(a[ok] * normals, axis=1)
+    dist = np.abs(  # (M, iterations), elementwise: a BLAS product of this shape is slow under load
+        scoring[:, 0:1] * normals[:, 0]
+        + scoring[:, 1:2] * normals[:, 1]
+        + scoring[:, 2:3] * normals[:, 2]
+        - offsets
+    )
     counts = (dist < threshold).sum(axis=0)
     best = int(np.argmax(counts))
-    inliers = dist[:, best] < threshold
+    inliers = np.abs((pts - a[ok][best]) @ normals[best]) < threshold
     plane = fit_plane_pca(pts[inliers]) if inliers.sum() >= 3 else Plane(a[ok][best], normals[best])
     inliers = np.abs(plane.distance(pts)) < threshold
     return plane, _mask(finite, inliers)

@@ -58,27 +58,44 @@ class Evidence:
             return self.ncc
         return np.nan_to_num(self.depth_match, nan=0.0)
 
+    def _windows(self, uv: np.ndarray, radius_frac: float):
+        """Square windows around pixels `uv` (N, 2): row and column indices (N, k, k) clipped to the
+        image, whether each sample is really inside (N, k, k), and whether the centre is (N,)."""
+        uvs = np.round(self.to_small(uv)).astype(int).reshape(-1, 2)
+        h, w = self.shape
+        r = max(1, int(round(radius_frac * self.footprint_px)))
+        off = np.arange(-r, r + 1)
+        rows, cols = np.broadcast_arrays(
+            uvs[:, 1, None, None] + off[None, :, None], uvs[:, 0, None, None] + off[None, None, :]
+        )
+        inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        centre = (uvs[:, 0] >= 0) & (uvs[:, 0] < w) & (uvs[:, 1] >= 0) & (uvs[:, 1] < h)
+        return np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1), inside, centre
+
     def presence(self, uv: np.ndarray, radius_frac: float = 0.2) -> np.ndarray:
         """(N,) evidence of a product at pixels `uv` (N, 2), scaled so that >= 1 means "present".
 
         The best cue within radius_frac * footprint; depth that shows no top face there overrules the
         template. NaN: the scan cannot tell (no depth, no texture, off the image).
         """
-        uvs = np.round(self.to_small(uv)).astype(int)
-        h, w = self.shape
-        r = max(1, int(round(radius_frac * self.footprint_px)))
-        out = np.full(len(uvs), np.nan)
-        for n, (u, v) in enumerate(uvs):
-            if not (0 <= u < w and 0 <= v < h):
-                continue
-            win = (slice(max(v - r, 0), v + r + 1), slice(max(u - r, 0), u + r + 1))
-            dm = self.depth_match[win]
-            d = float(np.nanmax(dm)) / DEPTH_PRESENT if np.any(np.isfinite(dm)) else np.nan
-            c = float(np.max(self.ncc[win])) / NCC_PRESENT if self.ncc is not None else np.nan
-            if np.isfinite(d) and d < 0.5:
-                out[n] = d
-            elif np.isfinite(d) or np.isfinite(c):
-                out[n] = np.nanmax([d, c])
+        if len(uv) == 0:
+            return np.zeros(0)
+        rows, cols, inside, centre = self._windows(uv, radius_frac)
+        n = len(rows)
+        dm = np.where(inside, self.depth_match[rows, cols], np.nan).reshape(n, -1)
+        known = np.isfinite(dm).any(axis=1)
+        d = np.full(n, np.nan)
+        d[known] = (
+            np.max(np.where(np.isfinite(dm[known]), dm[known], -np.inf), axis=1) / DEPTH_PRESENT
+        )
+        c = np.full(n, np.nan)
+        if self.ncc is not None:
+            c = (
+                np.max(np.where(inside, self.ncc[rows, cols], -1.0).reshape(n, -1), axis=1)
+                / NCC_PRESENT
+            )
+        out = np.where(np.isfinite(d) & (d < 0.5), d, np.fmax(d, c))
+        out[~centre] = np.nan
         return out
 
     def locate(self, uv: np.ndarray, radius_frac: float) -> tuple[np.ndarray, np.ndarray]:
@@ -87,26 +104,24 @@ class Evidence:
         Returns the new pixels (N, 2), full resolution, sub-pixel, and the peak values (N,); NaN
         (pixel left as it is) off the image or where the window is flat (nothing distinct to snap to).
         """
+        out = np.array(uv, dtype=float, copy=True).reshape(-1, 2)
+        score = np.full(len(out), np.nan)
+        if len(out) == 0:
+            return out, score
         L = self.localisation()
-        h, w = L.shape
-        r = max(1, int(round(radius_frac * self.footprint_px)))
-        uvs = self.to_small(uv)
-        out = np.array(uv, dtype=float, copy=True)
-        score = np.full(len(uvs), np.nan)
-        for n, (uf, vf) in enumerate(uvs):
-            u, v = int(round(uf)), int(round(vf))
-            if not (0 <= u < w and 0 <= v < h):
-                continue
-            u0, v0 = max(u - r, 0), max(v - r, 0)
-            win = L[v0 : v + r + 1, u0 : u + r + 1]
-            dv, du = np.unravel_index(int(np.argmax(win)), win.shape)
-            if win[dv, du] - float(np.median(win)) < MIN_CONTRAST:
-                continue
-            pu, pv = u0 + du, v0 + dv
-            score[n] = float(L[pv, pu])
-            out[n] = self.to_full(
-                np.array([pu + _subpixel(L, pv, pu, 1), pv + _subpixel(L, pv, pu, 0)])
-            )
+        rows, cols, inside, centre = self._windows(out, radius_frac)
+        n = len(rows)
+        vals = np.where(inside, L[rows, cols], np.nan).reshape(n, -1)
+        best = np.argmax(np.nan_to_num(vals, nan=-np.inf), axis=1)
+        peak = vals[np.arange(n), best]
+        med = np.median(vals, axis=1) if inside.all() else np.nanmedian(vals, axis=1)
+        ok = centre & np.isfinite(peak) & (peak - med >= MIN_CONTRAST)
+        pv = rows.reshape(n, -1)[np.arange(n), best]
+        pu = cols.reshape(n, -1)[np.arange(n), best]
+        for k in np.nonzero(ok)[0]:
+            sub = [pu[k] + _subpixel(L, pv[k], pu[k], 1), pv[k] + _subpixel(L, pv[k], pu[k], 0)]
+            out[k] = self.to_full(np.array(sub))
+            score[k] = float(peak[k])
         return out, score
 
     def detect(self, threshold: float) -> tuple[np.ndarray, np.ndarray]:
@@ -161,26 +176,22 @@ def build_evidence(
     f = max(1, int(round(footprint_px / TARGET_PX)))
     H, W = depth_m.shape
     h, w = H // f, W // f
-    small_rgb = cv2.resize(rgb[: h * f, : w * f], (w, h), interpolation=cv2.INTER_AREA).astype(
-        np.float32
-    )
+    crop = rgb if (h * f, w * f) == (H, W) else np.ascontiguousarray(rgb[: h * f, : w * f])
+    small_rgb = cv2.resize(crop, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32)
     depth = depth_m[f // 2 : h * f : f, f // 2 : w * f : f][:h, :w]
     plane_depth = _plane_depth(camera, plane, (H, W), f, (h, w))
     valid = np.isfinite(depth).astype(np.float32)
     top = (np.abs(np.nan_to_num(depth, nan=-1.0) - plane_depth) < tol).astype(np.float32) * valid
     fp = footprint_px / f
-    disc = _disc(0.42 * fp)
-    cover = cv2.filter2D(valid, -1, disc, borderType=cv2.BORDER_CONSTANT)
-    hits = cv2.filter2D(top, -1, disc, borderType=cv2.BORDER_CONSTANT)
+    side = max(3, int(round(0.75 * fp)) | 1)  # a square of the area of a disc of radius 0.42 fp
+    box = dict(ddepth=-1, ksize=(side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    cover = cv2.boxFilter(valid, **box)
+    hits = cv2.boxFilter(top, **box)
     with np.errstate(invalid="ignore", divide="ignore"):
-        depth_match = np.where(cover > 0.15, hits / np.maximum(cover, 1e-6), np.nan).astype(
-            np.float32
-        )
-    ncc = (
-        None
-        if template_uv is None
-        else _template_ncc(small_rgb, (np.asarray(template_uv) - (f - 1) / 2) / f, fp)
-    )
+        ratio = hits / np.maximum(cover, 1e-6)
+    depth_match = np.where(cover > 0.15 * side * side, ratio, np.nan).astype(np.float32)
+    centre = None if template_uv is None else (np.asarray(template_uv) - (f - 1) / 2) / f
+    ncc = None if centre is None else _template_ncc(small_rgb, centre, fp)
     return Evidence(factor=f, footprint_px=fp, valid=valid, depth_match=depth_match, ncc=ncc)
 
 
@@ -190,12 +201,6 @@ def _ring(inner: float, outer: float) -> np.ndarray:
     y, x = np.mgrid[-r : r + 1, -r : r + 1]
     d = np.hypot(x, y)
     return ((d >= inner) & (d <= max(outer, inner + 1))).astype(np.uint8)
-
-
-def _disc(radius: float) -> np.ndarray:
-    r = max(1, int(np.ceil(radius)))
-    y, x = np.mgrid[-r : r + 1, -r : r + 1]
-    return (np.hypot(x, y) <= max(radius, 1.0)).astype(np.float32)
 
 
 def _plane_depth(
@@ -233,7 +238,10 @@ def _template_ncc(small_rgb: np.ndarray, centre: np.ndarray, fp: float) -> np.nd
     core = small_rgb[v - inner : v + inner + 1, u - inner : u + inner + 1]
     if float(core.reshape(-1, 3).std(axis=0).max()) < MIN_TEXTURE:
         return None
-    res = cv2.matchTemplate(small_rgb, patch, cv2.TM_CCOEFF_NORMED)
+    grey = cv2.cvtColor(small_rgb, cv2.COLOR_RGB2GRAY)
+    res = cv2.matchTemplate(
+        grey, cv2.cvtColor(np.ascontiguousarray(patch), cv2.COLOR_RGB2GRAY), cv2.TM_CCOEFF_NORMED
+    )
     out = np.full((h, w), -1.0, dtype=np.float32)
     out[half : half + res.shape[0], half : half + res.shape[1]] = np.nan_to_num(res, nan=-1.0)
     return out

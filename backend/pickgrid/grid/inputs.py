@@ -22,7 +22,9 @@ def check_images(rgb: object, depth_m: object) -> tuple[np.ndarray, np.ndarray]:
         raise DepthError(
             f"depth: expected shape {rgb.shape[:2]} to match the colour image, got {depth.shape}"
         )
-    depth = np.where(depth > 0, depth, np.nan)
+    bad = depth <= 0
+    if bad.any():
+        depth = np.where(bad, np.nan, depth)
     return rgb, depth
 
 

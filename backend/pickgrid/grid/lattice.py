@@ -19,8 +19,10 @@ def rayleigh(x: np.ndarray, freqs: np.ndarray, weights: np.ndarray | None = None
     """R(f) (F,) in [0, 1] for positions `x` (N,) metres at frequencies `freqs` (F,) cycles per metre."""
     x = np.asarray(x, dtype=float).reshape(-1)
     w = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
-    phase = np.exp(2j * np.pi * np.outer(np.asarray(freqs, dtype=float), x))
-    return np.abs(phase @ w) / max(float(w.sum()), 1e-12)
+    phase = 2.0 * np.pi * np.asarray(freqs, dtype=float)[:, None] * x[None, :]
+    re = (np.cos(phase) * w).sum(axis=1)  # elementwise: a BLAS matvec is slower at this size
+    im = (np.sin(phase) * w).sum(axis=1)
+    return np.hypot(re, im) / max(float(w.sum()), 1e-12)
 
 
 def period_candidates(

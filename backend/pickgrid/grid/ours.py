@@ -43,7 +43,7 @@ from pickgrid.grid.scene import (
 logger = logging.getLogger(__name__)
 
 WINDOW_FRACTION = 0.35  # plane sampling window half-size, times the smaller footprint side
-POINTS_PER_SEED = 400
+POINTS_PER_SEED = 200
 RANSAC_TOL = 0.004  # metres
 DUPLICATE_FRACTION = 0.3  # seeds closer than this share of the footprint are one product
 PERIOD_RANGE = (0.92, 2.5)  # allowed pitch, times the footprint along the axis
@@ -185,13 +185,14 @@ def _shift_model(
         return 0.0, 0.0
     phi, jj, ww = (xy[off, 0] - a1) / s1, j[off], w[off]
 
-    def score(shift: np.ndarray) -> float:
-        return float(np.abs(np.sum(ww * np.exp(2j * np.pi * (phi - shift)))) / ww.sum())
+    def score(shift: np.ndarray) -> np.ndarray:  # shift (..., M) -> R (...)
+        ang = 2 * np.pi * (phi - shift)
+        return np.hypot((ww * np.cos(ang)).sum(axis=-1), (ww * np.sin(ang)).sum(axis=-1)) / ww.sum()
 
-    rect, hexa = score(np.zeros_like(jj)), score(0.5 * np.mod(jj, 2))
+    rect, hexa = float(score(np.zeros_like(jj))), float(score(0.5 * np.mod(jj, 2)))
     sigmas = np.linspace(-0.5, 0.5, 101)
-    obl = [score(sg * jj) for sg in sigmas]
-    best = max(rect, hexa, max(obl))
+    obl = score(sigmas[:, None] * jj[None, :])
+    best = max(rect, hexa, float(obl.max()))
     if rect >= best - 0.05:
         return 0.0, 0.0
     if hexa >= best - 0.05:
@@ -269,7 +270,7 @@ def refine(lat: _Lattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> _Lattic
     else:
         return lat
     out = _Lattice(o, A1, A2, lat.stagger)
-    if abs(np.cross(A1, A2)) < 0.3 * np.linalg.norm(A1) * np.linalg.norm(A2):
+    if abs(A1[0] * A2[1] - A1[1] * A2[0]) < 0.3 * np.linalg.norm(A1) * np.linalg.norm(A2):
         return lat  # a degenerate fit (nearly parallel vectors): keep the estimate
     return out
 
@@ -395,8 +396,10 @@ def suggest_ours(
     if previous is not None:
         lat, sources = _from_previous(previous, frame, xy_seeds), ("previous", "previous")
     else:
-        lat, sources = _estimate(xy, w, len(xy_seeds), fp_u, fp_v, ev, frame)
-    lat = refine(lat, xy, w, fixed=previous is not None)
+        lat, sources, frame, xy = _estimate(xy, w, len(xy_seeds), fp_u, fp_v, ev, frame)
+        xy_seeds = xy[: len(xy_seeds)]
+    for _ in range(2):
+        lat = refine(lat, xy, w, fixed=previous is not None)
     ij_seeds = lat.cells(xy_seeds)
     box = grow(lat, ij_seeds, ev, frame)
     grid = _to_grid(lat, box, frame, float(seeds[0, 2]), size)
@@ -442,12 +445,37 @@ def _detections(ev: Evidence, frame: _Frame) -> np.ndarray:
     return xy[np.all(np.isfinite(xy), axis=1)]
 
 
-def _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame) -> tuple[_Lattice, tuple[str, str]]:
+def _estimate(
+    xy, w, n_seeds, fp_u, fp_v, ev, frame
+) -> tuple[_Lattice, tuple[str, str], _Frame, np.ndarray]:
+    """Row step, row direction, then the second axis. Returns the lattice, step sources, and the
+    frame (turned onto the fitted row direction) with the points in it."""
     in_row = np.abs(xy[:, 1]) < np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
     s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002)
+    frame, xy = _align_to_row(frame, xy, in_row, w, s1, a1)
+    in_row = np.abs(xy[:, 1]) < np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
+    k = np.round((xy[in_row, 0] - a1) / s1)
+    if len(np.unique(k)) >= 2:
+        a1, s1 = fit_step(xy[in_row, 0], k, w[in_row])
     gap = max(s1 - fp_u, 0.0)
     lat, src_v = second_axis(xy, w, s1, a1, fp_v, gap, ev, frame)
-    return lat, (src_u, src_v)
+    return lat, (src_u, src_v), frame, xy
+
+
+def _align_to_row(frame: _Frame, xy, in_row, w, s1, a1) -> tuple[_Frame, np.ndarray]:
+    """Turn the frame so that e1 follows the least-squares line of the row's points (seeds and
+    detections at their integer indices); the first two seeds alone fix u only roughly."""
+    k = np.round((xy[in_row, 0] - a1) / s1)
+    if len(np.unique(k)) < 2 or np.sum(in_row) < 3:
+        return frame, xy
+    A = np.column_stack([np.ones(int(np.sum(in_row))), k]) * np.sqrt(w[in_row])[:, None]
+    sol, *_ = np.linalg.lstsq(A, xy[in_row] * np.sqrt(w[in_row])[:, None], rcond=None)
+    angle = float(np.arctan2(sol[1, 1], sol[1, 0]))
+    c, s = np.cos(angle), np.sin(angle)
+    e1 = c * frame.basis[0] + s * frame.basis[1]
+    e2 = -s * frame.basis[0] + c * frame.basis[1]
+    turned = _Frame(frame.origin, np.stack([e1, e2]), frame.plane, frame.camera, frame.shape)
+    return turned, turned.to2(frame.to3(xy))
 
 
 def _from_previous(previous: Grid, frame: _Frame, xy_seeds: np.ndarray) -> _Lattice:
