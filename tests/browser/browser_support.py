@@ -21,34 +21,63 @@ class UploadedTray:
     truth: TrayScan
 
 
-def upload_tray(server, spec: TraySpec | None = None, cell: str = "cell-A") -> UploadedTray:
-    """Render a simulated tray, create its product and upload the scan with the admin token."""
+def png(image: np.ndarray) -> bytes:
+    """PNG bytes of an RGB (H, W, 3) uint8 or a 16-bit (H, W) image."""
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(".png", image)
+    assert ok
+    return buf.tobytes()
+
+
+def modelled_product(server) -> int:
+    """A product with an object-scan model (so it has a ring view), from the in-hand simulator."""
+    from pickgrid.sim.inhand import make_product, render_object_scan
+
+    scan = render_object_scan(make_product("cylinder", "label", seed=4), n_views=8, seed=4)
+    w, length, h = scan.product.size
+    r = server.admin.post(
+        "/api/products", json={"name": "soup can", "width": w, "length": length, "height": h}
+    )
+    assert r.status_code == 201, r.text
+    product_id = r.json()["id"]
+    files = {}
+    for i, (rgb, depth, _) in enumerate(scan.views):
+        files[f"rgb_{i}"] = (f"rgb_{i}.png", png(rgb), "image/png")
+        files[f"depth_{i}"] = (f"depth_{i}.png", png(depth), "image/png")
+    meta = {
+        "camera": scan.camera.to_dict(),
+        "views": [{"T_world_gripper": p.tolist()} for _, _, p in scan.views],
+    }
+    r = server.admin.post(
+        f"/api/products/{product_id}/model", data={"meta": json.dumps(meta)}, files=files
+    )
+    assert r.status_code == 201, r.text
+    return product_id
+
+
+def upload_tray(
+    server, spec: TraySpec | None = None, cell: str = "cell-A", product_id: int | None = None
+) -> UploadedTray:
+    """Render a simulated tray, create its product (unless given) and upload the scan as admin."""
     tray = render_tray_scan(spec or TraySpec(rows=3, cols=4, seed=1))
     s = tray.spec
-    r = server.admin.post(
-        "/api/products",
-        json={
+    if product_id is None:
+        body = {
             "name": f"{s.shape} {s.width * 1000:.0f} mm",
             "width": s.width,
             "length": s.length,
             "height": s.height,
-        },
-    )
-    assert r.status_code == 201, r.text
-    product_id = r.json()["id"]
-    ok, rgb = cv2.imencode(".png", cv2.cvtColor(tray.rgb, cv2.COLOR_RGB2BGR))
-    assert ok
-    ok, depth = cv2.imencode(".png", tray.depth_raw.astype(np.uint16))
-    assert ok
+        }
+        r = server.admin.post("/api/products", json=body)
+        assert r.status_code == 201, r.text
+        product_id = r.json()["id"]
     meta = {"camera": tray.camera.to_dict(), "kind": "pick", "product_id": product_id, "cell": cell}
-    r = server.admin.post(
-        "/api/scans",
-        files={
-            "rgb": ("rgb.png", io.BytesIO(rgb.tobytes()), "image/png"),
-            "depth": ("depth.png", io.BytesIO(depth.tobytes()), "image/png"),
-        },
-        data={"meta": json.dumps(meta)},
-    )
+    files = {
+        "rgb": ("rgb.png", io.BytesIO(png(tray.rgb)), "image/png"),
+        "depth": ("depth.png", io.BytesIO(png(tray.depth_raw.astype(np.uint16))), "image/png"),
+    }
+    r = server.admin.post("/api/scans", files=files, data={"meta": json.dumps(meta)})
     assert r.status_code == 201, r.text
     return UploadedTray(scan_id=r.json()["id"], product_id=product_id, truth=tray)
 
@@ -81,6 +110,19 @@ class Labeller:
         for m in reversed(modifiers):
             self.page.keyboard.up(m)
         self._count(f"drag {a} -> {b} {'+'.join(modifiers)}")
+
+    def lasso_pixels(self, points: list[tuple[float, float]]) -> None:
+        """Ctrl-drag along a closed outline through image pixels: one action."""
+        to_client = "([u, v]) => window.pickgrid.canvas.imageToClient(u, v)"
+        outline = [self.page.evaluate(to_client, list(p)) for p in points]
+        self.page.keyboard.down("Control")
+        self.page.mouse.move(outline[0]["x"], outline[0]["y"])
+        self.page.mouse.down()
+        for p in outline[1:] + outline[:1]:
+            self.page.mouse.move(p["x"], p["y"], steps=5)
+        self.page.mouse.up()
+        self.page.keyboard.up("Control")
+        self._count(f"lasso through {len(points)} points")
 
     def click(self, selector: str) -> None:
         self.page.click(selector)

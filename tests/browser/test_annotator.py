@@ -13,6 +13,7 @@ import pytest
 from tests.browser.browser_support import (
     Labeller,
     match_to_truth,
+    modelled_product,
     open_annotator,
     print_actions,
     server_labels,
@@ -407,3 +408,100 @@ def test_every_grid_control_works_by_button(live_server, browser):
         tray.scan_id,
         lambda action: lab.click(f'#toolbar [data-action="{action}"]'),
     )
+
+
+def test_a_lasso_selects_an_irregular_group_and_delete_removes_it_together(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    _seed_and_wait(lab, tray)
+    before = server_labels(live_server, tray.scan_id)
+    # an L around cells (2, 2), (2, 3) and (1, 3): the top-right corner of the tray, not (1, 2)
+    c = {cell: _pixel(tray, cell) for cell in [(2, 2), (2, 3), (1, 3), (1, 2)]}
+    pitch = abs(c[(2, 3)][0] - c[(2, 2)][0])
+    h = pitch / 2
+    (u22, v22), (u23, _), (_, v13) = c[(2, 2)], c[(2, 3)], c[(1, 3)]
+    outline = [
+        (u22 - h, v22 - h),
+        (u23 + h, v22 - h),
+        (u23 + h, v13 + h),
+        (u23 - h, v13 + h),
+        (u23 - h, v22 + h),
+        (u22 - h, v22 + h),
+    ]
+    lab.lasso_pixels(outline)
+    page.wait_for_function("window.pickgrid.selection.size === 3")
+    lab.press("Backspace")
+    lab.settle()
+    after = server_labels(live_server, tray.scan_id)
+    assert len(after) == len(before) - 3
+    gone = [x for x in before if x["id"] not in {y["id"] for y in after}]
+    assert sorted(match_to_truth(tray.truth, gone)) == [(1, 3), (2, 2), (2, 3)]
+
+
+def test_face_is_chosen_by_a_click_on_the_ring_view(live_server, browser):
+    product_id = modelled_product(live_server)
+    tray = upload_tray(live_server, product_id=product_id)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    lab.press("f")
+    page.wait_for_function("document.querySelector('#ring img.ring').naturalWidth > 0")
+    box = page.locator("#ring img.ring").bounding_box()
+    lab.page.mouse.click(
+        box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.1
+    )  # top of the ring
+    lab._count("click ring")
+    page.wait_for_function(
+        "document.querySelector('#ring .ring-rotation').textContent.startsWith('chosen')"
+    )
+    product = live_server.admin.get(f"/api/products/{product_id}").json()
+    assert product["requested_rotation"] is not None
+
+
+def test_robot_outcome_per_label_is_shown_when_the_job_completes(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller())
+    lab = Labeller(page)
+    lab.press("G")  # grid off: three plain manual labels
+    for cell in SEED_CELLS:
+        lab.click_pixel(*_pixel(tray, cell))
+    lab.settle()
+    lab.press("Enter")
+    page.wait_for_function("document.body.dataset.scan === ''")  # the queue is empty now
+    job = live_server.admin.post(
+        "/api/jobs/claim", json={"worker": "test-arm", "lease_seconds": 30}
+    ).json()
+    picks = job["picks"]
+    assert len(picks) == 3
+    results = [{"label_id": p["label_id"], "success": i != 1} for i, p in enumerate(picks)]
+    r = live_server.admin.post(
+        f"/api/jobs/{job['id']}/complete", json={"worker": "test-arm", "results": results}
+    )
+    assert r.status_code == 200, r.text
+    entry = page.wait_for_selector("#recent button:has-text('2/3 ok')")
+    lab.click("#recent button:has-text('2/3 ok')")
+    assert entry is not None
+    page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
+    outcomes = page.evaluate("[...window.pickgrid.canvas.outcomes.values()].map(r => r.success)")
+    assert sorted(outcomes) == [False, True, True]
+
+
+def test_labels_made_by_someone_else_appear_without_a_reload(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    u, v = _pixel(tray, (1, 1))
+    r = live_server.admin.post(
+        f"/api/scans/{tray.scan_id}/labels", json={"kind": "pick", "u": u, "v": v, "yaw": 0.5}
+    )
+    assert r.status_code == 201, r.text
+    page.wait_for_function(f"window.pickgrid.store.list().some(l => l.id === {r.json()['id']})")
+
+
+def test_a_new_scan_shows_up_by_itself_when_the_queue_was_empty(live_server, browser):
+    context = browser.new_context(viewport={"width": 1200, "height": 800})
+    page = context.new_page()
+    page.goto(f"{live_server.url}/?token={live_server.labeller()}")
+    page.wait_for_selector(".toast:has-text('no scan waiting')")
+    page.wait_for_function("document.querySelector('#conn').dataset.state === 'live'")
+    tray = upload_tray(live_server)
+    page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
