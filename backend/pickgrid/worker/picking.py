@@ -32,17 +32,18 @@ MIN_CONFIDENCE = 0.5  # orientation answers below this are not trusted
 
 
 def compose_yaw(object_yaw: float, requested_rotation: float, place_yaw: float) -> float:
-    """The wrist yaw at release that turns the canonical frame to `place_yaw + requested_rotation`.
+    """The wrist yaw at release that points the requested face along `place_yaw` (radians).
 
-    Uses `pickgrid.orient.compose_place_yaw` when it is available; the formula it implements for a
-    top-down gripper is g = place_yaw + requested_rotation + object_yaw (the held canonical frame's
-    world yaw is g - psi).
+    `pickgrid.orient.compose_place_yaw` (thesis eq. 4.10): g = place_yaw + requested_rotation + psi
+    for a top-down gripper; the same formula stands in when the orient module cannot be imported.
     """
     try:
         from pickgrid.orient import compose_place_yaw
     except ImportError:
         return float(wrap_angle(place_yaw + requested_rotation + object_yaw))
-    return float(compose_place_yaw(object_yaw, requested_rotation, place_yaw))
+    return compose_place_yaw(
+        requested_rotation=requested_rotation, object_yaw=object_yaw, place_direction=place_yaw
+    )
 
 
 class PickRunner:
