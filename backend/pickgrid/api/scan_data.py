@@ -9,6 +9,7 @@ import numpy as np
 
 from pickgrid.geometry import CameraModel
 from pickgrid.store.blobs import BlobStore
+from pickgrid.store.errors import BlobError
 from pickgrid.store.models import Scan
 
 CACHE_SCANS = 16  # decoded scans kept in memory (about 12 MB each at 1280x720)
@@ -22,14 +23,20 @@ class ScanImages:
         self._rgb = lru_cache(maxsize=CACHE_SCANS)(self._load_rgb)
         self._depth_raw = lru_cache(maxsize=CACHE_SCANS)(self._load_depth_raw)
 
+    def _decode(self, sha: str, flags: int) -> np.ndarray:
+        image = cv2.imdecode(np.frombuffer(self._blobs.read(sha), np.uint8), flags)
+        if image is None:
+            raise BlobError(f"blob {sha} is not a decodable image")
+        return image
+
     def _load_rgb(self, sha: str) -> np.ndarray:
-        image = cv2.imdecode(np.frombuffer(self._blobs.read(sha), np.uint8), cv2.IMREAD_COLOR)
+        image = self._decode(sha, cv2.IMREAD_COLOR)
         rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
         rgb.setflags(write=False)
         return rgb
 
     def _load_depth_raw(self, sha: str) -> np.ndarray:
-        depth = cv2.imdecode(np.frombuffer(self._blobs.read(sha), np.uint8), cv2.IMREAD_UNCHANGED)
+        depth = self._decode(sha, cv2.IMREAD_UNCHANGED)
         depth.setflags(write=False)
         return depth
 

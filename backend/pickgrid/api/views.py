@@ -52,7 +52,8 @@ def job_summary(session: Session, scan_id: int) -> schemas.JobSummary | None:
 
 
 def scan_out(session: Session, scan: Scan) -> schemas.ScanOut:
-    leased_to = session.get(User, scan.leased_to).name if scan.leased_to else None
+    holder = session.get(User, scan.leased_to) if scan.leased_to else None
+    leased_to = holder.name if holder else None
     return schemas.ScanOut(
         id=scan.id,
         width=scan.width,
