@@ -258,3 +258,31 @@ def test_run_worker_refuses_unknown_robots_and_cameras():
         run_worker("http://server", "t", "ur5", "sim")
     with pytest.raises(ValueError, match="camera"):
         run_worker("http://server", "t", "sim", "kinect")
+
+
+def test_a_malformed_pick_is_reported_invalid_without_moving_and_the_rest_go_on(cell):
+    server = FakeJobServer()
+    picks = true_picks(cell)[:2]
+    picks[0] = {**picks[0], "position": [0.4, None, 0.1]}
+    job = server.add_job(picks)
+    arm = SimArm(cell)
+    make_worker(cell, server, arm=arm).run()
+    first, second = server.results[job]
+    assert not first["attempted"] and "pick position" in first["error"]
+    assert second["success"]
+    assert not any(np.allclose(m[:2, 3], [0.4, 0.0]) for m in arm.moves)
+
+
+def test_an_unexpected_error_stops_the_job_and_reports_it_instead_of_killing_the_worker(cell):
+    server = FakeJobServer()
+    job = server.add_job(true_picks(cell)[:2])
+    worker = make_worker(cell, server)
+
+    def broken(*args):
+        raise ZeroDivisionError("a bug")
+
+    worker.runner.run = broken
+    assert worker.run() == 1
+    first, second = server.results[job]
+    assert "worker error" in first["error"] and not second["attempted"]
+    assert "worker error" in second["error"]

@@ -10,6 +10,7 @@ Errors::
     WorkerError (RuntimeError)
       ServerError        the server refused a request (status) or could not be reached (status None)
         LeaseLost        409: another worker may hold the job now
+      JobError           a pick or place in the job is malformed (checked before the arm moves)
       ArmError           the arm reported an error, refused a motion, or a call timed out
       CameraError        a capture failed, came back malformed, or timed out
       CallTimeout        a vendor SDK call did not return in time (drivers turn it into the two above)
@@ -24,4 +25,12 @@ from pickgrid.worker.errors import (
     WorkerError,
 )
 
-__all__ = ["ArmError", "CallTimeout", "CameraError", "LeaseLost", "ServerError", "WorkerError"]
+__all__ = [
+    "ArmError",
+    "CallTimeout",
+    "CameraError",
+    "JobError",
+    "LeaseLost",
+    "ServerError",
+    "WorkerError",
+]

@@ -19,6 +19,10 @@ class LeaseLost(ServerError):
     """409 from heartbeat or complete: another worker may now hold the job."""
 
 
+class JobError(WorkerError):
+    """A pick or place in the job cannot be carried out as given (no finite position, a bad yaw)."""
+
+
 class ArmError(WorkerError):
     """The arm reported an error, refused a motion, or a call timed out.
 

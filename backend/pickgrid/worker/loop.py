@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from pickgrid.worker.client import JobClient
-from pickgrid.worker.errors import ArmError, LeaseLost, ServerError
+from pickgrid.worker.errors import ArmError, JobError, LeaseLost, ServerError
 from pickgrid.worker.heartbeat import Heartbeat
 from pickgrid.worker.picking import PickRunner
 from pickgrid.worker.robot import Robot
@@ -118,6 +118,7 @@ class Worker:
         logger.info("job claimed", extra={**log, "picks": len(picks)})
         results: list[dict[str, Any]] = []
         arm_error: ArmError | None = None
+        halted = "worker stopped"  # why picks not reached are not attempted
         with Heartbeat(
             self.client,
             job["id"],
@@ -128,45 +129,58 @@ class Worker:
             for k, pick in enumerate(picks):
                 if self.stop_event.is_set() or beat.lost.is_set():
                     break
-                try:
-                    results.append(self.runner.run(job, pick, self._place_for(job, k)))
-                except ArmError as exc:
-                    arm_error = exc
-                    results.append(_arm_error_result(pick, exc))
-                    logger.error(
-                        "arm error: %s",
-                        exc,
-                        extra={
-                            **log,
-                            "label_id": pick.get("label_id"),
-                            "controller_error": exc.controller_error,
-                        },
-                    )
+                outcome = self._pick(job, pick, k, log)
+                results.append(outcome)
+                failure = outcome.pop("failure", None)
+                if isinstance(failure, ArmError):
+                    arm_error, halted = failure, f"arm error: {failure}"
+                    break
+                if failure is not None:  # an unexpected error: do not keep moving
+                    halted = f"worker error: {failure!r}"
                     break
             if beat.lost.is_set():
                 logger.error("job abandoned: lease lost", extra=log)
                 return None
-            reported = self._report(job, picks, results, arm_error, log)
+            reported = self._report(job, picks, results, halted, log)
         if arm_error is not None:
             self._after_arm_error(arm_error)
         if reported is not None and self.on_job_done is not None:
             self.on_job_done(job, reported)
         return reported
 
+    def _pick(
+        self, job: dict[str, Any], pick: dict[str, Any], k: int, log: dict[str, Any]
+    ) -> dict[str, Any]:
+        """One pick's result; `failure` carries an ArmError or an unexpected exception out."""
+        label = {**log, "label_id": pick.get("label_id")}
+        try:
+            return self.runner.run(job, pick, self._place_for(job, k))
+        except JobError as exc:
+            logger.error("invalid pick: %s", exc, extra=label)
+            return _not_attempted(pick, f"invalid: {exc}")
+        except ArmError as exc:
+            logger.error(
+                "arm error: %s", exc, extra={**label, "controller_error": exc.controller_error}
+            )
+            return {**_arm_error_result(pick, exc), "failure": exc}
+        except Exception as exc:  # a bug must not kill the worker with the job unreported
+            logger.exception("unexpected error during a pick", extra=label)
+            result = _arm_error_result(pick, ArmError(f"worker error: {exc!r}"))
+            return {**result, "error": f"worker error: {exc!r}", "arm_error": None, "failure": exc}
+
     def _place_for(self, job: dict[str, Any], k: int) -> dict[str, Any]:
         places = job.get("places") or []
         if places:
             return places[k % len(places)]
         if self.robot.place_position is None:
-            raise ArmError("the job has no place labels and this cell has no configured place pose")
+            raise JobError("the job has no place labels and this cell has no configured place pose")
         return {
             "position": np.asarray(self.robot.place_position).tolist(),
             "yaw": self.robot.place_yaw,
         }
 
-    def _report(self, job, picks, results, arm_error, log) -> list[dict[str, Any]] | None:
+    def _report(self, job, picks, results, reason: str, log) -> list[dict[str, Any]] | None:
         done = {r["label_id"] for r in results}
-        reason = f"arm error: {arm_error}" if arm_error else "worker stopped"
         rest = [_not_attempted(p, reason) for p in picks if p.get("label_id") not in done]
         if not results and picks:  # stopped before the first pick: let another worker have it
             self._send(

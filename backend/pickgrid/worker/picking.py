@@ -19,7 +19,7 @@ import numpy as np
 from pickgrid.geometry import wrap_angle
 from pickgrid.worker.arm.poses import pose_down
 from pickgrid.worker.client import JobClient
-from pickgrid.worker.errors import CameraError, ServerError
+from pickgrid.worker.errors import CameraError, JobError, ServerError
 from pickgrid.worker.robot import Robot
 
 logger = logging.getLogger(__name__)
@@ -60,8 +60,11 @@ class PickRunner:
         started = time.monotonic()
         log = {"job_id": job.get("id"), "label_id": pick.get("label_id")}
         product = job.get("product") or {}
-        position = np.asarray(pick["position"], dtype=float)
-        yaw = float(pick.get("yaw") or 0.0)
+        position = _point(pick.get("position"), "pick position")
+        yaw = _angle(pick.get("yaw"), "pick yaw")
+        place_point = _point(place.get("position"), "place position")
+        place_yaw = _angle(place.get("yaw"), "place yaw")
+        height = float(product.get("height") or DEFAULT_PRODUCT_HEIGHT)
         result: dict[str, Any] = {
             "label_id": pick.get("label_id"),
             "success": False,
@@ -75,15 +78,13 @@ class PickRunner:
             result["duration_s"] = round(time.monotonic() - started, 3)
             logger.info("pick missed", extra={**log, "step": "grasp"})
             return result
-        place_yaw = float(place.get("yaw") or 0.0)
         orientation = self._orient(product, log)
         result.update(orientation)
         if orientation.get("measured_yaw") is not None:
             place_yaw = compose_yaw(
                 orientation["measured_yaw"], float(product["requested_rotation"]), place_yaw
             )
-        height = float(product.get("height") or DEFAULT_PRODUCT_HEIGHT)
-        self._place(np.asarray(place["position"], dtype=float), place_yaw, height, log)
+        self._place(place_point, place_yaw, height, log)
         result.update(
             success=True, place_yaw=place_yaw, duration_s=round(time.monotonic() - started, 3)
         )
@@ -144,3 +145,25 @@ class PickRunner:
         arm.move_to(pose_down(release, yaw), speed=DESCEND_SPEED)
         arm.vacuum(False)
         arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
+
+
+def _point(value: Any, what: str) -> np.ndarray:
+    try:
+        point = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        point = np.zeros(0)
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise JobError(f"{what}: expected [x, y, z] finite metres, got {value!r}")
+    return point
+
+
+def _angle(value: Any, what: str) -> float:
+    if value is None:
+        return 0.0
+    try:
+        angle = float(value)
+    except (TypeError, ValueError):
+        angle = math.nan
+    if not math.isfinite(angle):
+        raise JobError(f"{what}: expected finite radians, got {value!r}")
+    return angle
