@@ -84,7 +84,31 @@ class CellSpec:
         return (t.width, t.width if t.shape == "cylinder" else t.length, t.height)
 
 
-CELLS = {"sim-cans": CellSpec()}
+def _cells() -> dict[str, CellSpec]:
+    cans = CellSpec()
+    boxes = replace(
+        cans,
+        name="sim-boxes",
+        tray=replace(
+            cans.tray, shape="box", width=0.08, length=0.055, yaw_jitter=0.03, colour=(40, 90, 170)
+        ),
+        product_name="cereal box",
+        tolerance=0.025,
+    )
+    return {
+        "sim-cans": cans,
+        # featureless and half-turn-symmetric prints: the in-hand step cannot (fully) orient them
+        "sim-cans-plain": replace(
+            cans, name="sim-cans-plain", print_kind="plain", product_name="plain can"
+        ),
+        "sim-cans-halfturn": replace(
+            cans, name="sim-cans-halfturn", print_kind="half_turn", product_name="half-turn can"
+        ),
+        "sim-boxes": boxes,
+    }
+
+
+CELLS = _cells()
 
 
 def cell_spec(name: str | None) -> CellSpec:
@@ -131,8 +155,8 @@ class SimCell:
     def __init__(self, spec: CellSpec | None = None) -> None:
         self.spec = spec or CellSpec()
         self._lock = threading.RLock()
-        self.T_base_tray = make_rigid(np.eye(3), self.spec.tray_origin)
-        self.T_base_station = make_rigid(np.eye(3), self.spec.station_origin)
+        self.T_base_tray = make_rigid(np.eye(3), np.asarray(self.spec.tray_origin))
+        self.T_base_station = make_rigid(np.eye(3), np.asarray(self.spec.station_origin))
         self._tray_camera = tray_camera(self.spec.tray)
         self.product = inhand.make_product(
             self.spec.tray.shape, self.spec.print_kind, self.spec.product_size, seed=self.spec.seed
@@ -218,6 +242,7 @@ class SimCell:
 
     def _release(self, T: np.ndarray) -> None:
         held, self.held = self.held, None
+        assert held is not None
         g = yaw_of(T[:3, :3])
         position = T[:3, 3] + T[:3, :3] @ np.array([held.offset[0], held.offset[1], 0.0])
         yaw = float(wrap_angle(g - held.beta))

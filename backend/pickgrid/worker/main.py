@@ -93,15 +93,15 @@ def build_robot(robot: str, camera: str, cell: SimCell | None, options: dict[str
         arm.close()
         raise
     scan_pose = options.get("scan_pose")
-    place = options.get("place_position")
-    if place is None and cell is not None:
-        place = cell.place_pose()[0]
+    place_point: Any = options.get("place_position")
+    if place_point is None and cell is not None:
+        place_point = cell.place_pose()[0]
     return Robot(
         arm,
         cam,
         cam,
         None if scan_pose is None else np.asarray(scan_pose, float),
-        None if place is None else np.asarray(place, float),
+        None if place_point is None else np.asarray(place_point, float),
         float(options.get("place_yaw", 0.0)),
         options.get("cell_name"),
     )

@@ -95,6 +95,9 @@ def frame_from_group(
 class OakCamera:
     """An OAK device (by `device_id`, or the first one found)."""
 
+    _pipeline: Any
+    _queue: Any
+
     def __init__(
         self,
         T_world_camera: np.ndarray | None = None,
@@ -164,7 +167,8 @@ class OakCamera:
         return frame_from_group(group, self.calibration, self.socket, self.T_world_camera)
 
     def close(self) -> None:
-        pipeline, self._pipeline, self._queue = self._pipeline, None, None
+        pipeline: Any = self._pipeline
+        self._pipeline = self._queue = None
         if pipeline is None:
             return
         try:
