@@ -83,7 +83,7 @@ def render_grid(
     return suggestion_dicts(grid, camera, depth.shape, ij=ij, uv=uv, extras={"score": pres})
 
 
-def _evidence_for(grid: Grid, rgb, depth, camera):
+def _evidence_for(grid: Grid, rgb, depth, camera, template: bool = True):
     uv0 = camera.project_world(grid.positions(np.array([[0, 0]])))[0]
     if not np.all(np.isfinite(uv0)):
         return None
@@ -93,14 +93,9 @@ def _evidence_for(grid: Grid, rgb, depth, camera):
     height = grid.object_size[2] if grid.object_size else 0.05
     H, W = depth.shape
     inside = 0 <= uv0[0] < W and 0 <= uv0[1] < H
+    tol = float(np.clip(0.3 * height, 0.004, 0.015))
     return build_evidence(
-        rgb,
-        depth,
-        camera,
-        grid.plane,
-        fp * ppm,
-        uv0 if inside else None,
-        float(np.clip(0.3 * height, 0.004, 0.015)),
+        rgb, depth, camera, grid.plane, fp * ppm, uv0 if inside and template else None, tol
     )
 
 
@@ -148,15 +143,16 @@ def _register(grid: Grid, rgb, depth, camera) -> Grid:
         raise SeedError(
             "template: the saved grid falls outside this scan; click two products to anchor it"
         )
-    ev = _evidence_for(grid, rgb, depth, camera)
+    # depth only: a template cut at the grid's old position would rate that position best
+    ev = _evidence_for(grid, rgb, depth, camera, template=False)
     if ev is None:
         return grid
-    best, best_score = np.zeros(3), -1.0
-    for a in np.linspace(-0.5, 0.5, 11):
-        for b in np.linspace(-0.5, 0.5, 11):
+    best, best_score = np.zeros(3), -np.inf
+    for a in np.linspace(-0.5, 0.5, 21):
+        for b in np.linspace(-0.5, 0.5, 21):
             shift = a * grid.steps[0] * grid.axes[0] + b * grid.steps[1] * grid.axes[1]
-            pres = ev.presence(camera.project_world(grid.positions() + shift), radius_frac=0.15)
-            score = float(np.nanmean(np.minimum(pres, 1.0))) if np.any(np.isfinite(pres)) else 0.0
+            values = ev.sample(camera.project_world(grid.positions() + shift))
+            score = float(np.nanmean(values)) if np.any(np.isfinite(values)) else -np.inf
             if score > best_score + 1e-9:
                 best, best_score = shift, score
     return Grid(

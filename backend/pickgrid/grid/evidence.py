@@ -124,6 +124,22 @@ class Evidence:
             score[k] = float(peak[k])
         return out, score
 
+    def sample(self, uv: np.ndarray) -> np.ndarray:
+        """Localisation values (N,) at pixels `uv` (N, 2), nearest downscaled pixel; NaN off the image."""
+        L = self.localisation()
+        h, w = L.shape
+        uvs = np.round(self.to_small(uv)).astype(int).reshape(-1, 2)
+        ok = (
+            np.all(np.isfinite(uv), axis=1)
+            & (uvs[:, 0] >= 0)
+            & (uvs[:, 0] < w)
+            & (uvs[:, 1] >= 0)
+            & (uvs[:, 1] < h)
+        )
+        out = np.full(len(uvs), np.nan)
+        out[ok] = L[uvs[ok, 1], uvs[ok, 0]]
+        return out
+
     def detect(self, threshold: float) -> tuple[np.ndarray, np.ndarray]:
         """Product-like peaks: pixels (M, 2) full resolution and their values (M,), strongest first."""
         L = self.localisation().astype(np.float32)

@@ -57,6 +57,10 @@ class TraySpec:
     packing: str = "rect"  # "rect", "hex" (every other row shifted by half a pitch), "oblique"
     shear: float = 0.0  # oblique packing: shift of each row along the columns, in column pitches
     yaw: float = 0.0  # rotation of the whole array about world z, radians
+    offset: tuple[float, float] = (
+        0.0,
+        0.0,
+    )  # metres, the array centre in world xy (camera stays put)
     jitter: float = 0.0  # metres, standard deviation of each product's position noise
     yaw_jitter: float = 0.0  # radians, standard deviation of each product's own yaw noise
     missing: tuple[tuple[int, int], ...] = ()  # (i, j) cells left empty
@@ -159,7 +163,7 @@ def nominal_centres(spec: TraySpec) -> np.ndarray:
     xy = np.stack([x, i * py], axis=-1).astype(float)
     xy -= 0.5 * (xy.reshape(-1, 2).min(axis=0) + xy.reshape(-1, 2).max(axis=0))
     c, s = np.cos(spec.yaw), np.sin(spec.yaw)
-    return xy @ np.array([[c, s], [-s, c]])
+    return xy @ np.array([[c, s], [-s, c]]) + np.asarray(spec.offset, dtype=float)
 
 
 def tray_camera(spec: TraySpec) -> CameraModel:

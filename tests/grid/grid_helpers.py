@@ -1,0 +1,25 @@
+"""Helpers for the grid tests: small scans and matching suggestions to the truth."""
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from pickgrid.sim.tray import TraySpec
+
+SMALL = dict(width_px=640, height_px=360)
+CANS = (0.066, 0.066, 0.10)
+
+
+def size_of(spec: TraySpec) -> tuple[float, float, float]:
+    return (spec.width, spec.length if spec.shape == "box" else spec.width, spec.height)
+
+
+def match(scan, result, tol: float = 0.01) -> tuple[int, int, float]:
+    """(correct, suggestions, worst matched error in metres) against the scan's truth."""
+    truth = np.array([p.centre_world for p in scan.products])
+    pos = np.array([s["position"] for s in result.suggestions]).reshape(-1, 3)
+    if len(pos) == 0:
+        return 0, 0, np.inf
+    d = np.linalg.norm(pos[:, None] - truth[None], axis=2)
+    r, c = linear_sum_assignment(d)
+    good = d[r, c] < tol
+    return int(good.sum()), len(pos), float(d[r, c][good].max()) if good.any() else np.inf

@@ -1,0 +1,119 @@
+"""Bad input raises a GridError subclass whose message says what is wrong, for both methods."""
+
+import numpy as np
+import pytest
+
+from pickgrid.grid import (
+    DepthError,
+    Grid,
+    GridError,
+    GridSpecError,
+    ImageError,
+    ObjectSizeError,
+    SeedError,
+    suggest_grid,
+)
+from pickgrid.sim.tray import click_seeds
+from tests.grid.grid_helpers import CANS
+
+METHODS = ("ours", "thesis")
+
+
+@pytest.fixture(scope="module")
+def seeds(cans):
+    return click_seeds(cans, "neighbours_far", None, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_fewer_than_two_seeds(cans, seeds, method):
+    with pytest.raises(SeedError, match="at least 2"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, seeds[:1], CANS, method=method)
+    with pytest.raises(SeedError, match="at least 2"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, np.zeros((0, 3)), CANS, method=method)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_seed_off_the_image(cans, seeds, method):
+    bad = seeds.copy()
+    bad[2, 0] = 700.0
+    with pytest.raises(SeedError, match=r"seed 2 at \(u=700.0.*off the 640x360 image"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, bad, CANS, method=method)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_duplicate_seeds(cans, seeds, method):
+    dup = np.vstack([seeds, seeds[1] + [0.5, 0.5, 0.0]])
+    with pytest.raises(SeedError, match=r"seeds 1 and 4 .*\(duplicates\)"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, dup, CANS, method=method)
+
+
+def test_two_clicks_on_one_product_are_duplicates_too(cans, seeds):
+    near = np.vstack([seeds, seeds[3] + [6.0, 0.0, 0.0]])  # same can, 6 px apart
+    with pytest.raises(SeedError, match=r"seeds 3 and 4 .*one product"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, near, CANS)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_no_depth_around_the_seeds(cans, seeds, method):
+    depth = cans.depth_m.copy()
+    for u, v in np.round(seeds[:, :2]).astype(int):
+        depth[max(v - 40, 0) : v + 40, max(u - 40, 0) : u + 40] = np.nan
+    with pytest.raises(DepthError, match="no valid depth"):
+        suggest_grid(cans.rgb, depth, cans.camera, seeds, CANS, method=method)
+    with pytest.raises(DepthError, match="no valid depth"):
+        suggest_grid(cans.rgb, np.zeros_like(cans.depth_m), cans.camera, seeds, CANS, method=method)
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize(
+    "size, message",
+    [
+        ((0.066, -0.1, 0.1), "length=-0.1"),
+        ((0.0, 0.066, 0.1), "width=0.0"),
+        ((0.066, 0.066, np.nan), "height=nan"),
+        ((0.066, 0.066), "three numbers"),
+    ],
+)
+def test_non_positive_product_sizes(cans, seeds, method, size, message):
+    with pytest.raises(ObjectSizeError, match=message):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, seeds, size, method=method)
+
+
+def test_object_dict_missing_a_field(cans, seeds):
+    with pytest.raises(ObjectSizeError, match="missing 'height'"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, seeds, {"width": 0.066, "length": 0.066})
+
+
+def test_images_of_the_wrong_shape_or_type(cans, seeds):
+    with pytest.raises(ImageError, match=r"\(H, W, 3\) uint8"):
+        suggest_grid(cans.rgb.astype(float), cans.depth_m, cans.camera, seeds, CANS)
+    with pytest.raises(DepthError, match=r"expected shape \(360, 640\)"):
+        suggest_grid(cans.rgb, cans.depth_m[:100], cans.camera, seeds, CANS)
+
+
+def test_unknown_method_and_bad_grid_dicts(cans, seeds):
+    with pytest.raises(GridError, match="method"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, seeds, CANS, method="magic")
+    with pytest.raises(GridSpecError, match=r"missing fields \['plane'\]"):
+        Grid.from_dict(
+            {
+                "origin": [0, 0, 0],
+                "axes": [[1, 0, 0], [0, 1, 0]],
+                "steps": [0.1, 0.1],
+                "counts": [2, 2],
+            }
+        )
+    good = {
+        "origin": [0, 0, 0],
+        "axes": [[1, 0, 0], [0, 1, 0]],
+        "steps": [0.1, -0.1],
+        "counts": [2, 2],
+        "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]},
+    }
+    with pytest.raises(GridSpecError, match="steps must be positive"):
+        Grid.from_dict(good)
+
+
+def test_every_grid_error_is_a_value_error():
+    for cls in (SeedError, DepthError, ImageError, ObjectSizeError, GridSpecError):
+        assert issubclass(cls, GridError) and issubclass(cls, ValueError)
