@@ -390,10 +390,13 @@ class App {
     d.grid = this.grid?.grid ? this.grid.grid.counts.join("x") : "";
     $("#counts").textContent = `${d.accepted} accepted · ${d.suggested} suggested · ${d.rejected} rejected · ${this.selection.size} selected`;
     $("#mode").textContent = `${this.kind} labels · grid ${this.grid?.enabled ?? true ? "on" : "off"} · auto-orientation ${this.orientEnabled ? "on" : "off"}`;
-    $("#grid-info").textContent = this.grid?.grid
-      ? `grid ${this.grid.grid.counts.join("×")}, steps ${this.grid.grid.steps.map((s) => (s * 1000).toFixed(0)).join("×")} mm${this.grid.warnings.length ? ` · ${this.grid.warnings.join("; ")}` : ""}`
+    const grid = this.grid?.grid;
+    $("#grid-info").textContent = grid
+      ? `grid ${grid.counts.join("×")}, steps ${grid.steps.map((s) => (s * 1000).toFixed(0)).join("×")} mm`
       : "grid: place 3 labels (first two in one row)";
-    $("#undo-info").textContent = this.undo.canUndo ? "" : "";
+    const warnings = grid ? this.grid.warnings : [];
+    $("#grid-warnings").textContent = warnings.length ? `⚠ ${warnings[0]}${warnings.length > 1 ? ` (+${warnings.length - 1} more)` : ""}` : "";
+    $("#grid-warnings").title = warnings.join("\n");
   }
 
   _offline(waiting) {

@@ -193,3 +193,23 @@ def print_actions(labeller: Labeller, title: str) -> None:
         f"\n{title}: {labeller.actions} labeller actions: {'; '.join(labeller.log)}",
         file=sys.stdout,
     )
+
+
+SEED_CELLS = [(0, 0), (0, 1), (1, 0)]  # first two in one row, as the grid tool asks
+
+
+def pixel_of(tray, cell):
+    (product,) = [p for p in tray.truth.products if tuple(p.index) == cell]
+    return float(product.pixel[0]), float(product.pixel[1])
+
+
+def seed_and_wait(lab: Labeller, tray) -> None:
+    for cell in SEED_CELLS:
+        lab.click_pixel(*pixel_of(tray, cell))
+    lab.page.wait_for_function("Number(document.body.dataset.suggested) > 0", timeout=30_000)
+    lab.settle()
+
+
+def bottom_row_v(labels: dict) -> float:
+    """v of the bottom row (largest v) of the labelled tray."""
+    return max(label["v"] for label in labels.values())

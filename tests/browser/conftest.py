@@ -5,6 +5,7 @@ counter of the labeller's actions (clicks and key presses).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -60,15 +61,15 @@ class LiveServer:
         return r.json()["token"]
 
 
-@pytest.fixture
-def live_server(tmp_path: Path) -> Iterator[LiveServer]:
+@contextlib.contextmanager
+def serve(data_dir: Path) -> Iterator[LiveServer]:
     """`pickgrid serve` on a free port with its own data dir and the default SQLite database."""
     if not PICKGRID.exists():
         pytest.fail(f"{PICKGRID} is missing: run scripts/bootstrap.sh first")
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("PICKGRID_")}
-    env |= {"PICKGRID_DATA_DIR": str(tmp_path / "data"), "PICKGRID_ADMIN_TOKEN": ADMIN_TOKEN}
-    log = tmp_path / "server.log"
+    env |= {"PICKGRID_DATA_DIR": str(data_dir / "data"), "PICKGRID_ADMIN_TOKEN": ADMIN_TOKEN}
+    log = data_dir / "server.log"
     with log.open("wb") as out:
         proc = subprocess.Popen(
             [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port)],
@@ -91,6 +92,20 @@ def live_server(tmp_path: Path) -> Iterator[LiveServer]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+@pytest.fixture
+def live_server(tmp_path: Path) -> Iterator[LiveServer]:
+    """A server of this test's own: its labelling queue holds only what the test uploads."""
+    with serve(tmp_path) as server:
+        yield server
+
+
+@pytest.fixture(scope="module")
+def module_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    """One server for a whole module, for tests that open their scans by id (not from the queue)."""
+    with serve(tmp_path_factory.mktemp("server")) as server:
+        yield server
 
 
 def _wait_healthy(url: str, proc: subprocess.Popen, log: Path) -> None:

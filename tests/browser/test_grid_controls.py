@@ -1,0 +1,136 @@
+"""Every grid control, once by its key and once by its button, checked on the server's labels."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from tests.browser.browser_support import (
+    Labeller,
+    open_annotator,
+    seed_and_wait,
+    server_labels,
+    upload_tray,
+)
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture
+def live_server(module_server):
+    """These tests open their scans by id, so they can share one server."""
+    return module_server
+
+
+def _suggested(labels):
+    return [x for x in labels if x["status"] == "suggested"]
+
+
+def _mean(labels, key):
+    return sum(x[key] for x in labels) / len(labels)
+
+
+def _axis(labels, k):
+    """Mean image angle (radians) and pixel length between index-neighbours along grid axis k."""
+    by_index = {tuple(x["grid_index"]): x for x in labels if x["grid_index"]}
+    steps = []
+    for (i, j), x in by_index.items():
+        y = by_index.get((i + 1, j) if k == 0 else (i, j + 1))
+        if y:
+            steps.append((y["u"] - x["u"], y["v"] - x["v"]))
+    du = sum(s[0] for s in steps) / len(steps)
+    dv = sum(s[1] for s in steps) / len(steps)
+    return math.atan2(dv, du), math.hypot(du, dv)
+
+
+def _run_every_grid_control(live_server, page, scan_id, act) -> None:
+    """Drive each grid control through `act(action_id)` and check its effect on the server's labels."""
+    labels = lambda: server_labels(live_server, scan_id)  # noqa: E731
+    selected = lambda: page.evaluate("[...window.pickgrid.selection]")  # noqa: E731
+
+    def step(action, check):
+        before = labels()
+        act(action)
+        page.wait_for_function("document.body.dataset.pending === '0'")
+        after = labels()
+        assert check(before, after), (
+            f"{action} had no effect: {_suggested(before)[:2]} -> {_suggested(after)[:2]}"
+        )
+
+    s = _suggested
+    step("grid.suggest", lambda b, a: len(s(a)) >= 9)
+    step("grid.up", lambda b, a: _mean(s(a), "v") < _mean(s(b), "v") - 3)
+    step("grid.down", lambda b, a: _mean(s(a), "v") > _mean(s(b), "v") + 3)
+    step("grid.left", lambda b, a: _mean(s(a), "u") < _mean(s(b), "u") - 3)
+    step("grid.right", lambda b, a: _mean(s(a), "u") > _mean(s(b), "u") + 3)
+    step("grid.rotate_cw", lambda b, a: _axis(s(a), 0)[0] > _axis(s(b), 0)[0] + 0.02)
+    step("grid.rotate_ccw", lambda b, a: _axis(s(a), 0)[0] < _axis(s(b), 0)[0] - 0.02)
+    step(
+        "grid.yaw_cw",
+        lambda b, a: _mean(s(a), "yaw") == pytest.approx(_mean(s(b), "yaw") + math.radians(15)),
+    )
+    step(
+        "grid.yaw_ccw",
+        lambda b, a: _mean(s(a), "yaw") == pytest.approx(_mean(s(b), "yaw") - math.radians(15)),
+    )
+    step("grid.grow_1", lambda b, a: _axis(s(a), 0)[1] > _axis(s(b), 0)[1] + 1)
+    step("grid.shrink_1", lambda b, a: _axis(s(a), 0)[1] < _axis(s(b), 0)[1] - 1)
+    step("grid.grow_2", lambda b, a: _axis(s(a), 1)[1] > _axis(s(b), 1)[1] + 1)
+    step("grid.shrink_2", lambda b, a: _axis(s(a), 1)[1] < _axis(s(b), 1)[1] - 1)
+    step("grid.add_col", lambda b, a: len(s(a)) > len(s(b)))
+    step("grid.remove_col", lambda b, a: len(s(a)) < len(s(b)))
+    step("grid.add_row", lambda b, a: len(s(a)) > len(s(b)))
+    step("grid.remove_row", lambda b, a: len(s(a)) < len(s(b)))
+    act("grid.next")
+    first = selected()
+    act("grid.next")
+    assert selected() != first and len(selected()) == 1
+    act("grid.prev")
+    assert selected() == first
+    step("grid.accept", lambda b, a: {x["id"]: x["status"] for x in a}[first[0]] == "accepted")
+    act("grid.next")
+    (victim,) = selected()
+    step("grid.reject", lambda b, a: {x["id"]: x["status"] for x in a}[victim] == "rejected")
+    step(
+        "grid.save_template", lambda b, a: live_server.admin.get("/api/grids?latest=1").json() != []
+    )
+    saved = len(s(labels()))  # the template holds this grid: the same cells come back
+    step("grid.clear", lambda b, a: s(b) and not s(a))
+    step("grid.load_template", lambda b, a: abs(len(s(a)) - saved) <= 1 and len(s(a)) >= 4)
+    step("grid.reject_all", lambda b, a: s(b) and not s(a))
+    rejected = lambda labels: {x["id"] for x in labels if x["status"] == "rejected"} - {victim}  # noqa: E731
+    step("edit.undo", lambda b, a: s(a) and {x["id"] for x in s(a)} == rejected(b))
+    step(
+        "grid.accept_all",
+        lambda b, a: s(b) and not s(a) and all(x["status"] != "suggested" for x in a),
+    )
+    step("grid.mode", lambda b, a: page.evaluate("window.pickgrid.grid.enabled") is False)
+
+
+def test_every_grid_control_works_by_key(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    keymap = page.evaluate("window.pickgrid.keymap.toJSON()")
+    playwright_key = {"Ctrl+z": "Control+z"}
+    _run_every_grid_control(
+        live_server,
+        page,
+        tray.scan_id,
+        lambda action: lab.press(playwright_key.get(keymap[action], keymap[action])),
+    )
+
+
+def test_every_grid_control_works_by_button(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    _run_every_grid_control(
+        live_server,
+        page,
+        tray.scan_id,
+        lambda action: lab.click(f'#toolbar [data-action="{action}"]'),
+    )

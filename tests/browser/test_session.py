@@ -1,0 +1,212 @@
+"""The labeller's session: key map, reloads, errors, display, events, ring view, robot results, live updates."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.browser.browser_support import (
+    SEED_CELLS,
+    Labeller,
+    modelled_product,
+    open_annotator,
+    pixel_of,
+    seed_and_wait,
+    server_labels,
+    upload_tray,
+)
+
+pytestmark = pytest.mark.browser
+
+
+def test_remapped_key_is_saved_and_works_after_a_reload(live_server, browser):
+    tray = upload_tray(live_server)
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token, tray.scan_id)
+    lab = Labeller(page)
+    lab.press("?")
+    page.wait_for_selector("#help:not([hidden])")
+    help_actions = page.eval_on_selector_all(
+        "#help-table tr", "rows => rows.map(r => r.dataset.actionRow)"
+    )
+    buttons = set(
+        page.eval_on_selector_all("#toolbar [data-action]", "bs => bs.map(b => b.dataset.action)")
+    )
+    assert len(help_actions) >= 40
+    assert set(help_actions) - {"label.delete_alt"} <= buttons
+    lab.click('[data-remap="grid.accept_all"]')
+    lab.press("j")
+    page.wait_for_function("window.pickgrid.keymap.keyFor('grid.accept_all') === 'j'")
+    saved = live_server.client(token).get("/api/me").json()["keymap"]
+    assert saved["grid.accept_all"] == "j"
+    lab.press("Escape")
+
+    page.reload()
+    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+    seed_and_wait(lab, tray)
+    lab.press("a")  # no longer bound: nothing happens
+    lab.settle()
+    grid_accepted = [
+        x
+        for x in server_labels(live_server, tray.scan_id)
+        if x["status"] == "accepted" and x["source"] == "grid"
+    ]
+    assert not grid_accepted
+    lab.press("j")
+    lab.settle()
+    labels = server_labels(live_server, tray.scan_id)
+    assert labels and all(label["status"] == "accepted" for label in labels)
+
+
+def test_work_survives_a_reload(live_server, browser):
+    tray = upload_tray(live_server)
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    lab.click_pixel(*pixel_of(tray, (1, 0)))  # select the third seed
+    lab.press("Delete")
+    lab.settle()
+    before = sorted(
+        (x["id"], x["status"], round(x["u"], 3)) for x in server_labels(live_server, tray.scan_id)
+    )
+
+    page.reload()
+    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
+    shown = page.evaluate(
+        "window.pickgrid.store.list().map(l => [l.id, l.status, Math.round(l.u * 1000) / 1000])"
+    )
+    assert sorted(tuple(x) for x in shown) == before
+    assert (
+        page.evaluate("document.body.dataset.grid") == "4x3"
+        or page.evaluate("document.body.dataset.grid") == "3x4"
+    )
+
+
+def test_server_errors_are_shown_to_the_labeller(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    Labeller(page).press("Enter")  # submit with no accepted labels: the server says 409
+    alert = page.wait_for_selector(".toast.error")
+    assert alert.text_content().startswith("409")
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)  # still here
+
+
+def test_canvas_is_crisp_on_hi_dpi_and_depth_overlay_toggles(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id, scale=2)
+    size = page.evaluate(
+        "(() => { const c = document.querySelector('#view'); const r = c.getBoundingClientRect();"
+        " return [c.width, c.height, r.width, r.height]; })()"
+    )
+    assert size[0] == round(size[2] * 2) and size[1] == round(size[3] * 2)
+    with page.expect_response(lambda r: "/depth.png?view=color" in r.url) as depth:
+        Labeller(page).press("d")
+    assert depth.value.status == 200
+    page.wait_for_function("document.querySelector('#view').dataset.depth === 'on'")
+
+
+def test_shown_left_and_tools_events_reach_the_server(live_server, browser):
+    first = upload_tray(live_server)
+    upload_tray(live_server, cell="cell-B")
+    page_events: list[tuple[str, int]] = []
+
+    def on_response(response):
+        if response.url.endswith("/events") and response.request.method == "POST":
+            page_events.append((response.request.post_data_json["type"], response.status))
+
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token)
+    page.on("response", on_response)
+    lab = Labeller(page)
+    lab.press("G")  # grid mode off: a "tools" event
+    lab.click_pixel(*pixel_of(first, (0, 0)))
+    lab.settle()
+    lab.press("Enter")  # submit and go on: "left", then "shown" for the next scan
+    page.wait_for_function(
+        f"document.body.dataset.scan && document.body.dataset.scan !== '{first.scan_id}'"
+    )
+    lab.settle()
+    assert [t for t, _ in page_events] == ["tools", "left", "shown"]
+    assert all(status == 201 for _, status in page_events)
+
+
+def test_ring_view_opens_for_the_scan_product(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    lab.press("f")
+    page.wait_for_selector("#ring:not([hidden])")
+    caption = page.text_content("#ring .ring-caption")
+    assert "cylinder" in caption  # the product's name
+    lab.press("Escape")
+    page.wait_for_selector("#ring", state="hidden")
+
+
+def test_face_is_chosen_by_a_click_on_the_ring_view(live_server, browser):
+    product_id = modelled_product(live_server)
+    tray = upload_tray(live_server, product_id=product_id)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    lab.press("f")
+    page.wait_for_function("document.querySelector('#ring img.ring').naturalWidth > 0")
+    box = page.locator("#ring img.ring").bounding_box()
+    lab.page.mouse.click(
+        box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.1
+    )  # top of the ring
+    lab._count("click ring")
+    page.wait_for_function(
+        "document.querySelector('#ring .ring-rotation').textContent.startsWith('chosen')"
+    )
+    product = live_server.admin.get(f"/api/products/{product_id}").json()
+    assert product["requested_rotation"] is not None
+
+
+def test_robot_outcome_per_label_is_shown_when_the_job_completes(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller())
+    lab = Labeller(page)
+    lab.press("G")  # grid off: three plain manual labels
+    for cell in SEED_CELLS:
+        lab.click_pixel(*pixel_of(tray, cell))
+    lab.settle()
+    lab.press("Enter")
+    page.wait_for_function("document.body.dataset.scan === ''")  # the queue is empty now
+    job = live_server.admin.post(
+        "/api/jobs/claim", json={"worker": "test-arm", "lease_seconds": 30}
+    ).json()
+    picks = job["picks"]
+    assert len(picks) == 3
+    results = [{"label_id": p["label_id"], "success": i != 1} for i, p in enumerate(picks)]
+    r = live_server.admin.post(
+        f"/api/jobs/{job['id']}/complete", json={"worker": "test-arm", "results": results}
+    )
+    assert r.status_code == 200, r.text
+    entry = page.wait_for_selector("#recent button:has-text('2/3 ok')")
+    lab.click("#recent button:has-text('2/3 ok')")
+    assert entry is not None
+    page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
+    outcomes = page.evaluate("[...window.pickgrid.canvas.outcomes.values()].map(r => r.success)")
+    assert sorted(outcomes) == [False, True, True]
+
+
+def test_labels_made_by_someone_else_appear_without_a_reload(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    u, v = pixel_of(tray, (1, 1))
+    r = live_server.admin.post(
+        f"/api/scans/{tray.scan_id}/labels", json={"kind": "pick", "u": u, "v": v, "yaw": 0.5}
+    )
+    assert r.status_code == 201, r.text
+    page.wait_for_function(f"window.pickgrid.store.list().some(l => l.id === {r.json()['id']})")
+
+
+def test_a_new_scan_shows_up_by_itself_when_the_queue_was_empty(live_server, browser):
+    context = browser.new_context(viewport={"width": 1200, "height": 800})
+    page = context.new_page()
+    page.goto(f"{live_server.url}/?token={live_server.labeller()}")
+    page.wait_for_selector(".toast:has-text('no scan waiting')")
+    page.wait_for_function("document.querySelector('#conn').dataset.state === 'live'")
+    tray = upload_tray(live_server)
+    page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")

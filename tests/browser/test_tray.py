@@ -1,0 +1,70 @@
+"""The headline flow: a 3x4 tray labelled with the grid tool and submitted in very few actions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pickgrid.sim.tray import TraySpec
+from tests.browser.browser_support import (
+    Labeller,
+    match_to_truth,
+    open_annotator,
+    pixel_of,
+    print_actions,
+    seed_and_wait,
+    server_labels,
+    upload_tray,
+)
+
+pytestmark = pytest.mark.browser
+
+MAX_TRAY_ACTIONS = 6  # the issue's bound; labelling by hand takes 12 clicks
+TOLERANCE_M = 0.02  # metres
+SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "annotator.png"
+
+
+def test_grid_tool_labels_a_3x4_tray_and_submits_in_at_most_6_actions(live_server, browser):
+    tray = upload_tray(live_server)
+    following = upload_tray(live_server, cell="cell-B")
+    page = open_annotator(browser, live_server, live_server.labeller())
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
+    lab = Labeller(page)
+
+    seed_and_wait(lab, tray)  # 3 clicks; suggestions appear by themselves
+    lab.press("a")  # accept all
+    lab.settle()
+    lab.press("Enter")  # submit and take the next scan
+    page.wait_for_function(f"document.body.dataset.scan === '{following.scan_id}'", timeout=20_000)
+    lab.settle()
+
+    print_actions(lab, "3x4 tray with the grid tool")
+    assert lab.actions <= MAX_TRAY_ACTIONS
+    labels = server_labels(live_server, tray.scan_id)
+    accepted = [label for label in labels if label["status"] == "accepted"]
+    assert len(accepted) == 12, labels
+    matched = match_to_truth(tray.truth, accepted)
+    assert len(matched) == 12, f"products labelled: {sorted(matched)}"
+    assert max(matched.values()) < TOLERANCE_M, matched
+    scan = live_server.admin.get(f"/api/scans/{tray.scan_id}").json()
+    assert scan["status"] != "new" and scan["job"] is not None, scan
+    assert page.js_errors == []
+
+
+def test_screenshot_of_the_annotator_for_the_readme(live_server, browser):
+    """Takes docs/annotator.png: a slightly turned tray, seeds, suggestions, one selected, one accepted."""
+    spec = TraySpec(rows=3, cols=4, seed=3, camera_height=0.5, yaw=0.12, yaw_jitter=0.05)
+    tray = upload_tray(live_server, spec)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id, scale=1)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    lab.click_pixel(*pixel_of(tray, (1, 1)))
+    lab.press("y")  # accept that one
+    lab.click_pixel(*pixel_of(tray, (2, 3)))  # and select another
+    lab.settle()
+    assert page.evaluate("document.body.dataset.accepted") == "4"
+    page.wait_for_timeout(300)  # lets the last animation frame paint before the picture
+    SCREENSHOT.parent.mkdir(exist_ok=True)
+    page.screenshot(path=str(SCREENSHOT))
+    assert SCREENSHOT.stat().st_size > 10_000
