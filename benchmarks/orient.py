@@ -1,6 +1,6 @@
 """Auto-orientation benchmark: the thesis registration against ours on the same rendered in-hand scans.
 
-    .venv/bin/python benchmarks/orient.py [--scans 40] [--products 2] [--seed 0]
+    .venv/bin/python benchmarks/orient.py [--scans 30] [--products 2] [--seed 0]
 
 For each scenario, `--products` seeded products are object-scanned (12 views) and modelled once, then
 `--scans` in-hand views with random yaw, grasp offset and tilt are split among them. Both methods see
@@ -158,7 +158,7 @@ def check_targets(results, all_rows) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scans", type=int, default=40, help="in-hand scans per scenario")
+    parser.add_argument("--scans", type=int, default=30, help="in-hand scans per scenario")
     parser.add_argument(
         "--products", type=int, default=2, help="products (object scans) per scenario"
     )

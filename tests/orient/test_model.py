@@ -47,7 +47,9 @@ def test_model_round_trips_through_bytes_and_answers_the_same(labelled_can):
     view, depth = labelled_can.inhand(1.2, seed=5)
     a = estimate_orientation(model, view.rgb, depth, view.camera, view.T_world_gripper).to_dict()
     b = estimate_orientation(loaded, view.rgb, depth, view.camera, view.T_world_gripper).to_dict()
-    assert a["object_yaw"] == b["object_yaw"] and a["inliers"] == b["inliers"]
+    # each model builds its own (approximate) FLANN index, so allow a match or two of difference
+    assert abs(a["object_yaw"] - b["object_yaw"]) < np.deg2rad(0.5)
+    assert abs(a["inliers"] - b["inliers"]) <= 3
 
 
 @pytest.mark.parametrize("blob", [b"", b"not a model", np.zeros(10).tobytes()])

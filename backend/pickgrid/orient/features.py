@@ -23,7 +23,10 @@ BOX_MARGIN = 8  # pixels added around the mask's bounding box before SIFT
 INSIDE_FACTOR = 0.6  # keep a keypoint when its distance to the mask edge >= this * its SIFT size
 DEPTH_WINDOW = 2  # pixels: depth at a keypoint = median of the valid depths in a (2k+1)^2 window
 
-_SIFT = cv2.SIFT_create()
+
+def _sift() -> cv2.SIFT:
+    """A fresh detector per call (default parameters): OpenCV detectors are not promised thread-safe."""
+    return cv2.SIFT_create()
 
 
 @dataclass(frozen=True)
@@ -60,7 +63,7 @@ def extract_features(
     if crop:
         uv, desc = _sift_in_box(gray, mask, box)
     else:
-        kps, desc = _SIFT.detectAndCompute(gray, mask.astype(np.uint8))
+        kps, desc = _sift().detectAndCompute(gray, mask.astype(np.uint8))
         uv = np.array([k.pt for k in kps], float).reshape(-1, 2)
     if desc is None or len(uv) == 0:
         return empty_features()
@@ -82,7 +85,7 @@ def _sift_in_box(gray: np.ndarray, mask: np.ndarray, box: tuple[int, int, int, i
     x0, y0 = max(box[0] - BOX_MARGIN, 0), max(box[1] - BOX_MARGIN, 0)
     x1, y1 = min(box[2] + BOX_MARGIN, w), min(box[3] + BOX_MARGIN, h)
     sub_mask = mask[y0:y1, x0:x1].astype(np.uint8)
-    kps, desc = _SIFT.detectAndCompute(_stretch(gray[y0:y1, x0:x1], sub_mask), sub_mask)
+    kps, desc = _sift().detectAndCompute(_stretch(gray[y0:y1, x0:x1], sub_mask), sub_mask)
     if desc is None or not kps:
         return np.zeros((0, 2)), None
     uv = np.array([k.pt for k in kps], float)

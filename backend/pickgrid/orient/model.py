@@ -127,7 +127,7 @@ class ObjectModel:
         )
 
     def matcher(self, kind: str, factory: Callable[[np.ndarray], Any]) -> Any:
-        """A descriptor matcher over the model, built once and kept in memory."""
+        """A derived object (descriptor matcher, default ring) built once from the descriptors and kept."""
         if kind not in self._matchers:
             self._matchers[kind] = factory(self.descriptors)
         return self._matchers[kind]

@@ -6,8 +6,7 @@ Two methods on the same segmentation and SIFT features:
   points with z zeroed, RANSAC (500 iterations, threshold 0.001 m) over Kabsch-Umeyama, yaw from the
   rotation plus pi when |abs(roll) - pi| <= 0.2. It has no confidence of its own; we report its RANSAC
   inlier share of the 50 matches, which is what a caller of it would have used.
-- ``"ours"`` (default): features only inside the segmented box; a nearest-neighbour matcher kept with
-  the model; Lowe's ratio test against the nearest neighbour at a different 3D place (the same spot seen
+- ``"ours"`` (default): features only inside the segmented box; a FLANN index kept with the model; Lowe's ratio test against the nearest neighbour at a different 3D place (the same spot seen
   in neighbouring scan views is not a rival); a 2D rigid RANSAC about the gripper z axis with a
   threshold in millimetres; a least-squares refinement on the inliers that also absorbs the xy shear
   of a small tilt; a confidence from the inlier count and the margin to the best hypothesis at a
@@ -17,6 +16,7 @@ Two methods on the same segmentation and SIFT features:
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -133,11 +133,11 @@ def estimate_orientation(
 # -- ours ----------------------------------------------------------------------------------------
 
 
-def _flann(descriptors: np.ndarray) -> cv2.FlannBasedMatcher:
+def _flann(descriptors: np.ndarray) -> tuple[cv2.FlannBasedMatcher, threading.Lock]:
     matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 64})
     matcher.add([descriptors])
     matcher.train()
-    return matcher
+    return matcher, threading.Lock()
 
 
 def _brute_force(descriptors: np.ndarray):
@@ -155,24 +155,21 @@ def match_ratio(
         knn = model.matcher("flann", _flann).knnMatch(feats.descriptors, k=k)
     else:
         knn = model.matcher("bf", _brute_force).knnMatch(feats.descriptors, model.descriptors, k=k)
-    q_idx, m_idx = [], []
-    for qi, cands in enumerate(knn):
-        if not cands:
-            continue
-        best = cands[0]
-        rival = next(
-            (
-                c
-                for c in cands[1:]
-                if np.linalg.norm(model.points[c.trainIdx] - model.points[best.trainIdx])
-                > SAME_PLACE
-            ),
-            None,
-        )
-        if rival is None or best.distance < RATIO * rival.distance:
-            q_idx.append(qi)
-            m_idx.append(best.trainIdx)
-    return np.asarray(q_idx, int), np.asarray(m_idx, int)
+    full = [c for c in knn if len(c) == k]
+    q_ids = np.array([qi for qi, c in enumerate(knn) if len(c) == k], int)
+    if not full:
+        return np.zeros(0, int), np.zeros(0, int)
+    train = np.array([[m.trainIdx for m in c] for c in full], int)  # (Q, k)
+    dist = np.array([[m.distance for m in c] for c in full], float)
+    gap = np.linalg.norm(
+        model.points[train[:, 1:]] - model.points[train[:, :1]], axis=2
+    )  # (Q, k-1)
+    elsewhere = gap > SAME_PLACE
+    has_rival = elsewhere.any(axis=1)
+    first = np.argmax(elsewhere, axis=1)
+    rival_dist = dist[np.arange(len(full)), 1 + first]
+    keep = ~has_rival | (dist[:, 0] < RATIO * rival_dist)
+    return q_ids[keep], train[keep, 0]
 
 
 def _register_ours(model: ObjectModel, feats: Features) -> OrientationResult:

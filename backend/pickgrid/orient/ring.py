@@ -124,9 +124,20 @@ def _warp(strip, size, centre, r_inner, r_outer, theta_start, turn) -> np.ndarra
     return out
 
 
+def _as_ring(ring: RingView | ObjectModel) -> RingView:
+    """The ring itself, or the model's default ring (rendered once and kept with the model)."""
+    if isinstance(ring, RingView):
+        return ring
+    model = require_model(ring)
+    return model.matcher("ring", lambda _: render_ring(model))
+
+
 def ring_angle_at(ring: RingView | ObjectModel, x: float, y: float) -> float:
-    """Canonical azimuth (radians, (-pi, pi]) of the face shown at ring image pixel (x, y)."""
-    view = ring if isinstance(ring, RingView) else render_ring(ring)
+    """Canonical azimuth (radians, (-pi, pi]) of the face shown at ring image pixel (x, y).
+
+    `ring` may be the model itself: its default-size ring (what `render_ring(model)` draws) is used.
+    """
+    view = _as_ring(ring)
     col = view.column_at(x, y)
     cols = np.arange(view.strip_width) + 0.5
     return float(wrap_angle(np.interp(col, cols, view.column_angles)))
@@ -136,7 +147,7 @@ def ring_point_at(
     ring: RingView | ObjectModel, angle: float, radius_share: float = 0.5
 ) -> tuple[float, float]:
     """Ring image pixel (x, y) showing the face at canonical azimuth `angle`, at `radius_share` across the ring."""
-    view = ring if isinstance(ring, RingView) else render_ring(ring)
+    view = _as_ring(ring)
     if not np.isfinite(angle):
         raise RingError(f"angle: expected a finite number of radians, got {angle}")
     a = np.asarray(view.column_angles)
