@@ -286,3 +286,14 @@ def test_an_unexpected_error_stops_the_job_and_reports_it_instead_of_killing_the
     first, second = server.results[job]
     assert "worker error" in first["error"] and not second["attempted"]
     assert "worker error" in second["error"]
+
+
+def test_an_arm_that_starts_stopped_claims_nothing_until_it_is_cleared(cell):
+    server = FakeJobServer()
+    job = server.add_job(true_picks(cell)[:1])
+    arm = SimArm(cell)
+    arm.stop()  # stopped without an error code, as after an emergency stop
+    worker = make_worker(cell, server, arm=arm)
+    worker.run()
+    assert worker.arm_blocked and server.status[job] == "queued"
+    assert ("POST", "/api/jobs/claim") not in server.requests

@@ -80,6 +80,7 @@ class Worker:
     def run(self) -> int:
         """Work until stopped (or after one poll with `once`); returns the number of jobs reported."""
         logger.info("worker started", extra={"worker": self.config.worker_name})
+        self._settle_arm()
         while not self.stop_event.is_set():
             claimed = self.run_once()
             if self.config.once:
@@ -143,7 +144,7 @@ class Worker:
                 return None
             reported = self._report(job, picks, results, halted, log)
         if arm_error is not None:
-            self._after_arm_error(arm_error)
+            self._settle_arm(arm_error)
         if reported is not None and self.on_job_done is not None:
             self.on_job_done(job, reported)
         return reported
@@ -218,13 +219,16 @@ class Worker:
 
     # -- arm errors ------------------------------------------------------------------------------------
 
-    def _after_arm_error(self, error: ArmError) -> None:
+    def _settle_arm(self, error: ArmError | None = None) -> None:
+        """After an arm error (or at start): clear a recoverable controller error, else block claims."""
         try:
             status = self.robot.arm.status()
         except ArmError as exc:
-            logger.error("arm status unavailable after an error: %s", exc)
+            logger.error("arm status unavailable: %s", exc)
             self.arm_blocked = True
             return
+        if status.ok and (error is None or error.controller_error == 0):
+            return  # no controller error (a refused or timed-out call): the arm is usable
         if status.error in RECOVERABLE_ERRORS and self.config.auto_clear:
             try:
                 self.robot.arm.clear_error()
@@ -232,10 +236,10 @@ class Worker:
                 return
             except ArmError as exc:
                 logger.error("arm error %d would not clear: %s", status.error, exc)
-        elif status.ok and error.controller_error == 0:
-            return  # a refused or timed-out call without a controller error: the arm is usable
         logger.error(
-            "arm error %d needs an operator; no more jobs until it is cleared", status.error
+            "arm error %d (stopped=%s) needs an operator; no more jobs until it is cleared",
+            status.error,
+            status.stopped,
         )
         self.arm_blocked = True
 
