@@ -4,8 +4,9 @@ It speaks the contract's shapes (claim 200/204, heartbeat 200/409, complete/fail
 model uploads 201, orient 200) with the lease rules that matter to a worker: only the holder may
 heartbeat or report, and `expire_lease` lets a test take the job away mid-run.
 
-`orient` answers with `oracle()` when one is given (the simulated cell's true psi), so the worker's
-rotation composition can be checked against ground truth without the orientation module.
+`orient` answers with `oracle()` when one is given - the simulated cell's true psi, or a dict merged
+into the answer - so the worker's rotation composition can be checked against ground truth without
+the orientation module.
 """
 
 from __future__ import annotations
@@ -20,9 +21,7 @@ import httpx
 
 
 class FakeJobServer:
-    def __init__(
-        self, token: str = "robot-token", oracle: Callable[[], float | None] | None = None
-    ) -> None:
+    def __init__(self, token: str = "robot-token", oracle: Callable[[], Any] | None = None) -> None:
         self.token = token
         self.oracle = oracle
         self.lock = threading.Lock()
@@ -166,11 +165,10 @@ class FakeJobServer:
             product["has_model"] = True
             return httpx.Response(201, json={"views": len(meta["views"]), "keypoints": 100})
         self.orient_calls.append({"product_id": product_id, "meta": meta, "files": sorted(files)})
-        psi = self.oracle() if self.oracle else None
-        return httpx.Response(
-            200,
-            json={"object_yaw": psi, "confidence": 0.9 if psi is not None else 0.0, "inliers": 40},
-        )
+        answer = self.oracle() if self.oracle else None
+        if not isinstance(answer, dict):  # a bare psi (or None): a confident unambiguous answer
+            answer = {"object_yaw": answer, "confidence": 0.9 if answer is not None else 0.0}
+        return httpx.Response(200, json={"inliers": 40, "symmetric": False, **answer})
 
 
 def _multipart(request: httpx.Request) -> tuple[dict[str, Any], dict[str, bytes]]:

@@ -297,3 +297,28 @@ def test_an_arm_that_starts_stopped_claims_nothing_until_it_is_cleared(cell):
     worker.run()
     assert worker.arm_blocked and server.status[job] == "queued"
     assert ("POST", "/api/jobs/claim") not in server.requests
+
+
+def test_a_half_turn_symmetric_answer_is_used_because_both_halves_show_the_same_print():
+    cell = SimCell(
+        replace(
+            CellSpec(),
+            tray=SMALL_TRAY,
+            model_views=2,
+            print_kind="half_turn",
+            requested_rotation=ROTATION,
+        )
+    )
+
+    def wrong_half():  # the server cannot tell the halves apart and says so
+        return {
+            "object_yaw": cell.held_object_yaw() + math.pi,
+            "confidence": 0.4,
+            "symmetric": True,
+        }
+
+    server = FakeJobServer(oracle=wrong_half)
+    job = server.add_job(true_picks(cell)[:2], product=product(server))
+    make_worker(cell, server).run()
+    assert all(r["orient_symmetric"] and r["measured_yaw"] is not None for r in server.results[job])
+    assert all(p["orientation_error"] < 1e-6 for p in cell.report()["placements"])

@@ -28,7 +28,10 @@ APPROACH_HEIGHT = 0.10  # metres above the pick and place points where straight-
 DESCEND_SPEED = 0.05  # m/s for the last approach and the lift
 PLACE_CLEARANCE = 0.005  # metres between the held product's bottom and the belt at release
 DEFAULT_PRODUCT_HEIGHT = 0.10  # metres, when the job names no product
-MIN_CONFIDENCE = 0.5  # orientation answers below this are not trusted
+MIN_CONFIDENCE = 0.5  # orientation answers below this are not trusted...
+# ...except a half-turn-symmetric answer: the server caps its confidence because it cannot tell the
+# two halves apart, but both show the same print, so placing by either satisfies the requested face.
+ACCEPT_HALF_TURN = True
 
 
 def compose_yaw(object_yaw: float, requested_rotation: float, place_yaw: float) -> float:
@@ -124,9 +127,12 @@ class PickRunner:
             logger.warning("orientation failed: %s", exc, extra={**log, "step": "orient"})
             return {"orient_error": str(exc)}
         psi, confidence = answer.get("object_yaw"), float(answer.get("confidence") or 0.0)
+        symmetric = bool(answer.get("symmetric")) and ACCEPT_HALF_TURN
         out: dict[str, Any] = {"orient_confidence": confidence}
-        if psi is not None and math.isfinite(psi) and confidence >= MIN_CONFIDENCE:
+        if psi is not None and math.isfinite(psi) and (confidence >= MIN_CONFIDENCE or symmetric):
             out["measured_yaw"] = float(wrap_angle(psi))
+            if symmetric:
+                out["orient_symmetric"] = True  # either half turn shows the same print
         else:
             out["orient_error"] = (
                 f"no confident orientation (object_yaw={psi}, confidence={confidence:.2f})"
