@@ -8,6 +8,7 @@ import { GridTool } from "./gridtool.js";
 import { LabelStore } from "./labels.js";
 import { ACTIONS, KeyMap, keyFromEvent, prettyKey } from "./keymap.js";
 import { RingPanel } from "./ring.js";
+import { YawMapper } from "./camera2d.js";
 import { UndoStack } from "./undo.js";
 import { LiveEvents } from "./ws.js";
 import { moveLabels, turnLabels } from "./geometry2d.js";
@@ -289,10 +290,12 @@ class App {
       scan,
       kind: () => this.kind,
       record: (name, rec, gridBefore, gridAfter) => this.undo.push({ name, rec, gridBefore, gridAfter }),
+      clockwise: (u, v) => this.canvas.yawMap.clockwise(u, v),
     });
     this.grid.addEventListener("change", () => this._status());
     this.undo.clear();
     this.selection = new Set();
+    this.canvas.yawMap = new YawMapper(scan.camera);
     this.canvas.depth = null;
     this.canvas.showDepth = false;
     this.canvas.setImage(image);
@@ -445,7 +448,12 @@ class App {
       this.select([], false);
       await this.changeLabels("delete", { remove: ids });
     };
-    const turnSelected = (d) => this.changeLabels("turn", { update: turnLabels(this._selected(), d) });
+    const turnSelected = (clockwise) => {
+      const labels = this._selected();
+      if (!labels.length) throw new Error("nothing selected to turn");
+      const sign = this.canvas.yawMap.clockwise(labels[0].u, labels[0].v) * (clockwise ? 1 : -1);
+      return this.changeLabels("turn", { update: turnLabels(labels, sign * TURN_RAD) });
+    };
     return {
       "grid.suggest": () => g().suggest(),
       "grid.up": () => g().move({ u: 0, v: -1 }),
@@ -486,8 +494,8 @@ class App {
       },
       "label.delete": deleteSelected,
       "label.delete_alt": deleteSelected,
-      "label.rotate_cw": () => turnSelected(TURN_RAD),
-      "label.rotate_ccw": () => turnSelected(-TURN_RAD),
+      "label.rotate_cw": () => turnSelected(true),
+      "label.rotate_ccw": () => turnSelected(false),
       "label.kind": () => {
         this.kind = this.kind === "pick" ? "place" : "pick";
         this._status();

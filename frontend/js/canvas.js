@@ -1,6 +1,7 @@
 // The canvas view: draws the scan, the depth overlay and the labels (thin renderer, redraws
 // batched into one animation frame), and turns pointer input into labelling intents.
 
+import { YawMapper } from "./camera2d.js";
 import { ViewTransform } from "./view.js";
 import { hitTest, arrowTip, yawFromDrag, selectInBox, selectInPolygon, wrapAngle } from "./geometry2d.js";
 
@@ -31,7 +32,8 @@ export class AnnotatorCanvas {
     this.labels = [];
     this.selection = new Set();
     this.outcomes = new Map(); // label id -> {success, error}
-    this.defaultYaw = 0;
+    this.defaultYaw = 0; // world yaw of a label placed without a drag
+    this.yawMap = new YawMapper(null); // world yaw <-> image arrow angle
     this._gesture = null;
     this._spaceDown = false;
     this._redrawRequest = null;
@@ -91,6 +93,11 @@ export class AnnotatorCanvas {
 
   _toScreen = (p) => this.view.toScreen(p);
 
+  /** The label with its yaw replaced by its arrow's image angle (for drawing and hit-testing). */
+  _onScreen(label) {
+    return { ...label, yaw: this.yawMap.toImage(label.u, label.v, label.yaw) };
+  }
+
   _bind() {
     const c = this.canvas;
     c.style.touchAction = "none";
@@ -127,11 +134,12 @@ export class AnnotatorCanvas {
     }
     const selected = this.labels.filter((l) => this.selection.has(l.id));
     const tipHit = selected.find((l) => {
-      const tip = arrowTip(l, this._toScreen, ARROW_PX);
+      const tip = arrowTip(this._onScreen(l), this._toScreen, ARROW_PX);
       return Math.hypot(tip.x - at.x, tip.y - at.y) <= HIT_PX * 0.75;
     });
     if (tipHit) {
-      this._gesture = { ...base, type: "turn", anchor: tipHit, ids: selected.map((l) => l.id), yaw0: tipHit.yaw, dyaw: 0 };
+      const angle0 = this.yawMap.toImage(tipHit.u, tipHit.v, tipHit.yaw);
+      this._gesture = { ...base, type: "turn", anchor: tipHit, ids: selected.map((l) => l.id), angle0, dyaw: 0 };
       return;
     }
     const hit = hitTest(this.labels, at, this._toScreen, HIT_PX);
@@ -159,7 +167,8 @@ export class AnnotatorCanvas {
       g.dv = img.v - g.startImg.v;
     } else if (g.type === "turn") {
       const s = this._toScreen(g.anchor);
-      g.dyaw = wrapAngle(Math.atan2(at.y - s.y, at.x - s.x) - g.yaw0);
+      const yaw = this.yawMap.fromImage(g.anchor.u, g.anchor.v, Math.atan2(at.y - s.y, at.x - s.x));
+      g.dyaw = wrapAngle(yaw - g.anchor.yaw); // world-yaw change, applied to the whole selection
     } else if (g.type === "lasso") {
       g.points.push(img);
     } else {
@@ -180,10 +189,15 @@ export class AnnotatorCanvas {
     else if (g.type === "box") this.intents.onSelect(selectInBox(this.labels, g.startImg, img), false);
     else if (g.type === "lasso") this.intents.onSelect(selectInPolygon(this.labels, g.points), false);
     else if (g.type === "place") {
-      const yaw = g.moved ? yawFromDrag(g.startImg, img) : this.defaultYaw;
+      const yaw = g.moved ? this._dragYaw(g.startImg, img) : this.defaultYaw;
       this.intents.onPlace({ u: g.startImg.u, v: g.startImg.v, yaw, dragged: g.moved });
     }
     this.requestRedraw();
+  }
+
+  /** World yaw of a drag from `from` to `to` (image pixels). */
+  _dragYaw(from, to) {
+    return this.yawMap.fromImage(from.u, from.v, yawFromDrag(from, to));
   }
 
   _draw() {
@@ -220,7 +234,8 @@ export class AnnotatorCanvas {
     const ctx = this.ctx;
     const style = STYLE[label.status] ?? STYLE.accepted;
     const s = this._toScreen(label);
-    const tip = arrowTip(label, this._toScreen, ARROW_PX);
+    const angle = this.yawMap.toImage(label.u, label.v, label.yaw);
+    const tip = arrowTip({ ...label, yaw: angle }, this._toScreen, ARROW_PX);
     const r = label.kind === "place" ? 8 : 9;
     ctx.save();
     if (selected) {
@@ -241,7 +256,7 @@ export class AnnotatorCanvas {
     ctx.moveTo(s.x, s.y);
     ctx.lineTo(tip.x, tip.y);
     ctx.stroke();
-    const a = label.yaw;
+    const a = angle;
     ctx.beginPath();
     ctx.moveTo(tip.x, tip.y);
     ctx.lineTo(tip.x - 7 * Math.cos(a - 0.5), tip.y - 7 * Math.sin(a - 0.5));
@@ -298,7 +313,7 @@ export class AnnotatorCanvas {
       ctx.stroke();
     } else if (g.type === "place") {
       ctx.setLineDash([]);
-      this._marker({ u: g.startImg.u, v: g.startImg.v, yaw: yawFromDrag(g.startImg, g.current), status: "accepted", kind: "pick" }, false, null);
+      this._marker({ u: g.startImg.u, v: g.startImg.v, yaw: this._dragYaw(g.startImg, g.current), status: "accepted", kind: "pick" }, false, null);
     }
     ctx.restore();
   }

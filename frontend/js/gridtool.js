@@ -11,14 +11,18 @@ export const YAW_RAD = (15 * Math.PI) / 180; // suggestion yaw turn per press
 export const STEP_M = 0.002; // metres per grow/shrink press
 
 export class GridTool extends EventTarget {
-  /** @param {{api, store, scan, kind: () => string, record: (name, rec, gridBefore, gridAfter) => void}} o */
-  constructor({ api, store, scan, kind, record }) {
+  /**
+   * @param {{api, store, scan, kind: () => string, record: (name, rec, gridBefore, gridAfter) => void,
+   *   clockwise: (u, v) => number}} o  clockwise: +1 when a larger world yaw turns an arrow clockwise on screen
+   */
+  constructor({ api, store, scan, kind, record, clockwise }) {
     super();
     this.api = api;
     this.store = store;
     this.scan = scan;
     this.kind = kind;
     this.record = record;
+    this.clockwise = clockwise ?? (() => 1);
     this.enabled = true;
     this.grid = null;
     this.suggestions = [];
@@ -85,9 +89,11 @@ export class GridTool extends EventTarget {
     return this.edit(add ? "add row/column" : "remove row/column", (g) => gm.changeCount(g, k, add ? 1 : -1));
   }
 
-  /** Turn every suggestion's yaw (image clockwise for a positive turn). */
+  /** Turn every suggestion's yaw by YAW_RAD, clockwise or not as seen on screen. */
   async turnYaw(clockwise) {
-    const d = clockwise ? YAW_RAD : -YAW_RAD;
+    const first = this.suggested()[0];
+    const sign = first ? this.clockwise(first.u, first.v) : 1;
+    const d = (clockwise ? YAW_RAD : -YAW_RAD) * sign;
     this.yawOffset = wrapAngle(this.yawOffset + d);
     const update = this.suggested().map((l) => ({ id: l.id, yaw: wrapAngle(l.yaw + d) }));
     const rec = await this.store.change({ update });

@@ -173,6 +173,20 @@ def lift_to_top(tray: TrayScan, u: float, v: float) -> np.ndarray:
     return origin + t * dirs[0]
 
 
+def image_angle(tray: TrayScan, u: float, v: float, yaw: float) -> float:
+    """Image angle atan2(dv, du) of the arrow of a label with world yaw `yaw` at pixel (u, v)."""
+    p = lift_to_top(tray, u, v)
+    q = p + 1e-3 * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    a, b = tray.camera.project_world(np.array([p, q]))
+    return float(np.arctan2(b[1] - a[1], b[0] - a[0]))
+
+
+def world_yaw_of_drag(tray: TrayScan, a: tuple[float, float], b: tuple[float, float]) -> float:
+    """World yaw (about z) of the direction from pixel a to pixel b on the products' top plane."""
+    p, q = lift_to_top(tray, *a), lift_to_top(tray, *b)
+    return float(np.arctan2(q[1] - p[1], q[0] - p[0]))
+
+
 def match_to_truth(tray: TrayScan, labels: list[dict]) -> dict[tuple[int, int], float]:
     """For each label, the nearest product (by top-face distance): {product index: error metres}.
     A product matched twice keeps its worst error, so duplicates cannot hide a missed product."""

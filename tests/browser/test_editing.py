@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from tests.browser.browser_support import (
     Labeller,
     bottom_row_v,
+    image_angle,
     match_to_truth,
     open_annotator,
     pixel_of,
     seed_and_wait,
     server_labels,
     upload_tray,
+    world_yaw_of_drag,
 )
 
 pytestmark = pytest.mark.browser
@@ -138,5 +142,10 @@ def test_drag_from_a_new_label_sets_its_yaw(live_server, browser):
     lab.drag_pixels((u, v), (u, v + 30))  # straight down the image
     lab.settle()
     (label,) = server_labels(live_server, tray.scan_id)
-    assert label["yaw"] == pytest.approx(1.5708, abs=0.05)
+    # yaw is the world angle about z of the dragged direction (the robot's wrist yaw)
+    expected = world_yaw_of_drag(tray.truth, (u, v), (u, v + 30))
+    assert math.remainder(label["yaw"] - expected, math.tau) == pytest.approx(0, abs=0.02)
+    assert (
+        abs(image_angle(tray.truth, u, v, label["yaw"]) - math.pi / 2) < 0.02
+    )  # and it looks like the drag
     assert (label["u"], label["v"]) == pytest.approx((u, v), abs=1.0)

@@ -8,6 +8,7 @@ import pytest
 
 from tests.browser.browser_support import (
     Labeller,
+    image_angle,
     open_annotator,
     seed_and_wait,
     server_labels,
@@ -44,9 +45,24 @@ def _axis(labels, k):
     return math.atan2(dv, du), math.hypot(du, dv)
 
 
-def _run_every_grid_control(live_server, page, scan_id, act) -> None:
+def _turned(tray, before, after) -> float:
+    """Mean change of the arrows' image angle between two states of the same labels (radians)."""
+    old = {x["id"]: x for x in before}
+    turns = [
+        math.remainder(
+            image_angle(tray.truth, x["u"], x["v"], x["yaw"])
+            - image_angle(tray.truth, x["u"], x["v"], old[x["id"]]["yaw"]),
+            math.tau,
+        )
+        for x in after
+        if x["id"] in old
+    ]
+    return sum(turns) / len(turns)
+
+
+def _run_every_grid_control(live_server, page, tray, act) -> None:
     """Drive each grid control through `act(action_id)` and check its effect on the server's labels."""
-    labels = lambda: server_labels(live_server, scan_id)  # noqa: E731
+    labels = lambda: server_labels(live_server, tray.scan_id)  # noqa: E731
     selected = lambda: page.evaluate("[...window.pickgrid.selection]")  # noqa: E731
 
     def step(action, check):
@@ -66,13 +82,14 @@ def _run_every_grid_control(live_server, page, scan_id, act) -> None:
     step("grid.right", lambda b, a: _mean(s(a), "u") > _mean(s(b), "u") + 3)
     step("grid.rotate_cw", lambda b, a: _axis(s(a), 0)[0] > _axis(s(b), 0)[0] + 0.02)
     step("grid.rotate_ccw", lambda b, a: _axis(s(a), 0)[0] < _axis(s(b), 0)[0] - 0.02)
+    # turning suggestions is seen on screen: clockwise = a larger image angle (v points down)
     step(
         "grid.yaw_cw",
-        lambda b, a: _mean(s(a), "yaw") == pytest.approx(_mean(s(b), "yaw") + math.radians(15)),
+        lambda b, a: _turned(tray, s(b), s(a)) == pytest.approx(math.radians(15), abs=0.01),
     )
     step(
         "grid.yaw_ccw",
-        lambda b, a: _mean(s(a), "yaw") == pytest.approx(_mean(s(b), "yaw") - math.radians(15)),
+        lambda b, a: _turned(tray, s(b), s(a)) == pytest.approx(-math.radians(15), abs=0.01),
     )
     step("grid.grow_1", lambda b, a: _axis(s(a), 0)[1] > _axis(s(b), 0)[1] + 1)
     step("grid.shrink_1", lambda b, a: _axis(s(a), 0)[1] < _axis(s(b), 0)[1] - 1)
@@ -118,7 +135,7 @@ def test_every_grid_control_works_by_key(live_server, browser):
     _run_every_grid_control(
         live_server,
         page,
-        tray.scan_id,
+        tray,
         lambda action: lab.press(playwright_key.get(keymap[action], keymap[action])),
     )
 
@@ -131,6 +148,6 @@ def test_every_grid_control_works_by_button(live_server, browser):
     _run_every_grid_control(
         live_server,
         page,
-        tray.scan_id,
+        tray,
         lambda action: lab.click(f'#toolbar [data-action="{action}"]'),
     )

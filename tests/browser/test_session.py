@@ -210,3 +210,20 @@ def test_a_new_scan_shows_up_by_itself_when_the_queue_was_empty(live_server, bro
     page.wait_for_function("document.querySelector('#conn').dataset.state === 'live'")
     tray = upload_tray(live_server)
     page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
+
+
+def test_a_label_made_while_offline_reaches_the_server_when_the_connection_returns(
+    live_server, browser
+):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    page.context.set_offline(True)
+    lab.click_pixel(*pixel_of(tray, (1, 1)))
+    page.wait_for_selector("#offline:not([hidden])")
+    assert server_labels(live_server, tray.scan_id) == []
+    page.context.set_offline(False)
+    lab.settle()
+    (label,) = server_labels(live_server, tray.scan_id)
+    assert (label["u"], label["v"]) == pytest.approx(pixel_of(tray, (1, 1)), abs=1.0)
+    page.wait_for_selector("#offline", state="hidden")
