@@ -91,7 +91,10 @@ def test_refill_restores_a_full_tray_with_a_new_layout(cell):
     assert not np.allclose(cell.centres_base(), first)
 
 
-def test_unknown_cells_are_refused_by_name():
+def test_cells_are_chosen_by_name_and_other_names_get_the_default_layout():
     assert cell_spec(None).name == "sim-cans"
-    with pytest.raises(CellError, match="sim-cans"):
-        cell_spec("mars")
+    assert cell_spec("sim-boxes").tray.shape == "box"
+    demo = cell_spec("demo-cell")
+    assert demo.name == "demo-cell" and demo.tray == cell_spec("sim-cans").tray
+    with pytest.raises(CellError, match="expected a name"):
+        cell_spec("  ")

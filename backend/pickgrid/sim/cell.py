@@ -112,11 +112,18 @@ CELLS = _cells()
 
 
 def cell_spec(name: str | None) -> CellSpec:
-    """The named cell (None = the default soup-can cell)."""
+    """The named cell; None is the default soup-can cell, and any other name gets its layout.
+
+    The name is also what the cell's scans are filed under on the server, so a deployment may call
+    its simulated cell anything ("demo-cell"); only the names in CELLS choose another layout.
+    """
     if name is None:
         return CELLS["sim-cans"]
+    if not isinstance(name, str) or not name.strip():
+        raise CellError(f"cell: expected a name, got {name!r}")
     if name not in CELLS:
-        raise CellError(f"cell: expected one of {sorted(CELLS)}, got {name!r}")
+        logger.info("cell %r: not one of %s, using the sim-cans layout", name, sorted(CELLS))
+        return replace(CELLS["sim-cans"], name=name)
     return CELLS[name]
 
 
