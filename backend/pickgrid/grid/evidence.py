@@ -41,6 +41,7 @@ class Evidence:
     valid: np.ndarray  # (h, w) float32 share of valid depth
     depth_match: np.ndarray  # (h, w) float32, NaN where there is (almost) no depth
     ncc: np.ndarray | None  # (h, w) float32 in [-1, 1], or None without texture
+    _localisation: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -53,10 +54,18 @@ class Evidence:
         return np.asarray(uv_small, dtype=float) * self.factor + (self.factor - 1) / 2.0
 
     def localisation(self) -> np.ndarray:
-        """The map whose peaks are product centres: the template when there is one, else depth."""
-        if self.ncc is not None:
-            return self.ncc
-        return np.nan_to_num(self.depth_match, nan=0.0)
+        """The map whose peaks are product centres: the template and the depth matched filter
+        averaged where both exist (depth keeps rotated prints and jitter located, the template
+        locates tight arrays whose depth is flat), else whichever there is."""
+        if self._localisation is None:
+            depth = self.depth_match
+            if self.ncc is None:
+                self._localisation = np.nan_to_num(depth, nan=0.0)
+            else:
+                self._localisation = np.where(
+                    np.isfinite(depth), 0.5 * (self.ncc + depth), self.ncc
+                ).astype(np.float32)
+        return self._localisation
 
     def _windows(self, uv: np.ndarray, radius_frac: float):
         """Square windows around pixels `uv` (N, 2): row and column indices (N, k, k) clipped to the

@@ -49,10 +49,14 @@ DUPLICATE_FRACTION = 0.3  # seeds closer than this share of the footprint are on
 PERIOD_RANGE = (0.92, 2.5)  # allowed pitch, times the footprint along the axis
 ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
 EVIDENCE_SLACK = 0.15  # candidates within this of the best scan support count as accepted
+PERIOD_KEEP = (
+    0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
+)
 DETECT_NCC = 0.5
 DETECT_DEPTH = 0.8
 SNAP_NCC = 0.35
 SNAP_DEPTH = 0.7
+SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
 MAX_GROW = 60  # lines added per side at most
 
 
@@ -144,10 +148,23 @@ def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> t
 
 
 def _support(ev: Evidence, frame: _Frame, xy: np.ndarray) -> float:
-    """Mean capped presence at plane points `xy` (N, 2); 1 when the scan cannot tell."""
-    p = ev.presence(frame.pixels(xy), radius_frac=0.15)
-    p = p[np.isfinite(p)]
-    return float(np.mean(np.minimum(p, 1.0))) if p.size else 1.0
+    """How well plane points `xy` (N, 2) sit on products the scan shows, in [0, 1]; 1 if it cannot tell.
+
+    A node scores 1 - d / r for the distinct localisation peak at distance d within r = 0.25
+    footprint, 0 where depth shows no top face; nodes on flat evidence (tight plain boxes) abstain.
+    """
+    uv = frame.pixels(xy)
+    radius = 0.25
+    moved, peak = ev.locate(uv, radius)
+    pres = ev.presence(uv, radius_frac=0.15)
+    r_px = radius * ev.footprint_px * ev.factor
+    dist = np.linalg.norm(moved - uv, axis=1)
+    node = np.where(
+        np.isfinite(peak) & (peak >= SNAP_LOCAL), np.clip(1.0 - dist / r_px, 0.0, 1.0), np.nan
+    )
+    node = np.where(np.isfinite(pres) & (pres < 0.5), 0.0, node)
+    known = node[np.isfinite(node)]
+    return float(np.mean(known)) if known.size else 1.0
 
 
 def _choose(cands: list[tuple[float, float]], supports: list[float]) -> int:
@@ -162,7 +179,7 @@ def row_step(
 ) -> tuple[float, float, str]:
     """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,)."""
     lo, hi = PERIOD_RANGE[0] * fp, PERIOD_RANGE[1] * fp
-    cands = period_candidates(xs, (lo, hi), w, keep=0.7)
+    cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)
     if not cands:
         return fp + prior_gap, float(xs[0]), "prior"
     supports = []
@@ -185,9 +202,9 @@ def _shift_model(
         return 0.0, 0.0
     phi, jj, ww = (xy[off, 0] - a1) / s1, j[off], w[off]
 
-    def score(shift: np.ndarray) -> np.ndarray:  # shift (..., M) -> R (...)
-        ang = 2 * np.pi * (phi - shift)
-        return np.hypot((ww * np.cos(ang)).sum(axis=-1), (ww * np.sin(ang)).sum(axis=-1)) / ww.sum()
+    def score(shift: np.ndarray) -> np.ndarray:  # shift (..., M) -> agreement (...) in [-1, 1]
+        # the real part: row 0 fixes the phase, so other rows must land on phase 0 after the shift
+        return (ww * np.cos(2 * np.pi * (phi - shift))).sum(axis=-1) / ww.sum()
 
     rect, hexa = float(score(np.zeros_like(jj))), float(score(0.5 * np.mod(jj, 2)))
     sigmas = np.linspace(-0.5, 0.5, 101)
@@ -216,7 +233,7 @@ def second_axis(
 ) -> tuple[_Lattice, str]:
     """The lattice with the row spacing and row shift chosen from the points and the scan."""
     lo, hi = ROW_SPACING_MIN * fp_v, PERIOD_RANGE[1] * fp_v
-    cands = period_candidates(xy[:, 1], (lo, hi), w, keep=0.7)
+    cands = period_candidates(xy[:, 1], (lo, hi), w, keep=PERIOD_KEEP)
     options = []
     for s2, _ in cands:
         stagger, sigma = _shift_model(xy, w, s1, a1, s2)
@@ -310,6 +327,28 @@ def grow(
     return box[0], box[1], box[2], box[3]
 
 
+def extent(lat: _Lattice, xy_seeds: np.ndarray, ev: Evidence, frame: _Frame):
+    """(lattice, seed cells, index box). Stagger +0.5 and -0.5 make the same lattice but different
+    boxes (the shifted rows stick out on the right or on the left): both are grown, and the one whose
+    cells the scan confirms best is kept."""
+    options = []
+    for cand in (lat, _Lattice(lat.o, lat.A1, lat.A2, -lat.stagger)) if lat.stagger else (lat,):
+        ij = cand.cells(xy_seeds)
+        box = grow(cand, ij, ev, frame)
+        options.append((_coverage(cand, box, ev, frame), cand, ij, box))
+    _, lat, ij, box = max(options, key=lambda o: o[0])
+    return lat, ij, box
+
+
+def _coverage(lat: _Lattice, box, ev: Evidence, frame: _Frame) -> float:
+    """Cells of the box the scan shows a product on, minus those it shows empty."""
+    i0, i1, j0, j1 = box
+    cells = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
+    p = ev.presence(frame.pixels(lat.at(cells)), radius_frac=0.25)
+    known = p[np.isfinite(p)]
+    return float(np.sum(known >= 1.0) - np.sum(known < 1.0))
+
+
 def _line(box: list[int], side: int) -> np.ndarray:
     i0, i1, j0, j1 = box
     if side in (0, 1):
@@ -400,8 +439,7 @@ def suggest_ours(
         xy_seeds = xy[: len(xy_seeds)]
     for _ in range(2):
         lat = refine(lat, xy, w, fixed=previous is not None)
-    ij_seeds = lat.cells(xy_seeds)
-    box = grow(lat, ij_seeds, ev, frame)
+    lat, ij_seeds, box = extent(lat, xy_seeds, ev, frame)
     grid = _to_grid(lat, box, frame, float(seeds[0, 2]), size)
     if snap:
         ij, uv_s, pres = snap_cells(grid, ev, camera, keep=ij_seeds - [box[0], box[2]])
