@@ -1,18 +1,19 @@
 """Grid inference: our method against the thesis method on simulated tray scans.
 
 Every scenario is rendered once (`pickgrid.sim.tray`); for each seed protocol the same clicks (with
-2 px click noise) go to both methods. A suggestion is correct when it lies within 2 cm (3D) of a true
+click noise, 2 px unless the scenario says otherwise) go to both methods. A suggestion is correct when it lies within 2 cm (3D) of a true
 top-face centre, one suggestion per product (Hungarian assignment). Recall = correct / products,
 precision = correct / suggestions, F1 their harmonic mean; errors are over the correct matches.
 Rows average over `--trials` click draws. A last row times a 1280x720 scan with 10 seeds.
 
-    .venv/bin/python benchmarks/grid.py            # about a minute on one core
+    .venv/bin/python benchmarks/grid.py            # about 30 s on one core
     .venv/bin/python benchmarks/grid.py --trials 1 --latency-runs 10
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -27,27 +28,64 @@ TOLERANCE = 0.02  # metres
 PROTOCOLS = ("corners", "neighbours_far", "row", "random")
 METHODS = ("thesis", "ours")
 
-SCENARIOS: dict[str, TraySpec] = {
-    "cans 3x4 (thesis study)": TraySpec(),
-    "soap bars 58x135 4x3": TraySpec(
-        shape="box", width=0.058, length=0.135, height=0.03, rows=4, cols=3
+HEX_SHORT_ROWS = tuple((i, 5) for i in range(1, 5, 2))  # shifted rows hold one product fewer
+
+SCENARIOS: dict[str, tuple[TraySpec, float]] = {  # spec, click noise (pixels)
+    "cans 3x4 (thesis study)": (TraySpec(), 2.0),
+    "soap bars 58x135 4x3": (
+        TraySpec(shape="box", width=0.058, length=0.135, height=0.03, rows=4, cols=3),
+        2.0,
     ),
-    "cans with gaps 3x4": TraySpec(pitch=(0.095, 0.09), camera_height=0.8),
-    "hex cans 5x6, yaw 0.3": TraySpec(packing="hex", rows=5, cols=6, yaw=0.3),
-    "oblique 4x5, shear 0.3": TraySpec(
-        packing="oblique", shear=0.3, rows=4, cols=5, pitch=(0.07, 0.07)
+    "cans with gaps 3x4": (TraySpec(pitch=(0.095, 0.09), camera_height=0.8), 2.0),
+    "hex cans 5x6, yaw 0.3": (TraySpec(packing="hex", rows=5, cols=6, yaw=0.3), 2.0),
+    "hex cans 5x6, short odd rows": (
+        TraySpec(packing="hex", rows=5, cols=6, missing=HEX_SHORT_ROWS),
+        2.0,
     ),
-    "poor depth: 30% holes, tilt 0.2": TraySpec(hole_fraction=0.3, camera_tilt=0.2),
-    "pallet 7x9 boxes": TraySpec(
-        shape="box", width=0.06, length=0.08, height=0.05, rows=7, cols=9, camera_height=1.0
+    "oblique 4x5, shear 0.3": (
+        TraySpec(packing="oblique", shear=0.3, rows=4, cols=5, pitch=(0.07, 0.07)),
+        2.0,
     ),
-    "jitter 3 mm, yaw noise, 1 missing": TraySpec(
-        jitter=0.003, yaw_jitter=0.3, missing=((1, 2),), rows=4, cols=5
+    "poor depth: 30% holes, tilt 0.2": (TraySpec(hole_fraction=0.3, camera_tilt=0.2), 2.0),
+    "worse depth: 40% holes, tilt 0.35": (
+        TraySpec(hole_fraction=0.4, camera_tilt=0.35, rows=4, cols=5),
+        2.0,
     ),
-    "plain boxes, tight 3x4": TraySpec(
-        shape="box", texture="plain", width=0.08, length=0.12, height=0.06
+    "pallet 7x9 boxes": (
+        TraySpec(
+            shape="box", width=0.06, length=0.08, height=0.05, rows=7, cols=9, camera_height=1.0
+        ),
+        2.0,
     ),
-    "small 2x2, distortion": TraySpec(rows=2, cols=2, distortion=(-0.08, 0.02, 0.0, 0.0)),
+    "pallet 7x9 hex cans, 10% holes": (
+        TraySpec(packing="hex", rows=7, cols=9, camera_height=1.2, hole_fraction=0.1),
+        2.0,
+    ),
+    "jitter 3 mm, yaw noise, 1 missing": (
+        TraySpec(jitter=0.003, yaw_jitter=0.3, missing=((1, 2),), rows=4, cols=5),
+        2.0,
+    ),
+    "jitter 6 mm, labels turned 1 rad": (
+        TraySpec(jitter=0.006, yaw_jitter=1.0, rows=4, cols=5, pitch=(0.072, 0.072)),
+        2.0,
+    ),
+    "5 of 20 missing": (
+        TraySpec(rows=4, cols=5, missing=((0, 2), (1, 1), (2, 3), (3, 0), (3, 4))),
+        2.0,
+    ),
+    "click noise 5 px, 4x5": (TraySpec(rows=4, cols=5), 5.0),
+    "plain boxes, tight 3x4": (
+        TraySpec(shape="box", texture="plain", width=0.08, length=0.12, height=0.06),
+        2.0,
+    ),
+    "plain hex cans, 30% holes": (
+        TraySpec(texture="plain", packing="hex", rows=4, cols=5, hole_fraction=0.3),
+        2.0,
+    ),
+    "small 2x2, lens distortion": (
+        TraySpec(rows=2, cols=2, distortion=(-0.08, 0.02, 0.0, 0.0)),
+        2.0,
+    ),
 }
 
 
@@ -107,13 +145,14 @@ def object_size(spec: TraySpec) -> tuple[float, float, float]:
 
 def benchmark(trials: int) -> tuple[list[list[str]], dict[str, list[float]]]:
     rows, f1s = [], {m: [] for m in METHODS}
-    for name, spec in SCENARIOS.items():
+    for name, (spec, noise_px) in SCENARIOS.items():
         scan = render_tray_scan(spec)
         truth = np.array([p.centre_world for p in scan.products])
         for protocol in PROTOCOLS:
             tallies = {m: Tally() for m in METHODS}
             for trial in range(trials):
-                seeds = click_seeds(scan, protocol, 5, np.random.default_rng(1000 * trial + 7))
+                rng = np.random.default_rng(1000 * trial + 7)
+                seeds = click_seeds(scan, protocol, 5, rng, noise_px=noise_px)
                 for method in METHODS:
                     positions, seconds = run_method(scan, seeds, object_size(spec), method)
                     tallies[method].add(truth, positions, seconds)
@@ -123,8 +162,10 @@ def benchmark(trials: int) -> tuple[list[list[str]], dict[str, list[float]]]:
     return rows, f1s
 
 
-def latency(runs: int) -> dict[str, tuple[float, float]]:
-    """Median and 90th percentile (ms) of one suggestion on a 1280x720 scan with 10 seeds."""
+def latency(runs: int) -> dict[str, tuple[float, float, float]]:
+    """Median wall time, its 90th percentile and median process CPU time (ms) of one suggestion on a
+    1280x720 scan with 10 seeds. CPU time is what the method costs; wall time also holds whatever
+    else the machine is doing (the load average is printed beside the table)."""
     spec = TraySpec(rows=4, cols=5, width_px=1280, height_px=720)
     scan = render_tray_scan(spec)
     seeds = click_seeds(scan, "random", 10, np.random.default_rng(3))
@@ -132,8 +173,16 @@ def latency(runs: int) -> dict[str, tuple[float, float]]:
     out = {}
     for method in METHODS:
         run_method(scan, seeds, object_size(spec), method)  # warm-up (imports, caches)
-        times = [run_method(scan, seeds, object_size(spec), method)[1] * 1000 for _ in range(runs)]
-        out[method] = (float(np.median(times)), float(np.percentile(times, 90)))
+        wall, cpu = [], []
+        for _ in range(runs):
+            c0 = time.process_time()
+            wall.append(run_method(scan, seeds, object_size(spec), method)[1] * 1000)
+            cpu.append((time.process_time() - c0) * 1000)
+        out[method] = (
+            float(np.median(wall)),
+            float(np.percentile(wall, 90)),
+            float(np.median(cpu)),
+        )
     return out
 
 
@@ -152,8 +201,11 @@ def markdown(rows, f1s, lat) -> str:
     )
     lines.append(
         "Latency, 1280x720 scan, 10 seeds: "
-        + ", ".join(f"{m} median {lat[m][0]:.1f} ms (p90 {lat[m][1]:.1f} ms)" for m in METHODS)
-        + "."
+        + ", ".join(
+            f"{m} median {lat[m][0]:.1f} ms wall (p90 {lat[m][1]:.1f}), {lat[m][2]:.1f} ms CPU"
+            for m in METHODS
+        )
+        + f" (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)."
     )
     return "\n".join(lines)
 
