@@ -4,12 +4,21 @@ from __future__ import annotations
 
 import asyncio
 import json
+from collections.abc import Coroutine
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import pytest
 import websockets
 
 from tests.api import scanfactory as sf
 from tests.conftest import ADMIN_TOKEN, LiveServer
+
+
+def run_async(coroutine: Coroutine[Any, Any, Any]) -> Any:
+    """Run `coroutine` on a fresh event loop in its own thread (a sync Playwright may own this one)."""
+    with ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
 
 
 async def _events_until(url: str, wanted: set[str], action) -> list[dict]:  # type: ignore[no-untyped-def]
@@ -32,7 +41,7 @@ def test_events_reach_connected_browsers(server: LiveServer) -> None:
             admin.post(f"/api/scans/{scan_id}/labels", json={"kind": "pick", "u": 3, "v": 3})
             admin.post(f"/api/scans/{scan_id}/submit")
 
-    seen = asyncio.run(_events_until(url, {"scan.created", "labels.changed", "job.updated"}, act))
+    seen = run_async(_events_until(url, {"scan.created", "labels.changed", "job.updated"}, act))
     by_type = {event["type"]: event for event in seen}
     assert by_type["labels.changed"]["scan_id"] == by_type["scan.created"]["scan_id"]
     assert by_type["job.updated"]["status"] == "queued"
@@ -46,5 +55,5 @@ def test_socket_without_a_known_token_is_closed(server: LiveServer) -> None:
             await asyncio.wait_for(ws.recv(), 5)
 
     with pytest.raises(websockets.ConnectionClosed) as info:
-        asyncio.run(connect())
+        run_async(connect())
     assert info.value.rcvd is not None and info.value.rcvd.code == 4401

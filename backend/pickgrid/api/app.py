@@ -75,16 +75,16 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     state: AppState = app.state.pickgrid
     await asyncio.to_thread(_prepare_database, app)
     state.hub.bind(asyncio.get_running_loop())
-    sweeper = asyncio.create_task(_sweep_leases(state))
+    stopping = asyncio.Event()
+    sweeper = asyncio.create_task(_sweep_leases(state, stopping))
     logger.info(
         "pickgrid ready (database %s)", app.state.engine.url.render_as_string(hide_password=True)
     )
     try:
         yield
     finally:
-        sweeper.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await sweeper
+        stopping.set()
+        await sweeper  # a sweep running in its thread finishes before the pool goes
         app.state.engine.dispose()
 
 
@@ -97,10 +97,13 @@ def _prepare_database(app: FastAPI) -> None:
             session.commit()
 
 
-async def _sweep_leases(state: AppState) -> None:
+async def _sweep_leases(state: AppState, stopping: asyncio.Event) -> None:
     """Put jobs with expired leases back in the queue (or fail them) even when no robot is claiming."""
-    while True:
-        await asyncio.sleep(state.settings.lease_sweep_seconds)
+    while not stopping.is_set():
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stopping.wait(), timeout=state.settings.lease_sweep_seconds)
+        if stopping.is_set():
+            return
         try:
             changes = await asyncio.to_thread(_sweep_once, state)
         except Exception:
