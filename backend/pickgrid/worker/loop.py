@@ -145,7 +145,7 @@ class Worker:
             reported = self._report(job, picks, results, halted, log)
         if arm_error is not None:
             self._settle_arm(arm_error)
-        if reported is not None and self.on_job_done is not None:
+        if reported is not None and self.on_job_done is not None and not self.stop_event.is_set():
             self.on_job_done(job, reported)
         return reported
 
