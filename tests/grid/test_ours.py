@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from pickgrid.grid import Grid, apply_template, render_grid, suggest_grid
-from pickgrid.sim.tray import PROTOCOLS, click_seeds
+from pickgrid.sim.tray import PROTOCOLS, TraySpec, click_seeds, render_tray_scan
 from tests.grid.grid_helpers import CANS, match, size_of
 
 CASES = {
@@ -171,3 +171,24 @@ def test_a_saved_grid_finds_a_shifted_tray_on_a_new_scan(render):
     )
     correct, n, _ = match(new, anchored, tol=0.01)
     assert correct == n == 12
+
+
+HARD = {
+    "hex_short_odd_rows": dict(packing="hex", rows=5, cols=6, missing=((1, 5), (3, 5))),
+    "five_missing": dict(rows=4, cols=5, missing=((0, 2), (1, 1), (2, 3), (3, 0), (3, 4))),
+    "plain_hex_holes": dict(texture="plain", packing="hex", rows=4, cols=5, hole_fraction=0.3),
+    "turned_labels_jitter": dict(
+        jitter=0.004, yaw_jitter=1.0, rows=4, cols=5, pitch=(0.072, 0.072)
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HARD))
+@pytest.mark.parametrize("protocol", ["corners", "random"])
+def test_hard_scenes_that_once_broke_the_lattice_choice(case, protocol):
+    """Short hex rows (which side the shifted rows stick out), missing cells on the seeded row (a
+    period twice too long), hex rows without texture (phase 0.5 read as rectangular), turned prints."""
+    scan = render_tray_scan(TraySpec(**HARD[case], width_px=1280, height_px=720))
+    res, _ = _suggest(scan, protocol, seed=1)
+    correct, n, _ = match(scan, res, tol=0.02)
+    assert (correct, n) == (len(scan.products), len(scan.products))
