@@ -160,8 +160,11 @@ def test_a_stop_finishes_the_current_pick_and_reports_the_rest_as_not_attempted(
         return result
 
     worker.runner.run = run_then_stop
+    refills = []
+    worker.on_job_done = lambda job, results: refills.append(job)
     worker.run()
     results = server.results[job]
+    assert refills == []  # a stopping worker does not start the demo's next tray
     assert [r["attempted"] for r in results] == [True, False, False, False]
     assert results[0]["success"] and results[1]["error"] == "not attempted: worker stopped"
     assert cell.held is None and len(cell.placements) == 1
