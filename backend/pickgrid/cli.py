@@ -22,6 +22,9 @@ def _configure_logging(level: str) -> None:
         logging.Formatter("%(asctime)s %(levelname)-7s %(name)s [%(request_id)s] %(message)s")
     )
     logging.basicConfig(level=level.upper(), handlers=[handler], force=True)
+    if level.upper() != "DEBUG":  # one line per HTTP call, the worker's polls included, is noise
+        for chatty in ("httpx", "uvicorn.access"):
+            logging.getLogger(chatty).setLevel(logging.WARNING)
 
 
 def _serve(args: argparse.Namespace, settings: Settings) -> int:

@@ -30,6 +30,7 @@ from pickgrid.store.users import ensure_admin
 
 logger = logging.getLogger(__name__)
 
+SLOW_REQUEST_MS = 500.0  # milliseconds; slower requests are logged at INFO
 FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
 request_id: ContextVar[str] = ContextVar("request_id", default="-")
 
@@ -137,12 +138,19 @@ async def _request_id_middleware(request: Request, call_next) -> Response:  # ty
     finally:
         request_id.reset(token)
     response.headers["x-request-id"] = rid
-    logger.debug(
+    elapsed_ms = 1000 * (time.perf_counter() - started)
+    level = (
+        logging.INFO
+        if response.status_code >= 400 or elapsed_ms > SLOW_REQUEST_MS
+        else logging.DEBUG
+    )
+    logger.log(
+        level,
         "%s %s -> %s in %.1f ms",
         request.method,
         request.url.path,
         response.status_code,
-        1000 * (time.perf_counter() - started),
+        elapsed_ms,
         extra={"request_id": rid},
     )
     return response
