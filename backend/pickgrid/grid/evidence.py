@@ -209,9 +209,8 @@ def build_evidence(
     top = (np.abs(np.nan_to_num(depth, nan=-1.0) - plane_depth) < tol).astype(np.float32) * valid
     fp = footprint_px / f
     side = max(3, int(round(0.75 * fp)) | 1)  # a square of the area of a disc of radius 0.42 fp
-    box = dict(ddepth=-1, ksize=(side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    cover = cv2.boxFilter(valid, **box)
-    hits = cv2.boxFilter(top, **box)
+    cover = cv2.boxFilter(valid, -1, (side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    hits = cv2.boxFilter(top, -1, (side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = hits / np.maximum(cover, 1e-6)
     depth_match = np.where(cover > 0.15 * side * side, ratio, np.nan).astype(np.float32)

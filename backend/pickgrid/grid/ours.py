@@ -140,7 +140,9 @@ def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> t
     """Product extent along e1 and e2 (metres): its width lies along yaw (the first seed's)."""
     w, length, _ = size
     x_prod = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    along = abs(float(frame.basis[0] @ x_prod)) / max(np.linalg.norm(frame.basis @ x_prod), 1e-9)
+    along = abs(float(frame.basis[0] @ x_prod)) / max(
+        float(np.linalg.norm(frame.basis @ x_prod)), 1e-9
+    )
     return (w, length) if along >= np.sqrt(0.5) else (length, w)
 
 

@@ -108,7 +108,7 @@ def _degenerate(plane: Plane, p: np.ndarray, seeds: np.ndarray, object_size) -> 
         (1, 1),
         plane,
         yaw=float(seeds[0, 2]),
-        object_size=tuple(object_size),
+        object_size=(float(object_size[0]), float(object_size[1]), float(object_size[2])),
         method="thesis",
     )
     warning = (
@@ -175,7 +175,7 @@ def suggest_thesis(
         counts=(counts[0], counts[1]),
         plane=plane,
         yaw=float(seeds[0, 2]),
-        object_size=tuple(object_size),
+        object_size=(float(object_size[0]), float(object_size[1]), float(object_size[2])),
         method="thesis",
     )
     support = {

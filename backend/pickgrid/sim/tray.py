@@ -199,7 +199,7 @@ def layout_products(spec: TraySpec, camera: CameraModel) -> list[ProductTruth]:
             if (i, j) in missing:
                 continue
             centre = np.array([*(xy[i, j] + offset), spec.height])
-            products.append(ProductTruth(centre, wrap_angle(spec.yaw + yaw_noise), (i, j)))
+            products.append(ProductTruth(centre, float(wrap_angle(spec.yaw + yaw_noise)), (i, j)))
     if products:
         pixels = camera.project_world(np.array([p.centre_world for p in products]))
         for product, uv in zip(products, pixels, strict=True):
@@ -464,7 +464,7 @@ def _hole_mask(shape: tuple[int, int], fraction: float, rng: np.random.Generator
     H, W = shape
     coarse = rng.normal(size=(max(H // 24, 2), max(W // 24, 2))).astype(np.float32)
     smooth = cv2.resize(coarse, (W, H), interpolation=cv2.INTER_CUBIC)
-    smooth += 0.3 * rng.normal(size=(H, W)).astype(np.float32)
+    smooth = np.asarray(smooth, dtype=np.float32) + 0.3 * rng.normal(size=(H, W)).astype(np.float32)
     return smooth > np.quantile(smooth, 1.0 - fraction)
 
 
@@ -482,7 +482,7 @@ def seed_cells(
     """
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol: expected one of {PROTOCOLS}, got {protocol!r}")
-    present = [tuple(p.index) for p in scan.products]
+    present: list[tuple[int, int]] = [(int(p.index[0]), int(p.index[1])) for p in scan.products]
     if len(present) < 2:
         raise ValueError(f"need at least 2 products to click, the scan has {len(present)}")
     R, C = scan.spec.rows, scan.spec.cols
@@ -496,10 +496,14 @@ def seed_cells(
         wanted = _random_cells(present, n or 5, rng)
     cells: list[tuple[int, int]] = []
     for cell in wanted:
-        near = min(present, key=lambda c, cell=cell: (abs(c[0] - cell[0]) + abs(c[1] - cell[1]), c))
+        near = min(present, key=lambda c: _cell_distance(c, cell))
         if near not in cells:
             cells.append(near)
     return cells
+
+
+def _cell_distance(a: tuple[int, int], b: tuple[int, int]) -> tuple[int, tuple[int, int]]:
+    return (abs(a[0] - b[0]) + abs(a[1] - b[1]), a)
 
 
 def _random_cells(present, n, rng):
