@@ -303,6 +303,10 @@ class App {
     this._recentEntry(scan);
     this._renderRecent();
     this._labelsChanged();
+    const product = scan.product;
+    if (this.orientEnabled && product?.has_model && product.requested_rotation == null) {
+      this.toasts.show(`choose the face of ${product.name} in the ring view (${prettyKey(this.keymap.keyFor("orient.ring"))})`, "warn");
+    }
     await this._event("shown");
     this._showScanInfo(); // sets body[data-scan]: the scan is fully shown
   }

@@ -101,6 +101,12 @@ def test_canvas_is_crisp_on_hi_dpi_and_depth_overlay_toggles(live_server, browse
         " return [c.width, c.height, r.width, r.height]; })()"
     )
     assert size[0] == round(size[2] * 2) and size[1] == round(size[3] * 2)
+    fitted = page.evaluate("window.pickgrid.canvas.view.scale")
+    zoomed_to = "(s) => Math.abs(window.pickgrid.canvas.view.scale - s) < 1e-9"
+    Labeller(page).press("+")
+    page.wait_for_function(zoomed_to, arg=fitted * 1.25)
+    Labeller(page).press("0")
+    page.wait_for_function(zoomed_to, arg=fitted)
     with page.expect_response(lambda r: "/depth.png?view=color" in r.url) as depth:
         Labeller(page).press("d")
     assert depth.value.status == 200
