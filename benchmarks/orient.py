@@ -12,21 +12,26 @@ the very same views. Printed per scenario and method:
 - median err: median absolute yaw error in degrees, a null answer counting as 180.
 - conf-wrong: answers with confidence >= 0.5 and error > 30 degrees (the worst outcome).
 - answered: share of non-null answers. latency: median milliseconds of `estimate_orientation`
-  (segmentation, features, matching, registration).
+  (segmentation, features, matching, registration), single-threaded (BLAS and OpenCV).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from dataclasses import dataclass
 
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one thread each: latencies of one call, no oversubscription
 
-from pickgrid.geometry import wrap_angle
-from pickgrid.orient import build_object_model, estimate_orientation
-from pickgrid.sim.inhand import (
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pickgrid.geometry import wrap_angle  # noqa: E402
+from pickgrid.orient import build_object_model, estimate_orientation  # noqa: E402
+from pickgrid.sim.inhand import (  # noqa: E402
     HARD,
     Conditions,
     make_product,
@@ -164,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    cv2.setNumThreads(1)
     start = time.perf_counter()
     results, all_rows = {}, {}
     for scn in SCENARIOS:

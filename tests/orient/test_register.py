@@ -100,3 +100,15 @@ def test_something_that_is_not_a_model_raises_orient_error(labelled_can):
     view, depth = labelled_can.inhand(0.0, seed=9)
     with pytest.raises(OrientError, match="ObjectModel"):
         estimate_orientation(b"blob", view.rgb, depth, view.camera, view.T_world_gripper)
+
+
+def test_zero_depth_is_treated_as_no_depth_like_nan(labelled_can):
+    view, depth = labelled_can.inhand(-0.7, seed=10)
+    zeros = np.nan_to_num(depth, nan=0.0)
+    a = estimate_orientation(
+        labelled_can.model, view.rgb, depth, view.camera, view.T_world_gripper, method="thesis"
+    )
+    b = estimate_orientation(
+        labelled_can.model, view.rgb, zeros, view.camera, view.T_world_gripper, method="thesis"
+    )
+    assert a.object_yaw == b.object_yaw and a.inliers == b.inliers and a.keypoints == b.keypoints

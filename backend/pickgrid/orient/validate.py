@@ -20,13 +20,16 @@ def check_rgb(rgb: object, name: str = "rgb") -> np.ndarray:
 
 
 def check_depth(depth_m: object, name: str = "depth_m") -> np.ndarray:
-    """(H, W) float metres, NaN = no depth."""
+    """(H, W) float metres; NaN, 0 and negative values all mean no depth (returned as NaN)."""
     arr = np.asarray(depth_m)
     if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.floating):
         raise ViewsError(
             f"{name}: expected an (H, W) float image in metres, got shape {arr.shape} {arr.dtype}"
         )
-    return arr.astype(float, copy=False)
+    depth = arr.astype(float)  # a copy: zeros and negatives (no depth) become NaN
+    with np.errstate(invalid="ignore"):
+        depth[~(depth > 0)] = np.nan
+    return depth
 
 
 def check_pose(T: object, name: str = "T_world_gripper") -> np.ndarray:

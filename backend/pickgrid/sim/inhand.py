@@ -28,7 +28,7 @@ import numpy as np
 
 from pickgrid.geometry import CameraModel, make_rigid, rot_z
 from pickgrid.sim import inhand_textures as textures
-from pickgrid.sim.inhand_render import Plane, Solid, cast
+from pickgrid.sim.inhand_render import Plane, Solid, cast, dot3
 
 logger = logging.getLogger(__name__)
 
@@ -317,14 +317,14 @@ def _render(
     t, normals, albedo, ids = cast(
         _scene(product, T_world_gripper, T_gripper_body, rng), origin, dirs
     )
-    lambert = np.clip(normals @ LIGHT_DIR, 0.0, None)
+    lambert = np.clip(dot3(normals, LIGHT_DIR), 0.0, None)
     rgb = albedo * cond.light * (0.35 + 0.75 * lambert)[:, None]
     rgb = cv2.GaussianBlur(
         rgb.reshape(h, w, 3).astype(np.float32), (0, 0), max(cond.blur_sigma, 0.01)
     )
     rgb = rgb + rng.normal(0.0, cond.noise_sigma, rgb.shape)
     z_axis = camera.T_world_camera[:3, 2]
-    depth = t * (dirs @ z_axis)
+    depth = t * dot3(dirs, z_axis)
     depth = depth + rng.normal(0.0, 1.0, depth.shape) * cond.depth_noise * (depth / 0.3) ** 2
     grazing = np.abs(np.einsum("ij,ij->i", normals, dirs)) < 0.15
     holes = (

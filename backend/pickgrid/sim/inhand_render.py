@@ -16,6 +16,17 @@ import numpy as np
 from pickgrid.geometry import invert_rigid
 
 
+def rotate(v: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Rows of `v` (N, 3) rotated by `R` (3, 3), i.e. v @ R.T, without BLAS (which oversubscribes a
+    busy machine's cores for such thin products)."""
+    return v[:, 0:1] * R[:, 0] + v[:, 1:2] * R[:, 1] + v[:, 2:3] * R[:, 2]
+
+
+def dot3(v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Row-wise dot products (N,) of `v` (N, 3) with one vector `w` (3,)."""
+    return v[:, 0] * w[0] + v[:, 1] * w[1] + v[:, 2] * w[2]
+
+
 def sample_texture(texture: np.ndarray, col: np.ndarray, row: np.ndarray) -> np.ndarray:
     """Bilinear samples (N, 3) float of `texture` (H, W, 3) at fractional columns/rows (N,), wrapping columns."""
     h, w = texture.shape[:2]
@@ -51,8 +62,8 @@ class Solid:
         """Rays (origin (3,), directions (N, 3)) -> t (N,), hit index (M,), normals (M, 3), colours (M, 3)."""
         R, p = self._T_local_world[:3, :3], self._T_local_world[:3, 3]
         o = R @ o_w + p
-        near = self._bounding_sphere_hits(o, d_w @ R.T)
-        d = d_w[near] @ R.T
+        near = self._bounding_sphere_hits(o, d_w, R)
+        d = rotate(d_w[near], R)
         if self.kind == "cylinder":
             t_near, n_local, col, row, side = self._cylinder(o, d)
         else:
@@ -66,17 +77,19 @@ class Solid:
             self.side_texture, col[local_hit][side_hit], row[local_hit][side_hit]
         )
         colours[~side_hit] = self.cap_colour
-        normals = n_local[local_hit] @ self.T_world_local[:3, :3].T
+        normals = rotate(n_local[local_hit], self.T_world_local[:3, :3])
         return t, near[local_hit], normals, colours
 
-    def _bounding_sphere_hits(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """Indices of the rays (local frame, unit directions (N, 3)) passing the solid's bounding sphere."""
+    def _bounding_sphere_hits(
+        self, o: np.ndarray, d_w: np.ndarray, R_local_world: np.ndarray
+    ) -> np.ndarray:
+        """Indices of the rays (local origin `o`, world unit directions (N, 3)) passing the bounding sphere."""
         centre = np.array([0.0, 0.0, 0.5 * (self.z0 + self.z1)])
         radius = np.sqrt(
             self.half_xy[0] ** 2 + self.half_xy[1] ** 2 + (0.5 * (self.z1 - self.z0)) ** 2
         )
         oc = centre - o
-        along = d @ oc
+        along = dot3(d_w, R_local_world.T @ oc)  # (R d) . oc == d . (R^T oc)
         miss2 = oc @ oc - along**2
         return np.nonzero(miss2 <= radius * radius)[0]
 
@@ -166,7 +179,7 @@ class Plane:
     def intersect(
         self, o_w: np.ndarray, d_w: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        denom = d_w @ self.normal
+        denom = dot3(d_w, self.normal)
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (self.offset - o_w @ self.normal) / denom
         t = np.where(np.isfinite(t) & (t > 1e-6), t, np.inf)
@@ -175,7 +188,8 @@ class Plane:
             t = np.where(self.keep(pts), t, np.inf)
         hit = np.nonzero(np.isfinite(t))[0]
         pts = o_w + t[hit, None] * d_w[hit]
-        uv = pts @ np.asarray(self.tex_axes).T * self.tex_scale
+        axes = np.asarray(self.tex_axes)
+        uv = np.column_stack([dot3(pts, axes[0]), dot3(pts, axes[1])]) * self.tex_scale
         colours = sample_texture(self.texture, uv[:, 0], np.mod(uv[:, 1], self.texture.shape[0]))
         normals = np.tile(self.normal, (hit.size, 1))
         return t, hit, normals, colours
