@@ -58,7 +58,7 @@ def test_one_suggestion_is_deleted_by_clicking_it_and_pressing_delete(live_serve
     assert len(after) == len(before) - 1
 
 
-def test_a_box_selected_group_moves_together(live_server, browser):
+def test_a_box_selected_group_moves_turns_and_is_rejected_together(live_server, browser):
     tray = upload_tray(live_server)
     page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
     lab = Labeller(page)
@@ -87,6 +87,24 @@ def test_a_box_selected_group_moves_together(live_server, browser):
             )
         else:
             assert du == pytest.approx(0, abs=1e-6) and dv == pytest.approx(0, abs=1e-6)
+
+    lab.press(".")  # turn the group clockwise on screen
+    lab.press("x")  # and reject it
+    lab.settle()
+    turned = {label["id"]: label for label in server_labels(live_server, tray.scan_id)}
+    for label_id, label in turned.items():
+        was = after[label_id]
+        turn = math.remainder(
+            image_angle(tray.truth, label["u"], label["v"], label["yaw"])
+            - image_angle(tray.truth, was["u"], was["v"], was["yaw"]),
+            math.tau,
+        )
+        if label_id in moved:
+            assert (
+                turn == pytest.approx(math.radians(15), abs=0.01) and label["status"] == "rejected"
+            )
+        else:
+            assert label["yaw"] == was["yaw"] and label["status"] == was["status"]
 
 
 def test_a_lasso_selects_an_irregular_group_and_delete_removes_it_together(live_server, browser):

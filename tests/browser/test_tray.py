@@ -25,8 +25,17 @@ TOLERANCE_M = 0.02  # metres
 SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "annotator.png"
 
 
-def test_grid_tool_labels_a_3x4_tray_and_submits_in_at_most_6_actions(live_server, browser):
-    tray = upload_tray(live_server)
+TRAYS = {
+    "cans": TraySpec(rows=3, cols=4, seed=1),
+    "turned boxes": TraySpec(
+        rows=3, cols=4, shape="box", width=0.08, length=0.055, yaw=0.2, jitter=0.002, seed=5
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(TRAYS))
+def test_grid_tool_labels_a_3x4_tray_and_submits_in_at_most_6_actions(live_server, browser, name):
+    tray = upload_tray(live_server, TRAYS[name])
     following = upload_tray(live_server, cell="cell-B")
     page = open_annotator(browser, live_server, live_server.labeller())
     assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
@@ -39,7 +48,7 @@ def test_grid_tool_labels_a_3x4_tray_and_submits_in_at_most_6_actions(live_serve
     page.wait_for_function(f"document.body.dataset.scan === '{following.scan_id}'", timeout=20_000)
     lab.settle()
 
-    print_actions(lab, "3x4 tray with the grid tool")
+    print_actions(lab, f"3x4 tray of {name} with the grid tool")
     assert lab.actions <= MAX_TRAY_ACTIONS
     labels = server_labels(live_server, tray.scan_id)
     accepted = [label for label in labels if label["status"] == "accepted"]
