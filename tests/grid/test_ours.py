@@ -192,3 +192,14 @@ def test_hard_scenes_that_once_broke_the_lattice_choice(case, protocol):
     res, _ = _suggest(scan, protocol, seed=1)
     correct, n, _ = match(scan, res, tol=0.02)
     assert (correct, n) == (len(scan.products), len(scan.products))
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_width_and_length_are_placed_by_the_scan_when_the_click_yaw_is_turned(render, protocol):
+    """The labeller's gripper yaw need not follow the product's width axis."""
+    scan = render(**CASES["soap"])
+    seeds = click_seeds(scan, protocol, 5, np.random.default_rng(0))
+    seeds[:, 2] += np.pi / 2
+    res = suggest_grid(scan.rgb, scan.depth_m, scan.camera, seeds, size_of(scan.spec))
+    correct, n, _ = match(scan, res, tol=0.02)
+    assert (correct, n) == (len(scan.products), len(scan.products))

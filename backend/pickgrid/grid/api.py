@@ -50,7 +50,12 @@ def suggest_grid(
             size = _size_for_thesis(depth, camera, seeds)
         result = suggest_thesis(rgb, depth, camera, seeds, size, previous)
     else:
-        result = suggest_ours(rgb, depth, camera, seeds, size, snap=snap, previous=previous)
+        try:
+            result = suggest_ours(rgb, depth, camera, seeds, size, snap=snap, previous=previous)
+        except np.linalg.LinAlgError as exc:  # a degenerate configuration of seeds and scan
+            raise GridError(
+                f"no grid fits these seeds on this scan ({exc}); add a seed in another row"
+            ) from exc
     logger.debug(
         "%s grid: counts %s, %d suggestions", method, result.grid.counts, len(result.suggestions)
     )

@@ -15,6 +15,7 @@ pixel onto the product seen nearby, `detect` lists every product-like peak.
 from __future__ import annotations
 
 import logging
+import warnings
 from dataclasses import dataclass
 
 import cv2
@@ -123,7 +124,12 @@ class Evidence:
         vals = np.where(inside, L[rows, cols], np.nan).reshape(n, -1)
         best = np.argmax(np.nan_to_num(vals, nan=-np.inf), axis=1)
         peak = vals[np.arange(n), best]
-        med = np.median(vals, axis=1) if inside.all() else np.nanmedian(vals, axis=1)
+        if inside.all():
+            med = np.median(vals, axis=1)
+        else:
+            with warnings.catch_warnings():  # windows wholly off the image are skipped below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                med = np.nanmedian(vals, axis=1)
         ok = centre & np.isfinite(peak) & (peak - med >= MIN_CONTRAST)
         pv = rows.reshape(n, -1)[np.arange(n), best]
         pu = cols.reshape(n, -1)[np.arange(n), best]

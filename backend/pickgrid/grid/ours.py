@@ -190,7 +190,10 @@ def row_step(
         nodes = np.arange(k.min(), k.max() + 1) * s
         supports.append(_support(ev, frame, np.column_stack([nodes, np.zeros(len(nodes))])))
     s = cands[_choose(cands, supports)][0]
-    a, s = fit_step(xs, np.round(xs / s), w)
+    k = np.round(xs / s)
+    if len(np.unique(k)) < 2:
+        return s, float(xs[0]), "prior"
+    a, s = fit_step(xs, k, w)
     return s, a, "scan" if len(xs) > np.sum(w >= 2) else "seeds"
 
 
@@ -427,21 +430,18 @@ def suggest_ours(
     _check_duplicates(pts, size)
     u_dir = previous.axes[0] if previous is not None else pts[1] - pts[0]
     frame = _Frame(pts[0], plane.basis(u_dir), plane, camera, depth_m.shape)
-    fp_u, fp_v = footprints(frame, float(seeds[0, 2]), size)
+    orders = [footprints(frame, float(seeds[0, 2]), size)]
+    if abs(size[0] - size[1]) > 0.1 * max(size[:2]):  # the seed's yaw may not follow the width axis
+        orders.append(orders[0][::-1])
     tol = float(np.clip(0.3 * size[2], 0.004, 0.015))
     ev = build_evidence(rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol)
     xy_seeds = frame.to2(pts)
     xy_det = _detections(ev, frame)
     xy = np.vstack([xy_seeds, xy_det])
     w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
-    if previous is not None:
-        lat, sources = _from_previous(previous, frame, xy_seeds), ("previous", "previous")
-    else:
-        lat, sources, frame, xy = _estimate(xy, w, len(xy_seeds), fp_u, fp_v, ev, frame)
-        xy_seeds = xy[: len(xy_seeds)]
-    for _ in range(2):
-        lat = refine(lat, xy, w, fixed=previous is not None)
-    lat, ij_seeds, box = extent(lat, xy_seeds, ev, frame)
+    lat, sources, frame, ij_seeds, box = _best_lattice(
+        xy, w, len(xy_seeds), orders, ev, frame, previous
+    )
     grid = _to_grid(lat, box, frame, float(seeds[0, 2]), size)
     if snap:
         ij, uv_s, pres = snap_cells(grid, ev, camera, keep=ij_seeds - [box[0], box[2]])
@@ -458,6 +458,48 @@ def suggest_ours(
         warnings=warnings + more,
         method="ours",
     )
+
+
+def _best_lattice(xy, w, n_seeds: int, orders, ev: Evidence, frame: _Frame, previous: Grid | None):
+    """(lattice, step sources, frame, seed cells, index box): estimated for each footprint order
+    (width or length along u), refined and grown; the one whose cells the scan confirms best wins.
+    With `previous` its basis is kept and only origin, steps and extent are refitted."""
+    fixed = previous is not None
+    best = None
+    for fp_u, fp_v in orders[:1] if fixed else orders:
+        if previous is not None:
+            lat, sources, fr, pts = (
+                _from_previous(previous, frame, xy[:n_seeds]),
+                ("previous",) * 2,
+                frame,
+                xy,
+            )
+        else:
+            lat, sources, fr, pts = _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame)
+        for _ in range(2):
+            lat = refine(lat, pts, w, fixed=fixed)
+        lat, ij_seeds, box = extent(lat, pts[:n_seeds], ev, fr)
+        score = _centred(lat, box, ev, fr)
+        if best is None or score > best[0]:
+            best = (score, lat, sources, fr, ij_seeds, box)
+    return best[1:]
+
+
+def _centred(lat: _Lattice, box, ev: Evidence, frame: _Frame) -> float:
+    """Cells of the box that sit on a distinct product centre (+1) minus half of those that do not
+    (-0.5); cells on flat evidence abstain. Unlike presence, this tells a lattice with nodes at the
+    ends of long boxes from the right one."""
+    i0, i1, j0, j1 = box
+    cells = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
+    uv = frame.pixels(lat.at(cells))
+    moved, peak = ev.locate(uv, 0.25)
+    pres = ev.presence(uv, radius_frac=0.15)
+    r_px = 0.25 * ev.footprint_px * ev.factor
+    on = (
+        np.isfinite(peak) & (peak >= SNAP_LOCAL) & (np.linalg.norm(moved - uv, axis=1) < 0.5 * r_px)
+    )
+    off = (np.isfinite(peak) & ~on) | (np.isfinite(pres) & (pres < 0.5))
+    return float(np.sum(on) - 0.5 * np.sum(off))
 
 
 def _check_duplicates(pts: np.ndarray, size) -> None:
