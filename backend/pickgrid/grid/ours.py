@@ -482,6 +482,7 @@ def _best_lattice(xy, w, n_seeds: int, orders, ev: Evidence, frame: _Frame, prev
         score = _centred(lat, box, ev, fr)
         if best is None or score > best[0]:
             best = (score, lat, sources, fr, ij_seeds, box)
+    assert best is not None  # orders is never empty
     return best[1:]
 
 
