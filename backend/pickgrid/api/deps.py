@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, WebSocket
+from fastapi import Depends, HTTPException, Path, Request, WebSocket
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -16,6 +16,8 @@ from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.models import Role, User
 from pickgrid.store.users import user_for_token
+
+IdPath = Annotated[int, Path(ge=1, le=2**31 - 1, description="a row id")]
 
 bearer = HTTPBearer(auto_error=False, description="a pickgrid token (`pickgrid token create`)")
 

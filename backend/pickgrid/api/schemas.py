@@ -8,6 +8,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+MAX_ID = 2**31 - 1  # ids are 32-bit on every database we support
+RowId = Annotated[int, Field(ge=1, le=MAX_ID)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 LabelKind = Literal["pick", "place"]
@@ -38,7 +40,7 @@ class CameraIn(BaseModel):
 class ScanMeta(BaseModel):
     camera: CameraIn
     kind: LabelKind = "pick"
-    product_id: int | str | None = None
+    product_id: RowId | str | None = None
     cell: Annotated[str, Field(min_length=1, max_length=120)] | None = None
 
 
@@ -114,7 +116,12 @@ class LabelIn(Strict):
     yaw: Finite = 0.0
     status: LabelStatusName | None = None
     source: LabelSourceName | None = None
-    grid_index: Annotated[list[int], Field(min_length=2, max_length=2)] | None = None
+    grid_index: (
+        Annotated[
+            list[Annotated[int, Field(ge=-100000, le=100000)]], Field(min_length=2, max_length=2)
+        ]
+        | None
+    ) = None
     position: Annotated[list[Finite], Field(min_length=3, max_length=3)] | None = None
 
 
@@ -130,7 +137,7 @@ class LabelPatch(Strict):
 
 
 class LabelPatchItem(LabelPatch):
-    id: int
+    id: RowId
 
 
 class LabelPatches(Strict):
@@ -138,7 +145,7 @@ class LabelPatches(Strict):
 
 
 class LabelIds(Strict):
-    ids: Annotated[list[int], Field(min_length=1, max_length=5000)]
+    ids: Annotated[list[RowId], Field(min_length=1, max_length=5000)]
 
 
 class LabelOut(BaseModel):
@@ -162,7 +169,7 @@ class LabelOut(BaseModel):
 
 
 class BulkStatusIn(Strict):
-    ids: Annotated[list[int], Field(min_length=1, max_length=5000)]
+    ids: Annotated[list[RowId], Field(min_length=1, max_length=5000)]
     status: LabelStatusName
 
 
@@ -203,7 +210,7 @@ class GridRenderIn(BaseModel):
 
 class GridTemplateIn(Strict):
     name: Annotated[str, Field(min_length=1, max_length=200)] = "grid"
-    scan_id: int | None = None
+    scan_id: RowId | None = None
     grid: dict[str, Any]
 
 
@@ -217,7 +224,7 @@ class GridTemplateOut(BaseModel):
 
 
 class GridApplyIn(Strict):
-    template_id: int | None = None
+    template_id: RowId | None = None
     seeds: list[SeedIn] | None = None
 
 
@@ -267,7 +274,7 @@ class WorkerIn(BaseModel):
 
 class PickResultIn(BaseModel):
     model_config = ConfigDict(extra="allow")
-    label_id: int
+    label_id: RowId
     success: bool
     measured_yaw: Finite | None = None
     place_yaw: Finite | None = None

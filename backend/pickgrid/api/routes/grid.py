@@ -5,13 +5,13 @@ from __future__ import annotations
 import time
 from collections import OrderedDict
 from threading import Lock
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, Labeller, SessionDep, StateDep
+from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
@@ -30,7 +30,7 @@ class OnlineGrids:
         self._grids: OrderedDict[int, tuple[tuple[tuple[float, float], ...], Any]] = OrderedDict()
         self._lock = Lock()
 
-    def previous(self, scan_id: int, seeds: np.ndarray) -> Any:
+    def previous(self, scan_id: IdPath, seeds: np.ndarray) -> Any:
         with self._lock:
             entry = self._grids.get(scan_id)
         if entry is None:
@@ -41,7 +41,7 @@ class OnlineGrids:
             return grid
         return None
 
-    def store(self, scan_id: int, seeds: np.ndarray, grid: Any) -> None:
+    def store(self, scan_id: IdPath, seeds: np.ndarray, grid: Any) -> None:
         with self._lock:
             self._grids[scan_id] = (tuple(map(tuple, np.round(seeds[:, :2], 3))), grid)
             self._grids.move_to_end(scan_id)
@@ -66,7 +66,11 @@ def _scan_arrays(state: StateDep, scan: Scan) -> tuple[np.ndarray, np.ndarray, A
 
 @router.post("/scans/{scan_id}/grid/suggest")
 def suggest(
-    state: StateDep, session: SessionDep, user: Labeller, scan_id: int, body: schemas.GridSuggestIn
+    state: StateDep,
+    session: SessionDep,
+    user: Labeller,
+    scan_id: IdPath,
+    body: schemas.GridSuggestIn,
 ) -> dict[str, Any]:
     """Infer the whole array from the seeds (click order) and suggest every pick; creates no labels."""
     from pickgrid.grid import suggest_grid
@@ -103,7 +107,11 @@ def suggest(
 
 @router.post("/scans/{scan_id}/grid/render")
 def render(
-    state: StateDep, session: SessionDep, _user: Labeller, scan_id: int, body: schemas.GridRenderIn
+    state: StateDep,
+    session: SessionDep,
+    _user: Labeller,
+    scan_id: IdPath,
+    body: schemas.GridRenderIn,
 ) -> dict[str, Any]:
     """Suggestions for a grid the labeller edited (moved, rotated, resized) on this scan."""
     from pickgrid.grid import Grid, render_grid
@@ -135,7 +143,10 @@ def save_template(
 
 @router.get("/grids", response_model=list[schemas.GridTemplateOut])
 def list_templates(
-    session: SessionDep, _user: AnyRole, product_id: int | None = None, latest: bool = False
+    session: SessionDep,
+    _user: AnyRole,
+    product_id: Annotated[int, Query(ge=1, le=2**31 - 1)] | None = None,
+    latest: bool = False,
 ) -> list[schemas.GridTemplateOut]:
     rows = grids.list_templates(session, product_id=product_id, limit=1 if latest else 50)
     return [schemas.GridTemplateOut.model_validate(row, from_attributes=True) for row in rows]
@@ -143,7 +154,11 @@ def list_templates(
 
 @router.post("/scans/{scan_id}/grid/apply")
 def apply(
-    state: StateDep, session: SessionDep, _user: Labeller, scan_id: int, body: schemas.GridApplyIn
+    state: StateDep,
+    session: SessionDep,
+    _user: Labeller,
+    scan_id: IdPath,
+    body: schemas.GridApplyIn,
 ) -> dict[str, Any]:
     """Load a template (default: the newest for this scan's product, else the newest) onto this scan."""
     from pickgrid.grid import apply_template

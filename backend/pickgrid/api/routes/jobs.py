@@ -7,7 +7,7 @@ from typing import Any
 from fastapi import APIRouter, Response
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, Robot, SessionDep, StateDep
+from pickgrid.api.deps import AnyRole, IdPath, Robot, SessionDep, StateDep
 from pickgrid.api.metrics import JOB_LATENCY, JOBS_FINISHED
 from pickgrid.store import jobs
 from pickgrid.store.models import utcnow
@@ -38,7 +38,7 @@ def claim(state: StateDep, session: SessionDep, _robot: Robot, body: schemas.Cla
 
 
 @router.get("/{job_id}")
-def get_job(session: SessionDep, _user: AnyRole, job_id: int) -> dict[str, Any]:
+def get_job(session: SessionDep, _user: AnyRole, job_id: IdPath) -> dict[str, Any]:
     job = jobs.get_job(session, job_id)
     out = jobs.to_dict(job)
     out["results"] = [
@@ -57,7 +57,7 @@ def get_job(session: SessionDep, _user: AnyRole, job_id: int) -> dict[str, Any]:
 
 @router.post("/{job_id}/heartbeat")
 def heartbeat(
-    session: SessionDep, _robot: Robot, job_id: int, body: schemas.WorkerIn
+    session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.WorkerIn
 ) -> dict[str, Any]:
     """Extend the lease; 409 when this worker no longer holds it."""
     job = jobs.heartbeat(session, job_id, body.worker, body.lease_seconds)
@@ -70,7 +70,7 @@ def heartbeat(
 
 @router.post("/{job_id}/complete")
 def complete(
-    state: StateDep, session: SessionDep, _robot: Robot, job_id: int, body: schemas.CompleteIn
+    state: StateDep, session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.CompleteIn
 ) -> dict[str, Any]:
     job = jobs.complete(session, job_id, body.worker, [r.model_dump() for r in body.results])
     session.commit()
@@ -87,7 +87,7 @@ def complete(
 
 @router.post("/{job_id}/fail")
 def fail(
-    state: StateDep, session: SessionDep, _robot: Robot, job_id: int, body: schemas.FailIn
+    state: StateDep, session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.FailIn
 ) -> dict[str, Any]:
     job = jobs.fail(session, job_id, body.worker, body.error, body.retry)
     session.commit()

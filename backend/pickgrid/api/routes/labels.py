@@ -8,7 +8,7 @@ from fastapi import APIRouter, Response
 from sqlalchemy.orm import Session
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, Labeller, SessionDep, StateDep
+from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.scan_data import ScanImages, camera_of, lift_pixel
 from pickgrid.api.views import label_out, product_out
 from pickgrid.store import events, jobs, labels, scans
@@ -30,7 +30,7 @@ def _changed(state: StateDep, scan_id: int, user: User, action: str, ids: list[i
 
 @router.post("/scans/{scan_id}/labels", status_code=201, response_model=schemas.LabelOut)
 def create_label(
-    state: StateDep, session: SessionDep, user: Labeller, scan_id: int, body: schemas.LabelIn
+    state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.LabelIn
 ) -> schemas.LabelOut:
     scan = _editable_scan(session, scan_id, user)
     (label,) = labels.create_labels(session, scan, [body.model_dump()], user.id)
@@ -41,7 +41,7 @@ def create_label(
 
 @router.post("/scans/{scan_id}/labels/bulk", status_code=201, response_model=list[schemas.LabelOut])
 def create_labels(
-    state: StateDep, session: SessionDep, user: Labeller, scan_id: int, body: schemas.LabelsIn
+    state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.LabelsIn
 ) -> list[schemas.LabelOut]:
     scan = _editable_scan(session, scan_id, user)
     created = labels.create_labels(
@@ -53,7 +53,7 @@ def create_labels(
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
-def list_labels(session: SessionDep, _user: AnyRole, scan_id: int) -> list[schemas.LabelOut]:
+def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> list[schemas.LabelOut]:
     scans.get_scan(session, scan_id)
     return [label_out(label) for label in labels.list_labels(session, scan_id)]
 
@@ -78,7 +78,7 @@ def _patch(
 
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)
 def patch_label(
-    state: StateDep, session: SessionDep, user: Labeller, label_id: int, body: schemas.LabelPatch
+    state: StateDep, session: SessionDep, user: Labeller, label_id: IdPath, body: schemas.LabelPatch
 ) -> schemas.LabelOut:
     (label,) = _patch(state, session, user, [{"id": label_id, **body.model_dump()}])
     return label_out(label)
@@ -122,7 +122,9 @@ def _delete(state: StateDep, session: Session, user: User, ids: list[int]) -> in
 
 
 @router.delete("/labels/{label_id}", status_code=204)
-def delete_label(state: StateDep, session: SessionDep, user: Labeller, label_id: int) -> Response:
+def delete_label(
+    state: StateDep, session: SessionDep, user: Labeller, label_id: IdPath
+) -> Response:
     _delete(state, session, user, [label_id])
     return Response(status_code=204)
 
@@ -170,7 +172,7 @@ def _job_payload(session: Session, images: ScanImages, scan: Scan) -> dict[str, 
 
 @router.post("/scans/{scan_id}/submit", status_code=201, response_model=schemas.SubmitOut)
 def submit_scan(
-    state: StateDep, session: SessionDep, user: Labeller, scan_id: int
+    state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath
 ) -> schemas.SubmitOut:
     """Send the scan's accepted labels to the robot queue as one job (409: none, or already sent)."""
     scan = _editable_scan(session, scan_id, user)

@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, Labeller, Robot, SessionDep, StateDep
+from pickgrid.api.deps import AnyRole, IdPath, Labeller, Robot, SessionDep, StateDep
 from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import ORIENT_LATENCY
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
@@ -59,7 +59,7 @@ def list_products(session: SessionDep, _user: AnyRole) -> list[schemas.ProductOu
 
 
 @router.get("/{product_id}", response_model=schemas.ProductOut)
-def get_product(session: SessionDep, _user: AnyRole, product_id: int) -> schemas.ProductOut:
+def get_product(session: SessionDep, _user: AnyRole, product_id: IdPath) -> schemas.ProductOut:
     return product_out(products.get_product(session, product_id))
 
 
@@ -105,7 +105,7 @@ def _read_views(state: StateDep, form: Any, count: int) -> tuple[list[bytes], li
 
 @router.post("/{product_id}/model", status_code=201)
 async def upload_model(
-    request: Request, state: StateDep, _user: Robot, product_id: int
+    request: Request, state: StateDep, _user: Robot, product_id: IdPath
 ) -> dict[str, Any]:
     """Build the product's object model from an object scan (views while the wrist turns)."""
     form = await _form(request)
@@ -180,7 +180,7 @@ def _product_with_model(session: Any, product_id: int) -> tuple[Product, str]:
 
 @router.post("/{product_id}/orient")
 async def orient(
-    request: Request, state: StateDep, session: SessionDep, _user: Robot, product_id: int
+    request: Request, state: StateDep, session: SessionDep, _user: Robot, product_id: IdPath
 ) -> dict[str, Any]:
     """How the held product is turned in the gripper: p_gripper = Rz(object_yaw) p_canonical + t."""
     _, sha = _product_with_model(session, product_id)
@@ -221,7 +221,7 @@ async def orient(
     response_class=Response,
     responses={200: {"content": {"image/png": {}}}},
 )
-def ring_png(state: StateDep, session: SessionDep, _user: AnyRole, product_id: int) -> Response:
+def ring_png(state: StateDep, session: SessionDep, _user: AnyRole, product_id: IdPath) -> Response:
     """The flattened ring view of the product's sides."""
     product, _ = _product_with_model(session, product_id)
     assert product.ring_blob is not None
@@ -234,7 +234,7 @@ def ring_png(state: StateDep, session: SessionDep, _user: AnyRole, product_id: i
     responses={200: {"content": {"image/png": {}}}},
 )
 def reference_png(
-    state: StateDep, session: SessionDep, _user: AnyRole, product_id: int
+    state: StateDep, session: SessionDep, _user: AnyRole, product_id: IdPath
 ) -> Response:
     product = products.get_product(session, product_id)
     if product.reference_blob is None:
@@ -245,7 +245,7 @@ def reference_png(
 
 @router.put("/{product_id}/face", response_model=schemas.ProductOut)
 def set_face(
-    state: StateDep, session: SessionDep, _user: Labeller, product_id: int, body: schemas.FaceIn
+    state: StateDep, session: SessionDep, _user: Labeller, product_id: IdPath, body: schemas.FaceIn
 ) -> schemas.ProductOut:
     """Store the requested rotation: an angle, or a click (ring_x, ring_y) on ring.png."""
     if body.angle is not None:

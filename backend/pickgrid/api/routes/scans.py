@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, File, Form, Query, Response, UploadFile
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, Labeller, Robot, SessionDep, StateDep
+from pickgrid.api.deps import AnyRole, IdPath, Labeller, Robot, SessionDep, StateDep
 from pickgrid.api.errors import UploadError
 from pickgrid.api.scan_data import colourised_depth
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
@@ -80,9 +80,9 @@ def list_scans(
     _user: AnyRole,
     status: str | None = None,
     cell: str | None = None,
-    product_id: int | None = None,
+    product_id: Annotated[int, Query(ge=1, le=2**31 - 1)] | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> list[schemas.ScanOut]:
     rows = scans.list_scans(
         session, status=status, cell=cell, product_id=product_id, limit=limit, offset=offset
@@ -91,14 +91,14 @@ def list_scans(
 
 
 @router.get("/scans/{scan_id}", response_model=schemas.ScanOut)
-def get_scan(session: SessionDep, _user: AnyRole, scan_id: int) -> schemas.ScanOut:
+def get_scan(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> schemas.ScanOut:
     return scan_out(session, scans.get_scan(session, scan_id))
 
 
 @router.get(
     "/scans/{scan_id}/rgb", response_class=Response, responses={200: {"content": {"image/png": {}}}}
 )
-def get_rgb(state: StateDep, session: SessionDep, _user: AnyRole, scan_id: int) -> Response:
+def get_rgb(state: StateDep, session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Response:
     scan = scans.get_scan(session, scan_id)
     data = state.blobs.read(scan.rgb_blob)
     media = "image/png" if data[:4] == b"\x89PNG" else "image/jpeg"
@@ -111,7 +111,7 @@ def get_rgb(state: StateDep, session: SessionDep, _user: AnyRole, scan_id: int) 
     responses={200: {"content": {"image/png": {}}}},
 )
 def get_depth(
-    state: StateDep, session: SessionDep, _user: AnyRole, scan_id: int, view: str = "raw"
+    state: StateDep, session: SessionDep, _user: AnyRole, scan_id: IdPath, view: str = "raw"
 ) -> Response:
     """The 16-bit depth as uploaded (`view=raw`) or a false-colour overlay (`view=color`)."""
     scan = scans.get_scan(session, scan_id)
@@ -147,7 +147,7 @@ def next_scan(
 
 
 @router.post("/scans/{scan_id}/release", response_model=schemas.ScanOut)
-def release_scan(session: SessionDep, user: Labeller, scan_id: int) -> schemas.ScanOut:
+def release_scan(session: SessionDep, user: Labeller, scan_id: IdPath) -> schemas.ScanOut:
     scan = scans.release_scan(session, scan_id, user.id)
     session.commit()
     return scan_out(session, scan)
@@ -155,7 +155,7 @@ def release_scan(session: SessionDep, user: Labeller, scan_id: int) -> schemas.S
 
 @router.post("/scans/{scan_id}/events", status_code=201)
 def scan_event(
-    session: SessionDep, user: Labeller, scan_id: int, body: schemas.ScanEventIn
+    session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.ScanEventIn
 ) -> dict[str, int]:
     """Log that the scan was shown or left, or which tools are on (for annotations per minute)."""
     scans.get_scan(session, scan_id)
