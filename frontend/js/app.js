@@ -17,6 +17,7 @@ import { renderHelp, renderToolbar, Toasts } from "./ui.js";
 const TURN_RAD = (15 * Math.PI) / 180; // per press of turn-selected
 const ZOOM_STEP = 1.25;
 const TOKEN_KEY = "pickgrid.token";
+const OVERLAY_ACTIONS = new Set(["view.help", "label.deselect", "orient.ring"]); // keys that work over an overlay
 
 const $ = (sel) => document.querySelector(sel);
 
@@ -132,6 +133,8 @@ class App {
     const action = this.keymap.actionFor(key);
     if (!action) return;
     ev.preventDefault();
+    const overlay = !$("#help").hidden || this.ring.open;
+    if (overlay && !OVERLAY_ACTIONS.has(action)) return; // the scan is hidden: do not edit it blindly
     this.dispatch(action);
   }
 

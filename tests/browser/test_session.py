@@ -233,3 +233,31 @@ def test_a_label_made_while_offline_reaches_the_server_when_the_connection_retur
     (label,) = server_labels(live_server, tray.scan_id)
     assert (label["u"], label["v"]) == pytest.approx(pixel_of(tray, (1, 1)), abs=1.0)
     page.wait_for_selector("#offline", state="hidden")
+
+
+def test_signing_in_with_the_form_keeps_the_token_and_opens_the_queue(live_server, browser):
+    tray = upload_tray(live_server)
+    context = browser.new_context(viewport={"width": 1200, "height": 800})
+    page = context.new_page()
+    page.goto(f"{live_server.url}/")
+    page.fill("#signin-token", "not-a-token")
+    page.click("#signin button[type=submit]")
+    page.wait_for_selector("#signin-message:has-text('not accepted')")
+    page.fill("#signin-token", live_server.labeller())
+    page.click("#signin button[type=submit]")
+    page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
+    assert "token=" not in page.url
+
+
+def test_keys_do_not_edit_the_hidden_scan_while_the_help_is_open(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    lab.press("?")
+    page.wait_for_selector("#help:not([hidden])")
+    lab.press("a")
+    lab.settle()
+    assert any(x["status"] == "suggested" for x in server_labels(live_server, tray.scan_id))
+    lab.press("?")
+    page.wait_for_selector("#help", state="hidden")
