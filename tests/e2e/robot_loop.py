@@ -92,14 +92,19 @@ def _healthy(url: str) -> bool:
         return False
 
 
-def start_worker(url: str, workdir: Path, cell: str) -> tuple[subprocess.Popen, Path]:
-    """The worker process (`python -m pickgrid.worker`) as the simulated cell, one demo scan."""
+def start_worker(
+    url: str, workdir: Path, cell: str, demo_scans: int = 1, pace: float = 0.0
+) -> tuple[subprocess.Popen, Path]:
+    """The worker process (`python -m pickgrid.worker`) as the simulated cell, `demo_scans` scans.
+
+    pace : seconds per metre of simulated arm travel (0 = instant moves).
+    """
     report = workdir / f"{cell}.json"
     log = open(workdir / f"worker-{cell}.log", "w")  # noqa: SIM115 - the child keeps it open
     args = [
         sys.executable, "-m", "pickgrid.worker", "--server", url, "--token", ADMIN,
         "--robot", "sim", "--camera", "sim", "--cell", cell, "--name", f"e2e-{cell}",
-        "--demo-scans", "1", "--cell-report", str(report), "--poll-interval", "0.5",
+        "--demo-scans", str(demo_scans), "--sim-seconds-per-metre", str(pace), "--cell-report", str(report), "--poll-interval", "0.5",
     ]  # fmt: skip
     proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, cwd=workdir)
     log.close()
@@ -135,24 +140,28 @@ class LoopOutcome:
         return np.degrees([p["orientation_error"] for p in self.placed])
 
 
-def label_and_run(
-    http: httpx.Client,
-    worker: subprocess.Popen,
-    report_path: Path,
-    cell_name: str,
-    *procs: subprocess.Popen,
-) -> LoopOutcome:
-    """Wait for the worker's scan, label it from grid suggestions, submit, wait for the job."""
-    scans = wait_for(
-        "demo scan",
-        DEMO_TIMEOUT,
-        lambda: [s for s in http.get("/api/scans").json() if s["cell"] == cell_name],
-        worker,
-        *procs,
-    )
-    scan = scans[0]
-    product = http.get(f"/api/products/{scan['product_id']}").json()
-    truth = SimCell(cell_spec(cell_name))  # the same seed: the worker's first tray
+def wait_scan(
+    http: httpx.Client, cell_name: str, tray: int, *procs: subprocess.Popen
+) -> dict[str, Any]:
+    """The worker's `tray`-th scan (1 = the first) of `cell_name`, once it has been uploaded."""
+
+    def nth() -> Any:
+        scans = sorted(
+            (s for s in http.get("/api/scans").json() if s["cell"] == cell_name),
+            key=lambda s: s["id"],
+        )
+        return scans[tray - 1] if len(scans) >= tray else None
+
+    return wait_for(f"demo scan {tray}", DEMO_TIMEOUT, nth, *procs)
+
+
+def label_and_submit(
+    http: httpx.Client, scan: dict[str, Any], cell_name: str, tray: int = 1
+) -> tuple[Any, int]:
+    """Label the scan from grid suggestions of three seed clicks, accept all, submit: (job id, labels)."""
+    truth = SimCell(cell_spec(cell_name))  # the same seeds as the worker's cell
+    for _ in range(tray - 1):
+        truth.refill()
     suggested = http.post(f"/api/scans/{scan['id']}/grid/suggest", json={"seeds": seeds(truth)})
     suggested.raise_for_status()
     suggestions = suggested.json()["suggestions"]
@@ -162,27 +171,41 @@ def label_and_run(
             json={"kind": "pick", "u": s["u"], "v": s["v"], "yaw": s["yaw"]},
         )
         made.raise_for_status()
-    started = time.monotonic()
-    job_id = http.post(f"/api/scans/{scan['id']}/submit").json()["job_id"]
+    return http.post(f"/api/scans/{scan['id']}/submit").json()["job_id"], len(suggestions)
 
-    def finished() -> Any:
+
+def wait_job(
+    http: httpx.Client, job_id: Any, statuses: tuple[str, ...], *procs: subprocess.Popen
+) -> dict[str, Any]:
+    def reached() -> Any:
         job = http.get(f"/api/jobs/{job_id}").json()
-        return job if job["status"] in ("done", "failed") else None
+        return job if job["status"] in statuses else None
 
-    job = wait_for("job done", JOB_TIMEOUT, finished, worker, *procs)
+    return wait_for(f"job {job_id} {'/'.join(statuses)}", JOB_TIMEOUT, reached, *procs)
+
+
+def label_and_run(
+    http: httpx.Client,
+    worker: subprocess.Popen,
+    report_path: Path,
+    cell_name: str,
+    *procs: subprocess.Popen,
+) -> LoopOutcome:
+    """Wait for the worker's first scan, label it, submit, wait for the job and the cell's report."""
+    scan = wait_scan(http, cell_name, 1, worker, *procs)
+    product = http.get(f"/api/products/{scan['product_id']}").json()
+    started = time.monotonic()
+    job_id, suggestions = label_and_submit(http, scan, cell_name)
+    job = wait_job(http, job_id, ("done", "failed"), worker, *procs)
     seconds = time.monotonic() - started
+    picked = sum(bool(r["success"]) for r in job["results"])
 
     def reported() -> Any:
         data = json.loads(report_path.read_text())
-        return (
-            data
-            if len([p for p in data["placements"] if p["tray"] == 1])
-            >= sum(bool(r["success"]) for r in job["results"])
-            else None
-        )
+        return data if len([p for p in data["placements"] if p["tray"] == 1]) >= picked else None
 
     report = wait_for("cell report", 30, reported, worker)
-    return LoopOutcome(scan, product, len(suggestions), job, report, seconds)
+    return LoopOutcome(scan, product, suggestions, job, report, seconds)
 
 
 def measure(cells: list[str], workdir: Path) -> list[str]:

@@ -1,7 +1,7 @@
 """`python -m pickgrid.worker`: the worker with every option, including the simulated cell's report.
 
 `pickgrid worker` (the main command line) is the usual way in; this entry point adds the options
-that only tests and demos need (`--cell-report`, `--heartbeat-interval`).
+that only tests and demos need (`--cell-report`, `--heartbeat-interval`, `--sim-seconds-per-metre`).
 """
 
 from __future__ import annotations
@@ -28,6 +28,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--demo-scans", dest="demo_scans", type=int)
     parser.add_argument(
         "--cell-report", dest="cell_report", help="write the simulated cell's truth here (JSON)"
+    )
+    parser.add_argument(
+        "--sim-seconds-per-metre",
+        dest="sim_seconds_per_metre",
+        type=float,
+        help="pace the simulated arm",
     )
     parser.add_argument("--once", action="store_true", default=None)
     parser.add_argument("--log-level", default="INFO")

@@ -41,6 +41,7 @@ def run_worker(
         once (bool: one job or one empty poll), cell (a cell name or a SimCell), arm_ip (xArm),
         camera_pose / scan_pose (4x4 lists, real cameras), place_position ([x, y, z] m), place_yaw (rad),
         demo_scans (int or None: tray scans the simulated cell uploads; 0 = none), cell_report (path),
+        sim_seconds_per_metre (pace of the simulated arm; 0 = instant moves),
         transport (an httpx transport, for tests).
     """
     if robot not in ROBOTS:
@@ -121,7 +122,7 @@ def _arm(robot: str, cell: SimCell | None, options: dict[str, Any]) -> Any:
         from pickgrid.worker.arm.sim import SimArm
 
         assert cell is not None
-        return SimArm(cell)
+        return SimArm(cell, seconds_per_metre=float(options.get("sim_seconds_per_metre", 0.0)))
     from pickgrid.worker.arm.xarm import XArm
 
     arm_ip = options.get("arm_ip")
