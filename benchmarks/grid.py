@@ -4,7 +4,8 @@ Every scenario is rendered once (`pickgrid.sim.tray`); for each seed protocol th
 click noise, 2 px unless the scenario says otherwise) go to both methods. A suggestion is correct when it lies within 2 cm (3D) of a true
 top-face centre, one suggestion per product (Hungarian assignment). Recall = correct / products,
 precision = correct / suggestions, F1 their harmonic mean; errors are over the correct matches.
-Rows average over `--trials` click draws. A last row times a 1280x720 scan with 10 seeds.
+Rows average over `--trials` click draws; the last column runs ours without the object size (it
+is then measured on the scan). A last line times a 1280x720 scan with 10 seeds.
 
     .venv/bin/python benchmarks/grid.py            # about 30 s on one core
     .venv/bin/python benchmarks/grid.py --trials 1 --latency-runs 10
@@ -144,21 +145,29 @@ def object_size(spec: TraySpec) -> tuple[float, float, float]:
 
 
 def benchmark(trials: int) -> tuple[list[list[str]], dict[str, list[float]]]:
-    rows, f1s = [], {m: [] for m in METHODS}
+    rows: list[list[str]] = []
+    f1s: dict[str, list[float]] = {}
     for name, (spec, noise_px) in SCENARIOS.items():
         scan = render_tray_scan(spec)
         truth = np.array([p.centre_world for p in scan.products])
         for protocol in PROTOCOLS:
-            tallies = {m: Tally() for m in METHODS}
+            tallies = {m: Tally() for m in (*METHODS, "no size")}
             for trial in range(trials):
                 rng = np.random.default_rng(1000 * trial + 7)
                 seeds = click_seeds(scan, protocol, 5, rng, noise_px=noise_px)
                 for method in METHODS:
                     positions, seconds = run_method(scan, seeds, object_size(spec), method)
                     tallies[method].add(truth, positions, seconds)
-            for m in METHODS:
-                f1s[m].append(tallies[m].f1)
-            rows.append([name, protocol, *tallies["thesis"].cells(), *tallies["ours"].cells()])
+                positions, seconds = run_method(
+                    scan, seeds, None, "ours"
+                )  # size measured on the scan
+                tallies["no size"].add(truth, positions, seconds)
+            for m, tally in tallies.items():
+                f1s.setdefault(m, []).append(tally.f1)
+            no_size = f"{tallies['no size'].f1:.2f}"
+            rows.append(
+                [name, protocol, *tallies["thesis"].cells(), *tallies["ours"].cells(), no_size]
+            )
     return rows, f1s
 
 
@@ -187,17 +196,19 @@ def latency(runs: int) -> dict[str, tuple[float, float, float]]:
 
 
 def markdown(rows, f1s, lat) -> str:
-    head = ["scenario", "seeds"] + [
-        f"{m} {c}" for m in METHODS for c in ("R", "P", "F1", "med mm", "max mm", "ms")
-    ]
+    cols = ("R", "P", "F1", "med mm", "max mm", "ms")
+    head = (
+        ["scenario", "seeds"] + [f"{m} {c}" for m in METHODS for c in cols] + ["ours F1, no size"]
+    )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
-    mean = {m: float(np.mean(f1s[m])) for m in METHODS}
+    mean = {m: float(np.mean(v)) for m, v in f1s.items()}
     wins = sum(o >= t - 1e-9 for o, t in zip(f1s["ours"], f1s["thesis"], strict=True))
     lines.append("")
     lines.append(
         f"Mean F1: ours {mean['ours']:.3f}, thesis {mean['thesis']:.3f}; "
-        f"ours >= thesis on {wins} of {len(rows)} rows."
+        f"ours >= thesis on {wins} of {len(rows)} rows; "
+        f"ours without the object size (measured on the scan) {mean['no size']:.3f}."
     )
     lines.append(
         "Latency, 1280x720 scan, 10 seeds: "

@@ -24,7 +24,9 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
@@ -130,10 +132,75 @@ def ours_plane(depth_m: np.ndarray, camera: CameraModel, uv: np.ndarray, half_px
 
 
 def infer_size(pts: np.ndarray) -> tuple[float, float, float]:
-    """A footprint guess when the product is unknown: the closest two seeds are at least one pitch apart."""
+    """A footprint guess from the seeds alone: the closest two are at least one pitch apart."""
     d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts)) * 1e9
     side = float(min(d.min(), 0.3))
     return (0.95 * side, 0.95 * side, 0.05)
+
+
+def measure_size(
+    depth_m: np.ndarray, camera: CameraModel, plane: Plane, uv0: np.ndarray, ppm: float
+):
+    """(width, length, height) metres of the top face under the first seed, or None.
+
+    Missing depth is filled from the nearest valid pixel, then the top-face mask (depth on the plane)
+    goes through a distance transform: its maximum near the seed is half the short side (a thin
+    bridge to a touching neighbour does not raise it), and the core where the distance exceeds 0.6
+    of that maximum separates touching products; its minimum-area rectangle, grown back by that
+    distance, gives the footprint, and the floor around it the height.
+    """
+    win, z_plane, (u, v) = _window_on_plane(depth_m, camera, plane, uv0, ppm)
+    if win is None:
+        return None
+    gap = win - z_plane
+    top = (np.abs(gap) < 0.006).astype(np.uint8)
+    dist = cv2.distanceTransform(top, cv2.DIST_L2, 5)
+    r = max(3, int(0.04 * ppm))  # search 4 cm around the click for the face's centre
+    near = dist[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1]
+    peak = float(near.max()) if near.size else 0.0
+    if peak < 3.0:
+        return None
+    pv, pu = np.unravel_index(int(np.argmax(near)), near.shape)
+    pv, pu = pv + max(v - r, 0), pu + max(u - r, 0)
+    core = (dist >= 0.6 * peak).astype(np.uint8)
+    _, labels = cv2.connectedComponents(core, connectivity=4)
+    ys, xs = np.nonzero(labels == labels[pv, pu])
+    if (
+        xs.min() == 0
+        or ys.min() == 0
+        or xs.max() >= core.shape[1] - 1
+        or ys.max() >= core.shape[0] - 1
+    ):
+        return None  # the face runs out of the window: a merged plain array, nothing to measure
+    (_, _), (a, b), _ = cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))
+    grow = 2.0 * 0.6 * peak + 1.0
+    w, length = sorted(((a + grow) / ppm, (b + grow) / ppm))
+    w = min(w, 2.0 * (peak + 0.5) / ppm)
+    below = gap[gap > 0.01]
+    height = float(np.median(below)) if below.size > 50 else 0.05
+    return (float(w), float(max(length, w)), float(np.clip(height, 0.01, 0.5)))
+
+
+def _window_on_plane(depth_m, camera: CameraModel, plane: Plane, uv0, ppm: float):
+    """Depth (hole-filled) and the plane's depth in a window of 25 cm half-size around `uv0`,
+    and the seed's pixel in the window; (None, None, None) without any valid depth."""
+    H, W = depth_m.shape
+    half = int(min(0.25 * ppm, 200))
+    u, v = int(round(uv0[0])), int(round(uv0[1]))
+    u0, v0, u1, v1 = max(u - half, 0), max(v - half, 0), min(u + half + 1, W), min(v + half + 1, H)
+    win = depth_m[v0:v1, u0:u1]
+    missing = ~np.isfinite(win)
+    if missing.all():
+        return None, None, None
+    if missing.any():
+        _, (iy, ix) = distance_transform_edt(missing, return_indices=True)
+        win = win[iy, ix]
+    vv, uu = np.mgrid[v0:v1, u0:u1]
+    origin, dirs = camera.rays_world(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
+    z_plane = (
+        plane.intersect(origin, dirs) - camera.T_world_camera[:3, 3]
+    ) @ camera.T_world_camera[:3, 2]
+    return win, z_plane.reshape(win.shape), (u - u0, v - v0)
 
 
 def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> tuple[float, float]:
@@ -422,10 +489,13 @@ def suggest_ours(
     half = WINDOW_FRACTION * min(size0[:2]) * ppm if size0 else 10.0
     plane = ours_plane(depth_m, camera, uv, half)
     pts = seeds_on_plane(camera, plane, uv)
-    size = size0 or infer_size(pts)
-    if size0 is None:
+    size = size0
+    if size is None:
+        measured = measure_size(depth_m, camera, plane, uv[0], ppm)
+        size = measured or infer_size(pts)
+        how = "measured on the first seed's top face" if measured else "from the seed spacing"
         warnings.append(
-            f"object size unknown: assumed a {size[0] * 1000:.0f} mm footprint from the seed spacing"
+            f"object size unknown: {size[0] * 1000:.0f} x {size[1] * 1000:.0f} mm footprint {how}"
         )
     _check_duplicates(pts, size)
     u_dir = previous.axes[0] if previous is not None else pts[1] - pts[0]
