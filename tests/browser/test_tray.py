@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -61,11 +62,17 @@ def test_grid_tool_labels_a_3x4_tray_and_submits_in_at_most_6_actions(live_serve
     assert page.js_errors == []
 
 
-def test_screenshot_of_the_annotator_for_the_readme(live_server, browser):
-    """Takes docs/annotator.png: a slightly turned tray, seeds, suggestions, one selected, one accepted."""
+def test_screenshot_of_the_annotator_for_the_readme(live_server, browser, tmp_path):
+    """A slightly turned tray: seeds, suggestions, one accepted, one selected. Written to
+    docs/annotator.png when PICKGRID_UPDATE_SCREENSHOT=1, else into the test's temp dir."""
+    target = (
+        SCREENSHOT
+        if os.environ.get("PICKGRID_UPDATE_SCREENSHOT") == "1"
+        else tmp_path / "annotator.png"
+    )
     spec = TraySpec(rows=3, cols=4, seed=3, camera_height=0.5, yaw=0.12, yaw_jitter=0.05)
     tray = upload_tray(live_server, spec)
-    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id, scale=1)
+    page = open_annotator(browser, live_server, live_server.labeller("ana"), tray.scan_id, scale=1)
     lab = Labeller(page)
     seed_and_wait(lab, tray)
     lab.click_pixel(*pixel_of(tray, (1, 1)))
@@ -74,6 +81,6 @@ def test_screenshot_of_the_annotator_for_the_readme(live_server, browser):
     lab.settle()
     assert page.evaluate("document.body.dataset.accepted") == "4"
     page.wait_for_timeout(300)  # lets the last animation frame paint before the picture
-    SCREENSHOT.parent.mkdir(exist_ok=True)
-    page.screenshot(path=str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 10_000
+    target.parent.mkdir(exist_ok=True)
+    page.screenshot(path=str(target))
+    assert target.stat().st_size > 10_000
