@@ -121,7 +121,7 @@ def test_online_update_keeps_the_basis_and_refines_the_rest(cans):
     assert correct == n == 12
 
 
-def test_unknown_object_size_is_inferred_from_the_seeds(cans):
+def test_unknown_object_size_still_finds_the_whole_tray(cans):
     seeds = click_seeds(cans, "neighbours_far", None, np.random.default_rng(0))
     res = suggest_grid(cans.rgb, cans.depth_m, cans.camera, seeds, None)
     assert any("object size unknown" in w for w in res.warnings)
@@ -201,5 +201,18 @@ def test_width_and_length_are_placed_by_the_scan_when_the_click_yaw_is_turned(re
     seeds = click_seeds(scan, protocol, 5, np.random.default_rng(0))
     seeds[:, 2] += np.pi / 2
     res = suggest_grid(scan.rgb, scan.depth_m, scan.camera, seeds, size_of(scan.spec))
+    correct, n, _ = match(scan, res, tol=0.02)
+    assert (correct, n) == (len(scan.products), len(scan.products))
+
+
+@pytest.mark.parametrize("case", ["cans", "soap", "poor_depth", "gaps"])
+def test_unknown_size_is_measured_on_the_first_seeds_top_face(render, case):
+    scan = render(**CASES[case])
+    seeds = click_seeds(scan, "corners", None, np.random.default_rng(0))
+    res = suggest_grid(scan.rgb, scan.depth_m, scan.camera, seeds, None)
+    assert any("measured on the first seed's top face" in w for w in res.warnings)
+    w, length, h = size_of(scan.spec)
+    assert_allclose(sorted(res.grid.object_size[:2]), sorted([w, length]), atol=0.006)
+    assert_allclose(res.grid.object_size[2], h, atol=0.01)
     correct, n, _ = match(scan, res, tol=0.02)
     assert (correct, n) == (len(scan.products), len(scan.products))
