@@ -54,6 +54,10 @@ TOOL_OUTPUT_BITS = (
 )
 
 
+def _random_loopback() -> str:
+    return f"127.{random.randint(1, 254)}.{random.randint(1, 254)}.{random.randint(2, 254)}"
+
+
 def pose_to_matrix(pose: list[float]) -> np.ndarray:
     """(4, 4) metres from an xArm pose [x, y, z (mm), roll, pitch, yaw (rad)], R = Rz Ry Rx."""
     x, y, z, roll, pitch, yaw = pose
@@ -166,15 +170,27 @@ class FakeXArmController:
         self.stop()
 
     def start(self) -> None:
-        for port, serve in (
-            (CONTROL_PORT, self._serve_control),
-            (REPORT_RICH_PORT, self._serve_report),
-        ):
-            server = socket.create_server((self.host, port))
+        servers = self._bind()
+        for server, serve in zip(servers, (self._serve_control, self._serve_report), strict=True):
             server.settimeout(0.2)
             self._servers.append(server)
             self._spawn(self._accept_loop, server, serve)
         self._spawn(self._motion_loop)
+
+    def _bind(self, attempts: int = 20) -> list[socket.socket]:
+        """Both listening sockets on `host`; another random loopback address if one is taken."""
+        for _ in range(attempts):
+            try:
+                control = socket.create_server((self.host, CONTROL_PORT))
+            except OSError:
+                self.host = _random_loopback()
+                continue
+            try:
+                return [control, socket.create_server((self.host, REPORT_RICH_PORT))]
+            except OSError:
+                control.close()
+                self.host = _random_loopback()
+        raise OSError(f"no free loopback address for ports {CONTROL_PORT} and {REPORT_RICH_PORT}")
 
     def stop(self) -> None:
         self._stop.set()
