@@ -81,6 +81,7 @@ def test_a_controller_error_becomes_an_arm_error_and_clears(controller, arm):
     with pytest.raises(ArmError) as caught:
         arm.move_to(pose_down(np.array([0.3, 0.0, 0.2]), 0.0))
     assert caught.value.controller_error == 31
+    assert "31 (Collision Caused Abnormal Current)" in str(caught.value)
     assert arm.status().error == 31 and arm.status().stopped
     arm.clear_error()
     assert arm.status().ok

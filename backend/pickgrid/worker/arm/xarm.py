@@ -31,6 +31,19 @@ SUCTION_CUP_TIMEOUT_CODE = 41  # xarm.x3.code.APIState.SUCTION_CUP_TOUT: no seal
 STOPPED_STATES = (4, 5)  # controller states: 4 stopped, 5 not initialised
 
 
+def describe_error(code: int) -> str:
+    """'31 (Collision Caused Abnormal Current)': the controller error code with the SDK's title."""
+    if not code:
+        return "0"
+    try:
+        from xarm.core.config.x_code import ControllerErrorCodeMap
+
+        title = ControllerErrorCodeMap.get(int(code), {}).get("en", {}).get("title")
+    except (ImportError, AttributeError):
+        title = None
+    return f"{code} ({title})" if title else str(code)
+
+
 class XArm:
     """An xArm at `ip` with a vacuum gripper on the tool I/O (`hardware_version` 1 = plug-in)."""
 
@@ -100,7 +113,7 @@ class XArm:
             return
         status = self.status()
         raise ArmError(
-            f"xArm {what} failed: SDK code {code}, controller error {status.error}",
+            f"xArm {what} failed: SDK code {code}, controller error {describe_error(status.error)}",
             code=code,
             controller_error=status.error,
         )
