@@ -325,3 +325,21 @@ def test_a_half_turn_symmetric_answer_is_used_because_both_halves_show_the_same_
     make_worker(cell, server).run()
     assert all(r["orient_symmetric"] and r["measured_yaw"] is not None for r in server.results[job])
     assert all(p["orientation_error"] < 1e-6 for p in cell.report()["placements"])
+
+
+def test_a_camera_failure_skips_the_scan_upload_without_stopping_the_worker(cell):
+    from pickgrid.worker.errors import CameraError
+    from pickgrid.worker.scans import ScanUploader
+
+    class Unplugged:
+        def capture(self, timeout: float = 5.0):
+            raise CameraError("USB device gone")
+
+        def close(self) -> None:
+            pass
+
+    server = FakeJobServer()
+    client = JobClient("http://server", server.token, transport=server.transport)
+    assert ScanUploader(client, Unplugged(), "line-3").upload() is None
+    uploader = ScanUploader(client, SimTrayCamera(cell), "line-3", product_id=7)
+    assert uploader.upload() == 1000 and server.scans[0]["meta"]["product_id"] == 7

@@ -133,3 +133,23 @@ def test_recording_plays_through_the_real_pipeline_as_an_aligned_frame(recording
 def test_a_missing_recording_is_a_camera_error(tmp_path):
     with pytest.raises(CameraError):
         RealSenseCamera(recording=str(tmp_path / "absent.db3"))
+
+
+def test_a_worker_with_a_real_camera_uploads_what_it_sees_for_labelling(recording):
+    from fakes.job_server import FakeJobServer
+    from pickgrid.worker.main import run_worker
+
+    path, depth, _ = recording
+    server = FakeJobServer()
+    pose = np.eye(4)
+    pose[:3, 3] = [0.45, 0.0, 0.75]
+    jobs = run_worker(
+        "http://server", server.token, "sim", "realsense", transport=server.transport, once=True,
+        camera_recording=str(path), camera_pose=pose.tolist(), cell="line-3", product_id=42,
+    )  # fmt: skip
+    assert jobs == 0
+    (scan,) = server.scans
+    assert scan["meta"]["cell"] == "line-3" and scan["meta"]["product_id"] == 42
+    assert_allclose(scan["meta"]["camera"]["depth_scale"], DEPTH_UNITS, rtol=1e-6)
+    assert_allclose(scan["meta"]["camera"]["T_world_camera"], pose)
+    assert scan["files"] == ["depth", "rgb"]

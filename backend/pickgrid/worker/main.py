@@ -39,9 +39,12 @@ def run_worker(
 
     options : worker_name (str), poll_interval (s), lease_seconds (s), heartbeat_interval (s),
         once (bool: one job or one empty poll), cell (a cell name or a SimCell), arm_ip (xArm),
-        camera_pose / scan_pose (4x4 lists, real cameras), place_position ([x, y, z] m), place_yaw (rad),
+        camera_pose / scan_pose (4x4 lists, real cameras), camera_serial, camera_recording (a RealSense
+        .db3 played instead of the device), place_position ([x, y, z] m), place_yaw (rad),
         demo_scans (int or None: tray scans the simulated cell uploads; 0 = none), cell_report (path),
         sim_seconds_per_metre (pace of the simulated arm; 0 = instant moves),
+        upload_scans (real cameras: upload a scan at start and after each job; default True),
+        product_id (the product those scans show),
         transport (an httpx transport, for tests).
     """
     if robot not in ROBOTS:
@@ -61,9 +64,15 @@ def run_worker(
     hardware = build_robot(robot, camera, cell, options)
     try:
         with _signals_set(stop_event):
-            demo = _demo(client, cell, robot, camera, options)
+            feeder = _demo(client, cell, robot, camera, options) or _uploader(
+                client, hardware, camera, options
+            )
             worker = Worker(
-                client, hardware, config, stop_event, on_job_done=demo.after_job if demo else None
+                client,
+                hardware,
+                config,
+                stop_event,
+                on_job_done=feeder.after_job if feeder else None,
             )
             return worker.run()
     finally:
@@ -140,7 +149,11 @@ def _real_camera(camera: str, options: dict[str, Any]) -> Any:
     if camera == "realsense":
         from pickgrid.worker.camera.realsense import RealSenseCamera
 
-        return RealSenseCamera(T_world_camera=pose, serial=options.get("camera_serial"))
+        return RealSenseCamera(
+            T_world_camera=pose,
+            serial=options.get("camera_serial"),
+            recording=options.get("camera_recording"),
+        )
     from pickgrid.worker.camera.oak import OakCamera
 
     return OakCamera(T_world_camera=pose, device_id=options.get("camera_serial"))
@@ -159,6 +172,17 @@ def _demo(
     demo = Demo(client, cell, scans=scans, report_path=options.get("cell_report"))
     demo.start()
     return demo
+
+
+def _uploader(client: JobClient, hardware: Robot, camera: str, options: dict[str, Any]) -> Any:
+    """A real camera's scans go to the server at start and after each job (upload_scans=False: not)."""
+    if camera == "sim" or not options.get("upload_scans", True):
+        return None
+    from pickgrid.worker.scans import ScanUploader
+
+    uploader = ScanUploader(client, hardware.camera, options.get("cell"), options.get("product_id"))
+    uploader.upload()
+    return uploader
 
 
 @contextlib.contextmanager
