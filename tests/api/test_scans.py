@@ -205,3 +205,29 @@ def test_scan_events_are_logged(admin) -> None:
     for event in ({"type": "shown", "tools": {"grid": True, "orient": False}}, {"type": "left"}):
         assert admin.post(f"/api/scans/{scan_id}/events", json=event).status_code == 201
     assert admin.post(f"/api/scans/{scan_id}/events", json={"type": "danced"}).status_code == 422
+
+
+def test_skipped_scan_comes_back_only_when_nothing_else_waits(fresh_server: LiveServer) -> None:
+    with fresh_server.client() as admin:
+        first, second = sf.new_scan(admin), sf.new_scan(admin)
+    with fresh_server.client(fresh_server.token("labeller")) as lab:
+        assert lab.post("/api/queue/next").json()["id"] == first
+        assert lab.post("/api/queue/next", json={"skip": [first]}).json()["id"] == second
+        assert lab.post("/api/queue/next", json={"skip": [first, second]}).json()["id"] in (
+            first,
+            second,
+        )
+
+
+def test_reopened_scan_is_leased_unless_another_labeller_holds_it(fresh_server: LiveServer) -> None:
+    with fresh_server.client() as admin:
+        scan_id = sf.new_scan(admin)
+    with (
+        fresh_server.client(fresh_server.token("labeller")) as a,
+        fresh_server.client(fresh_server.token("labeller")) as b,
+    ):
+        assert a.post(f"/api/scans/{scan_id}/lease").status_code == 200
+        assert b.post(f"/api/scans/{scan_id}/lease").status_code == 409
+        assert b.post("/api/queue/next").status_code == 204
+        assert a.post(f"/api/scans/{scan_id}/release").status_code == 200
+        assert b.post(f"/api/scans/{scan_id}/lease").json()["leased_to"] is not None

@@ -99,6 +99,7 @@ class ScanOut(BaseModel):
 
 class LeaseIn(Strict):
     lease_seconds: Annotated[float, Field(gt=0, le=86400)] | None = None
+    skip: Annotated[list[RowId], Field(max_length=1000)] = []
 
 
 class ScanEventIn(Strict):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime, timedelta
+from collections.abc import Sequence
 from typing import Any
 
 from sqlalchemy import case, select, update
@@ -83,21 +84,30 @@ def list_scans(
 
 
 def lease_next_scan(
-    session: Session, user_id: int, lease_seconds: float, now: datetime | None = None
+    session: Session,
+    user_id: int,
+    lease_seconds: float,
+    now: datetime | None = None,
+    skip: Sequence[int] = (),
 ) -> Scan | None:
     """Lease the oldest unlabelled scan to `user_id` (its own lease first); None when there is none.
+
+    `skip` lists scans the labeller passed over; one of them is leased only when nothing else waits.
 
     One UPDATE ... WHERE id = (SELECT ... FOR UPDATE SKIP LOCKED): atomic under SQLite's write lock,
     and on PostgreSQL a scan locked by a concurrent claimer is skipped, so two labellers never get one scan.
     """
     now = now or utcnow()
+    order = [case((Scan.leased_to == user_id, 0), else_=1), Scan.created_at, Scan.id]
+    if skip:
+        order.insert(0, case((Scan.id.in_(list(skip)), 1), else_=0))
     available = (
         (Scan.leased_to.is_(None)) | (Scan.lease_expires_at < now) | (Scan.leased_to == user_id)
     )
     candidate = (
         select(Scan.id)
         .where(Scan.status == ScanStatus.new.value, Scan.kind == "pick", available)
-        .order_by(case((Scan.leased_to == user_id, 0), else_=1), Scan.created_at, Scan.id)
+        .order_by(*order)
         .limit(1)
         .with_for_update(skip_locked=True)
         .scalar_subquery()
@@ -112,6 +122,18 @@ def lease_next_scan(
         return None
     session.expire_all()
     return get_scan(session, leased_id)
+
+
+def lease_scan(
+    session: Session, scan_id: int, user_id: int, lease_seconds: float, now: datetime | None = None
+) -> Scan:
+    """Lease one given scan to `user_id` (reopening it by id); LeaseLost if another holds a live lease."""
+    now = now or utcnow()
+    scan = get_scan(session, scan_id)
+    check_not_leased_by_other(scan, user_id, now)
+    scan.leased_to = user_id
+    scan.lease_expires_at = now + timedelta(seconds=lease_seconds)
+    return scan
 
 
 def release_scan(session: Session, scan_id: int, user_id: int) -> Scan:

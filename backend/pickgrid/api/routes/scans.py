@@ -137,13 +137,30 @@ def next_scan(
     lease = (
         body.lease_seconds if body and body.lease_seconds else None
     ) or state.settings.labeller_lease_seconds
-    scan = scans.lease_next_scan(session, user.id, lease)
+    scan = scans.lease_next_scan(session, user.id, lease, skip=body.skip if body else ())
     if scan is None:
         session.commit()
         return Response(status_code=204)
     out = scan_out(session, scan)
     session.commit()
     return out
+
+
+@router.post("/scans/{scan_id}/lease", response_model=schemas.ScanOut)
+def lease_scan(
+    state: StateDep,
+    session: SessionDep,
+    user: Labeller,
+    scan_id: IdPath,
+    body: schemas.LeaseIn | None = None,
+) -> schemas.ScanOut:
+    """Lease this scan to the caller (reopening it by id); 409 while another labeller holds it."""
+    lease = (
+        body.lease_seconds if body and body.lease_seconds else None
+    ) or state.settings.labeller_lease_seconds
+    scan = scans.lease_scan(session, scan_id, user.id, lease)
+    session.commit()
+    return scan_out(session, scan)
 
 
 @router.post("/scans/{scan_id}/release", response_model=schemas.ScanOut)
