@@ -117,3 +117,19 @@ def test_unknown_method_and_bad_grid_dicts(cans, seeds):
 def test_every_grid_error_is_a_value_error():
     for cls in (SeedError, DepthError, ImageError, ObjectSizeError, GridSpecError):
         assert issubclass(cls, GridError) and issubclass(cls, ValueError)
+
+
+def test_contract_seed_objects_are_accepted_and_checked(cans, seeds):
+    as_json = [{"u": u, "v": v, "yaw": yaw} for u, v, yaw in seeds]
+    res = suggest_grid(
+        cans.rgb,
+        cans.depth_m,
+        cans.camera,
+        as_json,
+        {"width": 0.066, "length": 0.066, "height": 0.1},
+    )
+    assert len(res.suggestions) == 12
+    with pytest.raises(SeedError, match=r"seed 1 is missing \['v'\]"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, [{"u": 1, "v": 2}, {"u": 3}], CANS)
+    with pytest.raises(SeedError, match="expected numbers"):
+        suggest_grid(cans.rgb, cans.depth_m, cans.camera, [["a", 1, 0], [2, 3, 0]], CANS)

@@ -119,6 +119,10 @@ def test_online_update_keeps_the_basis_and_refines_the_rest(cans):
     assert second.axis_support["u"]["step_from"] == "previous"
     correct, n, _ = match(cans, second, tol=0.01)
     assert correct == n == 12
+    from_json = suggest_grid(
+        cans.rgb, cans.depth_m, cans.camera, more, CANS, previous=first.to_dict()["grid"]
+    )
+    assert_allclose(from_json.grid.positions(), second.grid.positions(), atol=1e-9)
 
 
 def test_unknown_object_size_still_finds_the_whole_tray(cans):

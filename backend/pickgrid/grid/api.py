@@ -29,14 +29,14 @@ def suggest_grid(
     object_size: tuple[float, float, float] | None = None,
     method: str = "ours",
     snap: bool = True,
-    previous: Grid | None = None,
+    previous: Grid | dict[str, Any] | None = None,
 ) -> GridResult:
     """Infer the whole array of products from a labeller's clicks on one top-down RGB-D scan.
 
     rgb : (H, W, 3) uint8.  depth_m : (H, W) float metres, NaN (or <= 0) = no depth.
     seeds : (N >= 2, 3) float [u, v, yaw] pixels and radians, in click order, the first two in one
     row or column.  object_size : (width, length, height) metres, or None to infer it.
-    previous : the grid of the last call on this scan (online refinement, basis kept).
+    previous : the grid (or its dict) of the last call on this scan (online refinement, basis kept).
     Raises a GridError subclass with a message saying what is wrong.
     """
     if method not in METHODS:
@@ -45,6 +45,8 @@ def suggest_grid(
     camera = check_camera(camera)
     seeds = check_seeds(seeds, depth.shape)
     size = check_object_size(object_size)
+    if isinstance(previous, dict):
+        previous = Grid.from_dict(previous)
     if method == "thesis":
         if size is None:
             size = _size_for_thesis(depth, camera, seeds)

@@ -35,8 +35,18 @@ def check_camera(camera: object) -> CameraModel:
 
 
 def check_seeds(seeds: object, shape: tuple[int, int]) -> np.ndarray:
-    """Seeds (N >= 2, 3) finite [u, v, yaw] inside an image of `shape` (H, W), no two at one pixel."""
-    arr = np.asarray(seeds, dtype=float)
+    """Seeds (N >= 2, 3) finite [u, v, yaw] inside an image of `shape` (H, W), no two at one pixel.
+
+    Also accepts the contract's list of {"u", "v", "yaw"?} objects and (N, 2) pixels (yaw 0).
+    """
+    if isinstance(seeds, list | tuple) and seeds and all(isinstance(s, dict) for s in seeds):
+        seeds = [_seed_row(k, s) for k, s in enumerate(seeds)]
+    try:
+        arr = np.asarray(seeds, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SeedError(
+            f"seeds: expected numbers [u, v, yaw], got {type(seeds).__name__} ({exc})"
+        ) from exc
     if arr.ndim == 2 and arr.shape[1] == 2:
         arr = np.column_stack([arr, np.zeros(len(arr))])
     if arr.ndim != 2 or arr.shape[1] != 3:
@@ -63,6 +73,13 @@ def check_seeds(seeds: object, shape: tuple[int, int]) -> np.ndarray:
             f"seeds: seeds {min(a, b)} and {max(a, b)} are {gaps[a, b]:.1f} px apart (duplicates); click each product once"
         )
     return arr
+
+
+def _seed_row(k: int, seed: dict) -> list[float]:
+    missing = [key for key in ("u", "v") if key not in seed]
+    if missing:
+        raise SeedError(f"seeds: seed {k} is missing {missing}")
+    return [seed["u"], seed["v"], seed.get("yaw", 0.0)]
 
 
 def check_object_size(object_size: object) -> tuple[float, float, float] | None:
