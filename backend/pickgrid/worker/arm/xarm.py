@@ -23,6 +23,7 @@ logger = logging.getLogger(__name__)
 
 CONNECT_TIMEOUT = 20.0  # seconds; the SDK retries its version query for up to ~10 s
 CALL_TIMEOUT = 5.0  # seconds for any non-motion SDK call
+DISCONNECT_TIMEOUT = 5.0  # seconds for disconnect, which joins the SDK's socket threads
 MOTION_TIMEOUT = 30.0  # seconds the SDK waits for one linear move to finish
 VACUUM_TIMEOUT = 3.0  # seconds the SDK waits for the suction sensor to report a seal
 DEFAULT_SPEED = 0.15  # m/s, TCP speed of linear moves
@@ -199,7 +200,10 @@ class XArm:
         self._call("emergency_stop", self._api.emergency_stop, timeout=self.call_timeout + 3.0)
 
     def close(self) -> None:
+        """Disconnect; never raises (the SDK joins its threads, which can outlast a dead link)."""
         try:
-            self._call("disconnect", self._api.disconnect)
+            self._call("disconnect", self._api.disconnect, timeout=DISCONNECT_TIMEOUT)
+        except ArmError as exc:
+            logger.warning("xArm disconnect: %s", exc, extra={"arm_ip": self.ip})
         finally:
             self._deadline.close()
