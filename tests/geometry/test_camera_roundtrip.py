@@ -8,11 +8,9 @@ from numpy.testing import assert_allclose
 from pickgrid.geometry import CameraModel, make_rigid
 
 W, H = 1280, 720
-# CameraModel.normalized calls cv2.undistortPoints with OpenCV's default 5 iterations: within 0.7
-# normalised units the round trip is off by up to 0.23 px for |k1| = 0.15, |k2| = 0.05 (measured over
-# the corners of this strategy). With criteria=(COUNT|EPS, 100, 1e-12), R = P = I it is 1e-12 px;
-# tighten this bound when the camera model passes them.
-UNDISTORT_PX = 0.3
+# CameraModel.normalized iterates the undistortion to convergence (OpenCV's default 5 iterations
+# left up to 0.23 px within 0.7 normalised units for |k1| = 0.15, |k2| = 0.05).
+UNDISTORT_PX = 1e-6
 intrinsics = st.tuples(
     st.floats(400, 1500), st.floats(400, 1500), st.floats(560, 720), st.floats(300, 420)
 )

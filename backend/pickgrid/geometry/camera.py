@@ -17,6 +17,8 @@ from pickgrid.geometry.errors import GeometryError
 from pickgrid.geometry.transforms import as_pose, invert_rigid, transform_points
 
 VALID_DISTORTION_LENGTHS = (0, 4, 5, 8, 12, 14)
+# OpenCV's default 5 iterations leave up to 0.2 px of round-trip error near the image edges
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
 
 def _as_intrinsics(K: object) -> np.ndarray:
@@ -113,7 +115,14 @@ class CameraModel:
         """Undistorted normalised image coordinates (N, 2) (x/z, y/z) of pixels `uv` (N, 2)."""
         uv = _as_pixels(uv)
         if self.has_distortion:
-            pts = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, self.distortion)
+            pts = cv2.undistortPoints(
+                uv.reshape(-1, 1, 2),
+                self.K,
+                self.distortion,
+                R=np.eye(3),
+                P=np.eye(3),
+                criteria=UNDISTORT_CRITERIA,
+            )
             return pts.reshape(-1, 2)
         fx, fy, cx, cy, s = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2], self.K[0, 1]
         y = (uv[:, 1] - cy) / fy
