@@ -38,6 +38,7 @@ class FakeJobServer:
         self.orient_calls: list[dict[str, Any]] = []
         self.requests: list[tuple[str, str]] = []
         self.fail_claims = 0  # the next n claims answer 503
+        self.fail_completes = 0  # the next n completes answer 503
         self._ids = itertools.count(1)
 
     @property
@@ -96,6 +97,9 @@ class FakeJobServer:
             return self._claim(body)
         job_id, action = int(rest[0]), rest[1]
         with self.lock:
+            if action == "complete" and self.fail_completes > 0:
+                self.fail_completes -= 1
+                return httpx.Response(503, json={"detail": "database unavailable"})
             if (
                 self.holder.get(job_id) != body.get("worker")
                 or self.status.get(job_id) != "running"

@@ -6,6 +6,7 @@ import math
 import threading
 from dataclasses import replace
 
+import httpx
 import numpy as np
 import pytest
 
@@ -343,3 +344,33 @@ def test_a_camera_failure_skips_the_scan_upload_without_stopping_the_worker(cell
     assert ScanUploader(client, Unplugged(), "line-3").upload() is None
     uploader = ScanUploader(client, SimTrayCamera(cell), "line-3", product_id=7)
     assert uploader.upload() == 1000 and server.scans[0]["meta"]["product_id"] == 7
+
+
+def test_a_report_refused_by_an_unavailable_server_is_retried(cell):
+    server = FakeJobServer()
+    server.fail_completes = 1
+    job = server.add_job(true_picks(cell)[:1])
+    assert make_worker(cell, server).run() == 1
+    assert server.results[job][0]["success"]
+    assert server.requests.count(("POST", f"/api/jobs/{job}/complete")) == 2
+
+
+def test_the_client_maps_server_answers_to_the_error_hierarchy():
+    from pickgrid.worker.errors import LeaseLost, ServerError
+
+    def answer(request):
+        if request.url.path.endswith("/heartbeat"):
+            return httpx.Response(409, json={"detail": "lease held by robot-2"})
+        if request.url.path.endswith("/claim"):
+            raise httpx.ConnectError("connection refused")
+        return httpx.Response(422, json={"detail": "results: field required"})
+
+    client = JobClient("http://server", "t", transport=httpx.MockTransport(answer))
+    with pytest.raises(LeaseLost, match="robot-2"):
+        client.heartbeat(1, "sim-1", 30.0)
+    with pytest.raises(ServerError) as unreachable:
+        client.claim("sim-1", 30.0)
+    assert unreachable.value.status is None and "ConnectError" in str(unreachable.value)
+    with pytest.raises(ServerError) as refused:
+        client.complete(1, "sim-1", [])
+    assert refused.value.status == 422 and "field required" in str(refused.value)
