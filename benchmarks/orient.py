@@ -11,7 +11,7 @@ the very same views. Printed per scenario and method:
   the reported alternatives is within the bound; a null answer never counts.
 - median err: median absolute yaw error in degrees, a null answer counting as 180.
 - conf-wrong: answers with confidence >= 0.5 and error > 30 degrees (the worst outcome).
-- answered: share of non-null answers. latency: median milliseconds of `estimate_orientation`
+- answered: share of non-null answers. symmetric: share reported as a half-turn repeat. latency: median milliseconds of `estimate_orientation`
   (segmentation, features, matching, registration), single-threaded (BLAS and OpenCV).
 """
 
@@ -73,7 +73,7 @@ def error_deg(result, true_yaw: float) -> float:
 
 
 def run_scenario(scn: Scenario, n_scans: int, n_products: int, seed: int) -> dict[str, list[tuple]]:
-    """Per method, a list of (error_deg, confidence, answered, latency_s) over the scenario's scans."""
+    """Per method, (error_deg, confidence, answered, latency_s, symmetric) for each of the scenario's scans."""
     rows: dict[str, list[tuple]] = {m: [] for m in METHODS}
     rng = np.random.default_rng(seed)
     for k in range(n_products):
@@ -96,7 +96,7 @@ def run_scenario(scn: Scenario, n_scans: int, n_products: int, seed: int) -> dic
                 )
                 err = error_deg(res, view.true_yaw)
                 rows[method].append(
-                    (err, res.confidence, res.object_yaw is not None, res.latency_s)
+                    (err, res.confidence, res.object_yaw is not None, res.latency_s, res.symmetric)
                 )
     return rows
 
@@ -110,20 +110,21 @@ def summarise(rows: list[tuple]) -> dict[str, float]:
         "median_err": float(np.median(err)),
         "conf_wrong": int(np.sum((conf >= CONFIDENT) & (err > 30.0))),
         "answered": float(np.mean([r[2] for r in rows])),
+        "symmetric": float(np.mean([r[4] for r in rows])),
         "latency_ms": float(1000.0 * np.median([r[3] for r in rows])),
         "n": len(rows),
     }
 
 
 def print_table(results: dict[str, dict[str, dict[str, float]]]) -> None:
-    head = "| scenario | method | scans | within 30 | within 5 | median err (deg) | conf-wrong | answered | latency (ms) |"
+    head = "| scenario | method | scans | within 30 | within 5 | median err (deg) | conf-wrong | answered | symmetric | latency (ms) |"
     print(head)
-    print("|" + "---|" * 9)
+    print("|" + "---|" * 10)
     for name, by_method in results.items():
         for method, s in by_method.items():
             print(
                 f"| {name} | {method} | {s['n']} | {100 * s['within30']:.1f}% | {100 * s['within5']:.1f}% "
-                f"| {s['median_err']:.2f} | {s['conf_wrong']} | {100 * s['answered']:.0f}% | {s['latency_ms']:.1f} |"
+                f"| {s['median_err']:.2f} | {s['conf_wrong']} | {100 * s['answered']:.0f}% | {100 * s['symmetric']:.0f}% | {s['latency_ms']:.1f} |"
             )
 
 

@@ -145,14 +145,22 @@ def _brute_force(descriptors: np.ndarray):
 
 
 def match_ratio(
-    model: ObjectModel, feats: Features, matcher: str = "bf"
+    model: ObjectModel, feats: Features, matcher: str = "flann", with_rivals: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Query / model index pairs (K,), (K,) passing the place-aware ratio test."""
+    """Query / model index pairs (K,), (K,) passing the place-aware ratio test.
+
+    matcher : "flann" (default; its KD-tree index is built once per model and kept, measured about
+    twice as fast as brute force on 3000-keypoint models) or "bf" (exact brute force, L2).
+    with_rivals : also return, for a keypoint failing the test, both its nearest match and its rival
+    elsewhere (two pairs with the same query index).
+    """
     if len(feats) == 0 or len(model.points) < 2:
         return np.zeros(0, int), np.zeros(0, int)
     k = min(KNN, len(model.points))
     if matcher == "flann":
-        knn = model.matcher("flann", _flann).knnMatch(feats.descriptors, k=k)
+        index, lock = model.matcher("flann", _flann)
+        with lock:  # one search at a time per index: OpenCV does not promise a thread-safe knnMatch
+            knn = index.knnMatch(feats.descriptors, k=k)
     else:
         knn = model.matcher("bf", _brute_force).knnMatch(feats.descriptors, model.descriptors, k=k)
     full = [c for c in knn if len(c) == k]
@@ -169,12 +177,20 @@ def match_ratio(
     first = np.argmax(elsewhere, axis=1)
     rival_dist = dist[np.arange(len(full)), 1 + first]
     keep = ~has_rival | (dist[:, 0] < RATIO * rival_dist)
-    return q_ids[keep], train[keep, 0]
+    if not with_rivals:
+        return q_ids[keep], train[keep, 0]
+    # a keypoint whose look-alike sits elsewhere on the product votes for both places: a print that
+    # repeats every half turn then shows up as two equally supported yaws instead of being filtered out
+    twin = ~keep & (rival_dist < dist[:, 0] / RATIO)
+    rival_idx = train[np.arange(len(full)), 1 + first]
+    q_out = np.concatenate([q_ids[keep | twin], q_ids[twin]])
+    m_out = np.concatenate([train[keep | twin, 0], rival_idx[twin]])
+    return q_out, m_out
 
 
 def _register_ours(model: ObjectModel, feats: Features) -> OrientationResult:
-    q_idx, m_idx = match_ratio(model, feats)
-    base = dict(method="ours", matches=len(q_idx), keypoints=len(feats), latency_s=0.0)
+    q_idx, m_idx = match_ratio(model, feats, with_rivals=True)
+    base = dict(method="ours", matches=len(np.unique(q_idx)), keypoints=len(feats), latency_s=0.0)
     if len(q_idx) < MIN_INLIERS:
         return OrientationResult(
             None, 0.0, 0, False, [], **base, details={"reason": "too few matches"}
@@ -188,6 +204,10 @@ def _register_ours(model: ObjectModel, feats: Features) -> OrientationResult:
         )
     counts = hyp.counts
     best = int(np.argmax(counts))
+    if counts[best] < MIN_INLIERS:
+        return OrientationResult(
+            None, 0.0, int(counts[best]), False, [], **base, details={"reason": "too few inliers"}
+        )
     yaw, inliers = _refine(src3, dst3, hyp.inliers[best])
     n1 = int(inliers.sum())
     explained = inliers | hyp.inliers[best]

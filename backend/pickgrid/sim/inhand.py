@@ -233,8 +233,9 @@ def render_inhand_view(
 # -- the scene -----------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=4)
-def _rays(camera_key: bytes) -> tuple[np.ndarray, np.ndarray]:
+@lru_cache(maxsize=1)
+def _rays() -> tuple[np.ndarray, np.ndarray]:
+    """The sim camera's ray origin (3,) and unit directions (H * W, 3), world frame, row-major pixels."""
     camera = sim_camera()
     w, h = IMAGE_SIZE
     u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
@@ -313,7 +314,7 @@ def _render(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rgb (H, W, 3) uint8, depth_raw (H, W) uint16 and surface ids (H, W) int8 (SURFACES)."""
     w, h = IMAGE_SIZE
-    origin, dirs = _rays(b"sim")
+    origin, dirs = _rays()
     t, normals, albedo, ids = cast(
         _scene(product, T_world_gripper, T_gripper_body, rng), origin, dirs
     )
