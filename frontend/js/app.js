@@ -7,17 +7,19 @@ import { AnnotatorCanvas } from "./canvas.js";
 import { GridTool } from "./gridtool.js";
 import { LabelStore } from "./labels.js";
 import { ACTIONS, KeyMap, keyFromEvent, prettyKey } from "./keymap.js";
-import { RingPanel } from "./ring.js";
+import { FaceIndicator, RingPanel } from "./ring.js";
 import { YawMapper } from "./camera2d.js";
 import { UndoStack } from "./undo.js";
 import { LiveEvents } from "./ws.js";
 import { moveLabels, turnLabels } from "./geometry2d.js";
-import { renderHelp, renderToolbar, Toasts } from "./ui.js";
+import { SkipList } from "./queue.js";
+import { askName, renderHelp, renderToolbar, Toasts } from "./ui.js";
 
 const TURN_RAD = (15 * Math.PI) / 180; // per press of turn-selected
 const ZOOM_STEP = 1.25;
 const TOKEN_KEY = "pickgrid.token";
-const OVERLAY_ACTIONS = new Set(["view.help", "label.deselect", "orient.ring"]); // keys that work over an overlay
+const ORIENT_KEY = "pickgrid.orient"; // "off" when the labeller switched auto-orientation off
+const OVERLAY_ACTIONS = new Set(["view.help", "label.deselect", "orient.ring", "orient.mode"]); // keys that work over an overlay
 
 const $ = (sel) => document.querySelector(sel);
 
@@ -31,8 +33,10 @@ class App {
     this.grid = null;
     this.selection = new Set();
     this.kind = "pick";
-    this.orientEnabled = true;
+    this.orientEnabled = localStorage.getItem(ORIENT_KEY) !== "off";
+    this._faceLater = new Set(); // products whose offered ring view the labeller closed without choosing
     this.recent = [];
+    this.skipped = new SkipList(); // scans passed over with Skip
     this._queue = Promise.resolve();
     this._queued = 0;
     this._capture = null; // action being remapped
@@ -57,8 +61,7 @@ class App {
     this._buildUi();
     this._connectLive();
     const wanted = new URLSearchParams(location.hash.slice(1)).get("scan");
-    if (wanted) await this.openScanById(wanted).catch(() => this.nextScan());
-    else await this.nextScan();
+    if (!wanted || !(await this.reopenScan(wanted))) await this.nextScan();
   }
 
   _token() {
@@ -96,6 +99,11 @@ class App {
       onTurn: (ids, dyaw) => this.run(() => this.changeLabels("turn", { update: turnLabels(this._labels(ids), dyaw) })),
     });
     this.ring = new RingPanel({ root: $("#ring"), api: this.api, notify: (m, k) => this.toasts.show(m, k) });
+    this.face = new FaceIndicator({ root: $("#face"), ring: this.ring });
+    this.ring.addEventListener("face", (ev) => this._faceChosen(ev.detail));
+    this.ring.addEventListener("close", () => {
+      if (this.ring.root.dataset.offer === "yes" && this.ring.product) this._faceLater.add(String(this.ring.product.id));
+    });
     $("#ring-close").addEventListener("click", () => this.ring.hide());
     this._renderKeys();
     document.addEventListener("click", (ev) => {
@@ -116,6 +124,7 @@ class App {
   _renderKeys() {
     renderToolbar($("#toolbar"), this.keymap);
     renderHelp($("#help-table"), this.keymap, this._capture);
+    if (this.face) this._showFace();
   }
 
   _onKey(ev) {
@@ -244,21 +253,31 @@ class App {
 
   // ---------------------------------------------------------------- scans
 
-  /** Give this scan back and take the next one (the queue hands out the oldest scan first). */
+  /** Give this scan back and take another waiting one (scans passed over come back last). */
   async _skip() {
     const current = this.scan;
-    if (current) await this.api.post(`/api/scans/${current.id}/release`, {});
-    const scan = await this.api.post("/api/queue/next", {});
-    if (current && scan && String(scan.id) === String(current.id)) {
+    if (!current) return this.nextScan();
+    this.skipped.pass(current.id);
+    await this.api.post(`/api/scans/${current.id}/release`, {});
+    const scan = await this._takeFromQueue();
+    if (scan && String(scan.id) === String(current.id)) {
+      this.scan = scan;
       this.toasts.show("no other scan is waiting: this one stays", "info");
       return;
     }
     await this.nextScan(scan);
   }
 
+  /** Lease the queue's next scan, scans passed over last; null when none waits. */
+  async _takeFromQueue() {
+    const scan = await this.api.post("/api/queue/next", this.skipped.body());
+    this.skipped.served(scan?.id);
+    return scan;
+  }
+
   /** Show the next scan of the queue (or `leased`, already taken from it). */
   async nextScan(leased = undefined) {
-    const scan = leased === undefined ? await this.api.post("/api/queue/next", {}) : leased;
+    const scan = leased === undefined ? await this._takeFromQueue() : leased;
     this._updateQueueCount();
     if (!scan) {
       await this._leave();
@@ -269,8 +288,27 @@ class App {
     await this.openScan(scan);
   }
 
+  /** Lease scan `id` and show it; on 409 (someone else holds it) say so and stay. */
   async openScanById(id) {
-    await this.openScan(await this.api.get(`/api/scans/${id}`));
+    await this.openScan(await this.api.post(`/api/scans/${id}/lease`, {}));
+  }
+
+  /** After a reload: lease the scan in the URL again. @returns {Promise<boolean>} false: take the queue's next */
+  async reopenScan(id) {
+    try {
+      await this.openScanById(id);
+      return true;
+    } catch (err) {
+      if (err instanceof ApiError && err.status === 409) {
+        const text = `scan ${id} is being labelled by someone else now (your lease on it ran out): here is the next scan`;
+        this.toasts.show(text, "warn", 12000);
+      } else if (err instanceof ApiError && err.status === 404) {
+        this.toasts.show(`scan ${id} no longer exists: here is the next scan`, "warn", 12000);
+      } else {
+        this.notifyError(err);
+      }
+      return false;
+    }
   }
 
   async openScan(scan) {
@@ -292,7 +330,7 @@ class App {
       store: this.store,
       scan,
       kind: () => this.kind,
-      record: (name, rec, gridBefore, gridAfter) => this.undo.push({ name, rec, gridBefore, gridAfter }),
+      record: (name, rec, before, after) => this.undo.push({ name, rec, gridBefore: before, gridAfter: after }),
       clockwise: (u, v) => this.canvas.yawMap.clockwise(u, v),
     });
     this.grid.addEventListener("change", () => this._status());
@@ -306,12 +344,46 @@ class App {
     this._recentEntry(scan);
     this._renderRecent();
     this._labelsChanged();
-    const product = scan.product;
-    if (this.orientEnabled && product?.has_model && product.requested_rotation == null) {
-      this.toasts.show(`choose the face of ${product.name} in the ring view (${prettyKey(this.keymap.keyFor("orient.ring"))})`, "warn");
-    }
+    if (this.ring.open) this.ring.hide();
     await this._event("shown");
     this._showScanInfo(); // sets body[data-scan]: the scan is fully shown
+    await this._offerFace();
+  }
+
+  // ---------------------------------------------------------------- auto-orientation
+
+  /** With auto-orientation on, a modelled product without a chosen face gets the ring view offered. */
+  async _offerFace() {
+    const product = this.scan?.product;
+    this._showFace();
+    if (!this.orientEnabled || !product?.has_model || product.requested_rotation != null) return;
+    if (this._faceLater.has(String(product.id)) || this.ring.open) return;
+    const later = prettyKey(this.keymap.keyFor("label.deselect"));
+    const off = prettyKey(this.keymap.keyFor("orient.mode"));
+    await this.ring.show(product, { offer: `${later}: later · ${off}: auto-orientation off` });
+  }
+
+  _showFace() {
+    const key = prettyKey(this.keymap.keyFor("orient.ring"));
+    this.face.show(this.scan?.product, this.orientEnabled, key).catch(() => {});
+  }
+
+  _faceChosen(product) {
+    if (this.scan?.product && String(this.scan.product.id) === String(product.id)) {
+      this.scan = { ...this.scan, product: { ...this.scan.product, ...product } };
+    }
+    this._showFace();
+  }
+
+  async _toggleOrient() {
+    this.orientEnabled = !this.orientEnabled;
+    localStorage.setItem(ORIENT_KEY, this.orientEnabled ? "on" : "off");
+    this._status();
+    if (this.orientEnabled) this._faceLater.clear();
+    else if (this.ring.open && this.ring.root.dataset.offer === "yes") this.ring.hide();
+    await this._event("tools");
+    if (this.orientEnabled) await this._offerFace();
+    else this._showFace();
   }
 
   _clearScan() {
@@ -363,7 +435,8 @@ class App {
 
   async changeLabels(name, change) {
     const rec = await this.store.change(change);
-    this.undo.push({ name, rec, gridBefore: this.grid.grid, gridAfter: this.grid.grid });
+    const grid = this.grid.state(); // a label change leaves the grid tool as it is
+    this.undo.push({ name, rec, gridBefore: grid, gridAfter: grid });
     return rec;
   }
 
@@ -486,8 +559,10 @@ class App {
       "grid.accept_all": () => setStatus(g().suggested(), "accepted", "accept all"),
       "grid.reject_all": () => setStatus(g().suggested(), "rejected", "reject all"),
       "grid.save_template": async () => {
-        const t = await g().saveTemplate();
-        this.toasts.show(`grid saved as template "${t.name ?? t.id}"`, "ok");
+        const name = await askName($("#name-dialog"), { title: "Save the grid as a template", value: g().templateName() });
+        if (name === null) return; // cancelled
+        const t = await g().saveTemplate(name);
+        this.toasts.show(`grid saved as template "${t.name ?? name}"`, "ok");
       },
       "grid.load_template": async () => {
         const t = await g().loadTemplate();
@@ -522,11 +597,7 @@ class App {
         $("#help").hidden = !$("#help").hidden;
       },
       "orient.ring": () => (this.ring.open ? this.ring.hide() : this.ring.show(this.scan.product)),
-      "orient.mode": () => {
-        this.orientEnabled = !this.orientEnabled;
-        this._status();
-        return this._event("tools");
-      },
+      "orient.mode": () => this._toggleOrient(),
       "scan.submit": () => this._submit(),
       "scan.skip": () => this._skip(),
     };
@@ -548,7 +619,7 @@ class App {
     const entry = this.undo.undo();
     if (!entry) throw new Error("nothing to undo");
     await this.store.restore(entry.rec.after, entry.rec.before);
-    this.grid.setGrid(entry.gridBefore);
+    this.grid.setState(entry.gridBefore);
     this.toasts.show(`undid ${entry.name}`, "info");
   }
 
@@ -556,7 +627,7 @@ class App {
     const entry = this.undo.redo();
     if (!entry) throw new Error("nothing to redo");
     await this.store.restore(entry.rec.before, entry.rec.after);
-    this.grid.setGrid(entry.gridAfter);
+    this.grid.setState(entry.gridAfter);
     this.toasts.show(`redid ${entry.name}`, "info");
   }
 

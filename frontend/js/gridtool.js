@@ -12,7 +12,7 @@ export const STEP_M = 0.002; // metres per grow/shrink press
 
 export class GridTool extends EventTarget {
   /**
-   * @param {{api, store, scan, kind: () => string, record: (name, rec, gridBefore, gridAfter) => void,
+   * @param {{api, store, scan, kind: () => string, record: (name, rec, stateBefore, stateAfter) => void,
    *   clockwise: (u, v) => number}} o  clockwise: +1 when a larger world yaw turns an arrow clockwise on screen
    */
   constructor({ api, store, scan, kind, record, clockwise }) {
@@ -91,20 +91,28 @@ export class GridTool extends EventTarget {
 
   /** Turn every suggestion's yaw by YAW_RAD, clockwise or not as seen on screen. */
   async turnYaw(clockwise) {
+    const before = this.state();
     const first = this.suggested()[0];
     const sign = first ? this.clockwise(first.u, first.v) : 1;
     const d = (clockwise ? YAW_RAD : -YAW_RAD) * sign;
     this.yawOffset = wrapAngle(this.yawOffset + d);
     const update = this.suggested().map((l) => ({ id: l.id, yaw: wrapAngle(l.yaw + d) }));
     const rec = await this.store.change({ update });
-    this.record("turn suggestions", rec, this.grid, this.grid);
+    this.record("turn suggestions", rec, before, this.state());
     this._save();
   }
 
-  async saveTemplate() {
-    if (!this.grid) throw new Error("no grid to save");
-    const name = `${this.scan.product?.name ?? "scan"} ${this.grid.counts.join("x")}`;
-    return this.api.post("/api/grids", { name, scan_id: this.scan.id, grid: this.grid });
+  /** The name a new template is offered under: the product and the grid's size. */
+  templateName() {
+    this._needGrid();
+    return `${this.scan.product?.name ?? `scan ${this.scan.id}`} ${this.grid.counts.join("x")}`;
+  }
+
+  async saveTemplate(name) {
+    this._needGrid();
+    const trimmed = String(name ?? "").trim();
+    if (!trimmed) throw new Error("a template needs a name");
+    return this.api.post("/api/grids", { name: trimmed, scan_id: this.scan.id, grid: this.grid });
   }
 
   async loadTemplate() {
@@ -118,18 +126,18 @@ export class GridTool extends EventTarget {
 
   /** Remove every suggestion and forget the grid. */
   async clear() {
-    const before = this.grid;
+    const before = this.state();
     const rec = await this.store.change({ remove: this.suggested().map((l) => l.id) });
     this.grid = null;
     this.suggestions = [];
-    this.record("clear grid", rec, before, null);
+    this.record("clear grid", rec, before, this.state());
     this._save();
     this._emit();
   }
 
   /** Replace the suggested labels by the response's suggestions (cells already labelled are skipped). */
   async _show(res, name) {
-    const before = this.grid;
+    const before = this.state();
     this.grid = res.grid;
     this.suggestions = res.suggestions ?? [];
     this.warnings = res.warnings ?? [];
@@ -146,14 +154,22 @@ export class GridTool extends EventTarget {
       grid_index: s.index,
     }));
     const rec = await this.store.change({ remove: this.suggested().map((l) => l.id), create });
-    this.record(name, rec, before, this.grid);
+    this.record(name, rec, before, this.state());
     this._save();
     this._emit();
   }
 
-  /** Put a grid back (undo/redo). */
-  setGrid(grid) {
-    this.grid = grid;
+  /** Everything of the tool an undo must put back: the grid, its suggestions, the yaw turned onto them. */
+  state() {
+    return { grid: this.grid, suggestions: this.suggestions, yawOffset: this.yawOffset, warnings: this.warnings };
+  }
+
+  /** Put a state() back (undo/redo). */
+  setState(state) {
+    this.grid = state?.grid ?? null;
+    this.suggestions = state?.suggestions ?? [];
+    this.yawOffset = state?.yawOffset ?? 0;
+    this.warnings = state?.warnings ?? [];
     this._save();
     this._emit();
   }

@@ -77,14 +77,52 @@ export class Toasts {
     this.root = root;
   }
 
-  /** @param {"ok"|"info"|"warn"|"error"} kind */
-  show(message, kind = "info") {
+  /** @param {"ok"|"info"|"warn"|"error"} kind @param {number} [ms] how long it stays (default by kind) */
+  show(message, kind = "info", ms = undefined) {
     const div = document.createElement("div");
     div.className = `toast ${kind}`;
     div.setAttribute("role", kind === "error" ? "alert" : "status");
     div.textContent = message;
     this.root.append(div);
-    setTimeout(() => div.remove(), kind === "error" ? 8000 : 3500);
+    setTimeout(() => div.remove(), ms ?? (kind === "error" ? 8000 : 3500));
     while (this.root.children.length > 5) this.root.firstChild.remove();
   }
+}
+
+/**
+ * Ask for a name in the dialog `root` (a form with an input, an OK and a cancel button), prefilled
+ * and selected so that Enter accepts it as it is and typing replaces it.
+ * @returns {Promise<string|null>} the name, or null when cancelled (Esc or the cancel button)
+ */
+export function askName(root, { title, value }) {
+  const input = root.querySelector("input");
+  root.querySelector(".dialog-title").textContent = title;
+  input.value = value;
+  root.hidden = false;
+  input.focus();
+  input.select();
+  return new Promise((resolve) => {
+    const done = (result) => {
+      root.hidden = true;
+      root.removeEventListener("submit", onSubmit);
+      input.removeEventListener("keydown", onKey);
+      cancel.removeEventListener("click", onCancel);
+      resolve(result);
+    };
+    const onSubmit = (ev) => {
+      ev.preventDefault();
+      if (input.value.trim()) done(input.value.trim());
+    };
+    const onKey = (ev) => {
+      if (ev.key === "Escape") {
+        ev.preventDefault();
+        done(null);
+      }
+    };
+    const onCancel = () => done(null);
+    const cancel = root.querySelector("[data-cancel]");
+    root.addEventListener("submit", onSubmit);
+    input.addEventListener("keydown", onKey);
+    cancel.addEventListener("click", onCancel);
+  });
 }

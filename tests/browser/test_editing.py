@@ -167,3 +167,43 @@ def test_drag_from_a_new_label_sets_its_yaw(live_server, browser):
         abs(image_angle(tray.truth, u, v, label["yaw"]) - math.pi / 2) < 0.02
     )  # and it looks like the drag
     assert (label["u"], label["v"]) == pytest.approx((u, v), abs=1.0)
+
+
+def _suggested_yaws(server, scan_id) -> dict[tuple[int, int], float]:
+    return {
+        tuple(x["grid_index"]): x["yaw"]
+        for x in server_labels(server, scan_id)
+        if x["status"] == "suggested" and x["grid_index"]
+    }
+
+
+def _yaw_change(before: dict, after: dict) -> list[float]:
+    """Yaw change (radians) of every grid cell present in both states."""
+    return [math.remainder(after[k] - before[k], math.tau) for k in before.keys() & after.keys()]
+
+
+def test_undo_of_turning_the_suggestions_also_undoes_it_for_later_grid_edits(live_server, browser):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    start = _suggested_yaws(live_server, tray.scan_id)
+    lab.press("o")  # turn every suggestion by 15 degrees
+    lab.settle()
+    turned = _suggested_yaws(live_server, tray.scan_id)
+    changes = _yaw_change(start, turned)
+    assert changes and all(abs(abs(d) - math.radians(15)) < 0.01 for d in changes), changes
+
+    lab.press("Control+z")  # the turn is undone ...
+    lab.press("Control+y")  # ... and redone: later grid edits keep it
+    lab.press("ArrowUp")
+    lab.settle()
+    changes = _yaw_change(turned, _suggested_yaws(live_server, tray.scan_id))
+    assert changes and max(abs(d) for d in changes) < 0.01, changes
+
+    lab.press("Control+z")  # the move
+    lab.press("Control+z")  # the turn: later grid edits no longer turn the suggestions
+    lab.press("ArrowDown")
+    lab.settle()
+    changes = _yaw_change(start, _suggested_yaws(live_server, tray.scan_id))
+    assert changes and max(abs(d) for d in changes) < 0.01, changes

@@ -60,7 +60,22 @@ def _turned(tray, before, after) -> float:
     return sum(turns) / len(turns)
 
 
-def _run_every_grid_control(live_server, page, tray, act) -> None:
+def _save_template(live_server, page, act, typed: str | None) -> None:
+    """Save the grid as a template: the name is asked for, prefilled; Enter accepts it (or `typed`)."""
+    act("grid.save_template")
+    page.wait_for_selector("#name-dialog:not([hidden])")
+    offered = page.input_value("#name-dialog input")
+    assert "cylinder" in offered and any(n in offered for n in ("3x4", "4x3")), offered
+    if typed is not None:
+        page.keyboard.type(typed)  # the prefilled name is selected: typing replaces it
+    page.keyboard.press("Enter")
+    page.wait_for_selector("#name-dialog", state="hidden")
+    page.wait_for_function("document.body.dataset.pending === '0'")
+    newest = live_server.admin.get("/api/grids?latest=1").json()[0]
+    assert newest["name"] == (typed if typed is not None else offered)
+
+
+def _run_every_grid_control(live_server, page, tray, act, typed_name=None) -> None:
     """Drive each grid control through `act(action_id)` and check its effect on the server's labels."""
     labels = lambda: server_labels(live_server, tray.scan_id)  # noqa: E731
     selected = lambda: page.evaluate("[...window.pickgrid.selection]")  # noqa: E731
@@ -109,9 +124,7 @@ def _run_every_grid_control(live_server, page, tray, act) -> None:
     act("grid.next")
     (victim,) = selected()
     step("grid.reject", lambda b, a: {x["id"]: x["status"] for x in a}[victim] == "rejected")
-    step(
-        "grid.save_template", lambda b, a: live_server.admin.get("/api/grids?latest=1").json() != []
-    )
+    _save_template(live_server, page, act, typed_name)
     saved = len(s(labels()))  # the template holds this grid: the same cells come back
     step("grid.clear", lambda b, a: s(b) and not s(a))
     step("grid.load_template", lambda b, a: abs(len(s(a)) - saved) <= 1 and len(s(a)) >= 4)
@@ -150,4 +163,5 @@ def test_every_grid_control_works_by_button(live_server, browser):
         page,
         tray,
         lambda action: lab.click(f'#toolbar [data-action="{action}"]'),
+        typed_name="tray of cans",
     )

@@ -7,7 +7,6 @@ import pytest
 from tests.browser.browser_support import (
     SEED_CELLS,
     Labeller,
-    modelled_product,
     open_annotator,
     pixel_of,
     seed_and_wait,
@@ -148,25 +147,6 @@ def test_ring_view_opens_for_the_scan_product(live_server, browser):
     assert "cylinder" in caption  # the product's name
     lab.press("Escape")
     page.wait_for_selector("#ring", state="hidden")
-
-
-def test_face_is_chosen_by_a_click_on_the_ring_view(live_server, browser):
-    product_id = modelled_product(live_server)
-    tray = upload_tray(live_server, product_id=product_id)
-    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
-    lab = Labeller(page)
-    lab.press("f")
-    page.wait_for_function("document.querySelector('#ring img.ring').naturalWidth > 0")
-    box = page.locator("#ring img.ring").bounding_box()
-    lab.page.mouse.click(
-        box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.1
-    )  # top of the ring
-    lab._count("click ring")
-    page.wait_for_function(
-        "document.querySelector('#ring .ring-rotation').textContent.startsWith('chosen')"
-    )
-    product = live_server.admin.get(f"/api/products/{product_id}").json()
-    assert product["requested_rotation"] is not None
 
 
 def test_robot_outcome_per_label_is_shown_when_the_job_completes(live_server, browser):
