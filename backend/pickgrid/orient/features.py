@@ -26,7 +26,7 @@ DEPTH_WINDOW = 2  # pixels: depth at a keypoint = median of the valid depths in 
 
 def _sift() -> cv2.SIFT:
     """A fresh detector per call (default parameters): OpenCV detectors are not promised thread-safe."""
-    return cv2.SIFT_create()
+    return cv2.SIFT_create()  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)

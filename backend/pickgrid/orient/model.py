@@ -194,7 +194,7 @@ def _check_views(views: Sequence) -> list[tuple[np.ndarray, np.ndarray, np.ndarr
             raise ViewsError(
                 f"view {i}: expected (rgb, depth_m, T_world_gripper), got {len(view)} items"
             )
-        out.append(check_view(*view, index=i))
+        out.append(check_view(view[0], view[1], view[2], index=i))
     shapes = {v[0].shape for v in out}
     if len(shapes) != 1:
         raise ViewsError(f"all views must have the same image size, got {sorted(shapes)}")

@@ -190,7 +190,9 @@ def match_ratio(
 
 def _register_ours(model: ObjectModel, feats: Features) -> OrientationResult:
     q_idx, m_idx = match_ratio(model, feats, with_rivals=True)
-    base = dict(method="ours", matches=len(np.unique(q_idx)), keypoints=len(feats), latency_s=0.0)
+    base: dict[str, Any] = dict(
+        method="ours", matches=len(np.unique(q_idx)), keypoints=len(feats), latency_s=0.0
+    )
     if len(q_idx) < MIN_INLIERS:
         return OrientationResult(
             None, 0.0, 0, False, [], **base, details={"reason": "too few matches"}
@@ -271,7 +273,7 @@ def _rival(yaws: np.ndarray, counts: np.ndarray, best_yaw: float) -> tuple[float
 
 
 def _register_thesis(model: ObjectModel, feats: Features) -> OrientationResult:
-    base = dict(method="thesis", keypoints=len(feats), latency_s=0.0)
+    base: dict[str, Any] = dict(method="thesis", keypoints=len(feats), latency_s=0.0)
     if len(feats) == 0:
         return OrientationResult(None, 0.0, 0, False, [], matches=0, **base)
     bf = cv2.BFMatcher(cv2.NORM_L1, crossCheck=True)

@@ -74,7 +74,7 @@ def column_angle_map(face_azimuths: np.ndarray, crop_width: int) -> np.ndarray:
     n = len(phi)
     if n == 0 or crop_width <= 0:
         raise RingError("a ring needs at least one view with a non-empty crop")
-    steps = wrap_angle(np.diff(phi)) if n > 1 else np.array([2 * np.pi])
+    steps = np.asarray(wrap_angle(np.diff(phi))) if n > 1 else np.array([2 * np.pi])
     unwrapped = phi[0] + np.concatenate([[0.0], np.cumsum(steps)])
     first, last = steps[0], steps[-1]
     centres = (np.arange(-1, n + 1) + 0.5) * crop_width

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from pickgrid.geometry import GeometryError
@@ -39,9 +41,9 @@ def check_pose(T: object, name: str = "T_world_gripper") -> np.ndarray:
         raise ViewsError(str(exc)) from exc
 
 
-def check_size(size: object) -> tuple[float, float, float]:
+def check_size(size: Any) -> tuple[float, float, float]:
     try:
-        w, length, h = (float(s) for s in size)  # type: ignore[union-attr]
+        w, length, h = (float(s) for s in size)
     except (TypeError, ValueError) as exc:
         raise OrientError(
             f"product_size: expected (width, length, height) metres, got {size!r}"

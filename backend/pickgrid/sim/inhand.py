@@ -156,7 +156,11 @@ def make_product(
     }[print_kind]
     texture = make(seed)
     return SimProduct(
-        f"{kind}-{print_kind}-{seed}", kind, tuple(float(s) for s in size), texture, print_kind
+        f"{kind}-{print_kind}-{seed}",
+        kind,
+        (float(size[0]), float(size[1]), float(size[2])),
+        texture,
+        print_kind,
     )
 
 
@@ -183,7 +187,9 @@ def render_object_scan(
         raise SimError(f"n_views: expected 2..64, got {n_views}")
     rng = np.random.default_rng(seed)
     offset = rng.uniform(-0.002, 0.002, size=2)
-    T_gripper_body = make_rigid(rot_z(rng.uniform(-np.pi, np.pi)), [offset[0], offset[1], 0.0])
+    T_gripper_body = make_rigid(
+        rot_z(rng.uniform(-np.pi, np.pi)), np.array([offset[0], offset[1], 0.0])
+    )
     camera = sim_camera()
     start = rng.uniform(-np.pi, np.pi)
     views = []
@@ -298,7 +304,7 @@ def _scene(
     wall, belt = _static_scene(conveyor_z)
     below = make_rigid(
         rot_z(rng.uniform(-np.pi, np.pi)) @ R_GRIPPER_DOWN,
-        [rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.04), conveyor_z + h],
+        np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.04), conveyor_z + h]),
     )
     held = _product_solid(product, T_world_gripper @ T_gripper_body)
     return [held, _product_solid(product, below), *_gripper_solids(T_world_gripper), wall, belt]

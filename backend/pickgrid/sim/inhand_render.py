@@ -8,6 +8,7 @@ wrapped once around the perimeter (column = arc-length fraction, row = (z - z0) 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import cv2
@@ -174,7 +175,7 @@ class Plane:
     tex_axes: np.ndarray
     texture: np.ndarray
     tex_scale: float
-    keep: object = None
+    keep: Callable[[np.ndarray], np.ndarray] | None = None
 
     def intersect(
         self, o_w: np.ndarray, d_w: np.ndarray

@@ -14,7 +14,8 @@ _FONTS = (cv2.FONT_HERSHEY_SIMPLEX, cv2.FONT_HERSHEY_DUPLEX, cv2.FONT_HERSHEY_TR
 
 
 def _colour(rng: np.random.Generator, lo: int = 0, hi: int = 256) -> tuple[int, int, int]:
-    return tuple(int(c) for c in rng.integers(lo, hi, size=3))
+    r, g, b = (int(c) for c in rng.integers(lo, hi, size=3))
+    return r, g, b
 
 
 def _text(canvas: np.ndarray, rng: np.random.Generator, n: int, wrap: bool = True) -> None:
