@@ -80,16 +80,46 @@ def _token_create(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
+WORKER_OPTIONS = (
+    "worker_name",
+    "poll_interval",
+    "lease_seconds",
+    "heartbeat_interval",
+    "cell",
+    "arm_ip",
+    "once",
+    "demo_scans",
+    "cell_report",
+    "sim_seconds_per_metre",
+    "camera_serial",
+    "camera_recording",
+    "product_id",
+)
+CALIBRATION_KEYS = ("camera_pose", "scan_pose", "place_position", "place_yaw")
+
+
+def _calibration(path: str | None) -> dict[str, object]:
+    """The cell's calibration JSON: camera_pose and scan_pose (4x4, robot base frame), place_position
+    ([x, y, z] metres) and place_yaw (radians)."""
+    if not path:
+        return {}
+    import json
+    from pathlib import Path
+
+    data = json.loads(Path(path).read_text())
+    unknown = sorted(set(data) - set(CALIBRATION_KEYS))
+    if unknown:
+        raise SystemExit(
+            f"calibration {path}: unknown keys {unknown}; expected {list(CALIBRATION_KEYS)}"
+        )
+    return data
+
+
 def _worker(args: argparse.Namespace, _settings: Settings) -> int:
     from pickgrid.worker.main import run_worker
 
-    options = {
-        k: v
-        for k, v in vars(args).items()
-        if k
-        in ("worker_name", "poll_interval", "lease_seconds", "cell", "arm_ip", "once", "demo_scans")
-        and v is not None
-    }
+    options = {k: v for k, v in vars(args).items() if k in WORKER_OPTIONS and v is not None}
+    options.update(_calibration(args.calibration))
     jobs = run_worker(args.server, args.token, args.robot, args.camera, **options)
     logger.info("worker stopped after %s jobs", jobs)
     return 0
@@ -146,6 +176,21 @@ def build_parser() -> argparse.ArgumentParser:
     worker.add_argument(
         "--once", action="store_true", default=None, help="handle one job, then exit"
     )
+    worker.add_argument(
+        "--calibration", help="JSON with camera_pose, scan_pose, place_position, place_yaw"
+    )
+    worker.add_argument("--camera-serial", dest="camera_serial")
+    worker.add_argument(
+        "--camera-recording", dest="camera_recording", help="replay a RealSense recording"
+    )
+    worker.add_argument(
+        "--product-id", dest="product_id", type=int, help="product of the scans it uploads"
+    )
+    worker.add_argument("--heartbeat-interval", dest="heartbeat_interval", type=float)
+    worker.add_argument(
+        "--cell-report", dest="cell_report", help="write the simulated cell's truth (JSON)"
+    )
+    worker.add_argument("--sim-seconds-per-metre", dest="sim_seconds_per_metre", type=float)
     worker.set_defaults(run=_worker)
 
     export = sub.add_parser("export", help="export labelled data for training")

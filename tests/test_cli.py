@@ -1,0 +1,72 @@
+"""The `pickgrid` command line: migrate, token create, the worker's calibration file."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pickgrid.cli import _calibration, build_parser
+
+
+def _run(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    env = {"PICKGRID_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    return subprocess.run(
+        [sys.executable, "-m", "pickgrid.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+
+
+def test_migrate_then_token_create_prints_a_token_once(tmp_path: Path) -> None:
+    assert _run(tmp_path, "migrate").returncode == 0
+    assert (tmp_path / "pickgrid.db").is_file()
+    created = _run(tmp_path, "token", "create", "--role", "labeller", "--name", "ana")
+    assert created.returncode == 0 and created.stdout.strip().startswith("pg_")
+    again = _run(tmp_path, "token", "create", "--role", "labeller", "--name", "ana")
+    assert again.returncode == 2 and "already exists" in again.stderr
+
+
+def test_worker_calibration_file_is_read_and_checked(tmp_path: Path) -> None:
+    good = tmp_path / "cell.json"
+    good.write_text(
+        json.dumps(
+            {
+                "camera_pose": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+                "place_position": [0.4, 0.0, 0.1],
+                "place_yaw": 0.0,
+            }
+        )
+    )
+    assert _calibration(str(good))["place_position"] == [0.4, 0.0, 0.1]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"camera_pos": []}))
+    with pytest.raises(SystemExit, match="unknown keys"):
+        _calibration(str(bad))
+
+
+def test_worker_command_takes_the_contract_flags() -> None:
+    args = build_parser().parse_args(
+        [
+            "worker",
+            "--server",
+            "http://x",
+            "--token",
+            "t",
+            "--robot",
+            "xarm",
+            "--camera",
+            "realsense",
+        ]
+    )
+    assert (args.server, args.token, args.robot, args.camera) == (
+        "http://x",
+        "t",
+        "xarm",
+        "realsense",
+    )
