@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
 from pickgrid.geometry.errors import GeometryError
@@ -74,8 +76,14 @@ def yaw_of(R: np.ndarray) -> float:
     return wrap_angle(float(np.arctan2(R[1, 0], R[0, 0])))
 
 
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: np.ndarray) -> np.ndarray: ...
+
+
 def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """Wrap radians to (-pi, pi]."""
+    """Wrap radians to (-pi, pi]: a float for a scalar, an array of the same shape for an array."""
     wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
     if np.ndim(wrapped) == 0:
         return float(wrapped)
