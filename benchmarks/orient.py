@@ -7,7 +7,7 @@ For each scenario, `--products` seeded products are object-scanned (12 views) an
 the very same views. Printed per scenario and method:
 
 - within 30 / within 5: share of scans whose answer lies within 30 / 5 degrees of the true yaw. On the
-  ambiguous scenarios (featureless, half-turn print) an answer counts when the reported yaw or one of
+  ambiguous scenarios (featureless, half-turn prints) an answer counts when the reported yaw or one of
   the reported alternatives is within the bound; a null answer never counts.
 - median err: median absolute yaw error in degrees, a null answer counting as 180.
 - conf-wrong: answers with confidence >= 0.5 and error > 30 degrees (the worst outcome).
@@ -61,6 +61,7 @@ SCENARIOS = (
     Scenario("can, dim+blur+tilt", "cylinder", "label", HARD),
     Scenario("can, featureless", "cylinder", "plain", Conditions()),
     Scenario("can, half-turn print", "cylinder", "half_turn", Conditions()),
+    Scenario("box, same print front/back", "box", "half_turn", Conditions()),
 )
 
 
