@@ -185,9 +185,12 @@ class SubmitOut(BaseModel):
 # -- grid ------------------------------------------------------------------------------------------
 
 
+Pixel = Annotated[float, Field(ge=-1e5, le=1e5, allow_inf_nan=False)]
+
+
 class SeedIn(BaseModel):
-    u: Finite
-    v: Finite
+    u: Pixel
+    v: Pixel
     yaw: Finite = 0.0
 
 

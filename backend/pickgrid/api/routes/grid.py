@@ -36,17 +36,22 @@ class OnlineGrids:
         if entry is None:
             return None
         old_seeds, grid = entry
-        new_seeds = tuple(map(tuple, np.round(seeds[:, :2], 3)))
+        new_seeds = _key(seeds)
         if len(old_seeds) < len(new_seeds) and new_seeds[: len(old_seeds)] == old_seeds:
             return grid
         return None
 
     def store(self, scan_id: IdPath, seeds: np.ndarray, grid: Any) -> None:
         with self._lock:
-            self._grids[scan_id] = (tuple(map(tuple, np.round(seeds[:, :2], 3))), grid)
+            self._grids[scan_id] = (_key(seeds), grid)
             self._grids.move_to_end(scan_id)
             while len(self._grids) > ONLINE_STATES:
                 self._grids.popitem(last=False)
+
+
+def _key(seeds: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The seeds' pixels as a hashable key (the UI resends earlier clicks unchanged)."""
+    return tuple((float(u), float(v)) for u, v in seeds[:, :2])
 
 
 ONLINE = OnlineGrids()
