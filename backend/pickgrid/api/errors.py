@@ -14,6 +14,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from pickgrid.geometry import GeometryError
+from pickgrid.grid import GridError
+from pickgrid.orient import OrientError
 from pickgrid.store.errors import Conflict, Invalid, NotFound, StoreError
 
 logger = logging.getLogger(__name__)
@@ -26,23 +28,6 @@ class UploadError(Exception):
         super().__init__(detail)
         self.status_code = status_code
         self.detail = detail
-
-
-def _core_error_types() -> tuple[type[Exception], ...]:
-    types: list[type[Exception]] = [GeometryError]
-    try:
-        from pickgrid.grid import GridError
-
-        types.append(GridError)
-    except ImportError:  # the grid core is optional while it is being built
-        pass
-    try:
-        from pickgrid.orient import OrientError
-
-        types.append(OrientError)
-    except ImportError:
-        pass
-    return tuple(types)
 
 
 def _json(status: int, detail: str) -> JSONResponse:
@@ -67,7 +52,7 @@ def install_error_handlers(app: FastAPI) -> None:
         logger.exception("storage failure")
         return _json(500, "storage failure")
 
-    for error_type in _core_error_types():
+    for error_type in (GeometryError, GridError, OrientError):
 
         @app.exception_handler(error_type)
         async def core_error(_request: Request, exc: Exception) -> JSONResponse:

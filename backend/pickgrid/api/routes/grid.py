@@ -15,6 +15,7 @@ from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
+from pickgrid.grid import Grid, apply_template, render_grid, suggest_grid
 from pickgrid.store import events, grids, scans
 from pickgrid.store.models import Scan
 
@@ -78,7 +79,6 @@ def suggest(
     body: schemas.GridSuggestIn,
 ) -> dict[str, Any]:
     """Infer the whole array from the seeds (click order) and suggest every pick; creates no labels."""
-    from pickgrid.grid import suggest_grid
 
     scan = scans.get_scan(session, scan_id)
     seeds = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float)
@@ -119,7 +119,6 @@ def render(
     body: schemas.GridRenderIn,
 ) -> dict[str, Any]:
     """Suggestions for a grid the labeller edited (moved, rotated, resized) on this scan."""
-    from pickgrid.grid import Grid, render_grid
 
     scan = scans.get_scan(session, scan_id)
     grid = Grid.from_dict(body.grid)
@@ -135,7 +134,6 @@ def save_template(
     session: SessionDep, user: Labeller, body: schemas.GridTemplateIn
 ) -> schemas.GridTemplateOut:
     """Save a grid as a template for the next scans of the same tray."""
-    from pickgrid.grid import Grid
 
     product_id = (
         scans.get_scan(session, body.scan_id).product_id if body.scan_id is not None else None
@@ -166,7 +164,6 @@ def apply(
     body: schemas.GridApplyIn,
 ) -> dict[str, Any]:
     """Load a template (default: the newest for this scan's product, else the newest) onto this scan."""
-    from pickgrid.grid import apply_template
 
     scan = scans.get_scan(session, scan_id)
     if body.template_id is not None:

@@ -19,6 +19,13 @@ from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_
 from pickgrid.api.views import product_out
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.transforms import as_pose
+from pickgrid.orient import (
+    ObjectModel,
+    build_object_model,
+    estimate_orientation,
+    render_ring,
+    ring_angle_at,
+)
 from pickgrid.store import products
 from pickgrid.store.blobs import BlobStore, BlobWriter
 from pickgrid.store.models import ModelStatus, Product
@@ -32,14 +39,12 @@ MAX_FORM_FILES = 2 * 64 + 4
 
 @lru_cache(maxsize=CACHED_MODELS)
 def _model(blobs: BlobStore, sha: str) -> Any:
-    from pickgrid.orient import ObjectModel
 
     return ObjectModel.from_bytes(blobs.read(sha))
 
 
 @lru_cache(maxsize=CACHED_MODELS)
 def _ring(blobs: BlobStore, sha: str) -> Any:
-    from pickgrid.orient import render_ring
 
     return render_ring(_model(blobs, sha))
 
@@ -134,7 +139,6 @@ def _build_and_store(
     colours: list[Any],
     depths: list[Any],
 ) -> dict[str, Any]:
-    from pickgrid.orient import build_object_model, render_ring
 
     with state.sessions() as session:
         product = products.get_product(session, product_id)
@@ -194,7 +198,6 @@ async def orient(
     rgb_file, depth_file = _file(form, "rgb"), _file(form, "depth")
 
     def estimate() -> dict[str, Any]:
-        from pickgrid.orient import estimate_orientation
 
         colour = decode_colour(read_upload(rgb_file, "rgb", limit), "rgb", pixels)
         depth = decode_depth(read_upload(depth_file, "depth", limit), "depth", pixels)
@@ -251,13 +254,9 @@ def set_face(
     if body.angle is not None:
         angle = schemas.wrap(body.angle)
     elif body.ring_x is not None and body.ring_y is not None:
-        from pickgrid.orient import ring_angle_at
-
         _, sha = _product_with_model(session, product_id)
-        angle = ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y)
-        if angle is None:
-            raise UploadError(422, f"({body.ring_x}, {body.ring_y}) is not on the ring")
-        angle = schemas.wrap(float(angle))
+        # RingError (-> 422) when the click is off the ring
+        angle = schemas.wrap(float(ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y)))
     else:
         raise UploadError(422, "give either angle, or ring_x and ring_y")
     product = products.get_product(session, product_id)
