@@ -1,0 +1,52 @@
+"""The layering in the README holds: the numeric core imports no web, database or worker code."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "backend" / "pickgrid"
+CORE = ("geometry", "grid", "orient", "sim")
+FORBIDDEN_IN_CORE = (
+    "pickgrid.api",
+    "pickgrid.store",
+    "pickgrid.worker",
+    "pickgrid.config",
+    "fastapi",
+    "starlette",
+    "sqlalchemy",
+    "alembic",
+    "httpx",
+    "uvicorn",
+)
+FORBIDDEN_IN_WORKER = ("pickgrid.api", "pickgrid.store", "fastapi", "sqlalchemy")
+
+
+def _imports(path: Path) -> set[str]:
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+    return names
+
+
+def _offending(folder: str, forbidden: tuple[str, ...]) -> list[str]:
+    found = []
+    for path in sorted((PACKAGE / folder).rglob("*.py")):
+        for name in _imports(path):
+            if any(name == bad or name.startswith(bad + ".") for bad in forbidden):
+                found.append(f"{path.relative_to(PACKAGE)} imports {name}")
+    return found
+
+
+@pytest.mark.parametrize("folder", CORE)
+def test_numeric_core_imports_no_web_database_or_worker(folder: str) -> None:
+    assert _offending(folder, FORBIDDEN_IN_CORE) == []
+
+
+def test_worker_talks_to_the_server_only_over_http() -> None:
+    assert _offending("worker", FORBIDDEN_IN_WORKER) == []
