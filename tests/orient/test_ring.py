@@ -60,3 +60,26 @@ def test_ring_angle_accepts_the_model_directly(labelled_can, ring):
 def test_a_click_off_the_ring_raises_ring_error(ring, where):
     with pytest.raises(RingError, match="off the ring"):
         ring_angle_at(ring, *where)
+
+
+def test_the_labelled_can_gets_a_panorama_ring_with_an_exact_linear_map(ring):
+    assert ring.surface is not None and ring.surface.kind == "cylinder"
+    step = np.diff(ring.column_angles)
+    assert_allclose(step, ring.turn * 2 * np.pi / ring.strip_width, atol=1e-9)
+    # image angle is the canonical azimuth: the marker for 0.3 rad sits at image angle 0.3 rad
+    x, y = ring_point_at(ring, 0.3)
+    assert np.arctan2(y - ring.centre[1], x - ring.centre[0]) == pytest.approx(0.3, abs=1e-9)
+
+
+def test_a_featureless_can_falls_back_to_the_concatenated_ring_and_still_round_trips(plain_can):
+    ring = render_ring(plain_can.model)
+    assert ring.surface is None and ring.image.shape == (1000, 1000, 3)
+    for angle in np.linspace(-3.0, 3.0, 13):
+        x, y = ring_point_at(ring, angle)
+        assert abs(wrap_angle(ring_angle_at(ring, x, y) - angle)) < 1e-6
+
+
+@pytest.mark.parametrize("size", [0, 10, 1000.5, "big"])
+def test_a_bad_ring_size_raises_ring_error(labelled_can, size):
+    with pytest.raises(RingError, match="size"):
+        render_ring(labelled_can.model, size=size)
