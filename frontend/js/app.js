@@ -17,6 +17,7 @@ import { askName, renderHelp, renderToolbar, Toasts } from "./ui.js";
 
 const TURN_RAD = (15 * Math.PI) / 180; // per press of turn-selected
 const ZOOM_STEP = 1.25;
+const LEASE_RENEW_MS = 120_000; // the scan's lease is renewed this often while the labeller works on it
 const TOKEN_KEY = "pickgrid.token";
 const ORIENT_KEY = "pickgrid.orient"; // "off" when the labeller switched auto-orientation off
 const OVERLAY_ACTIONS = new Set(["view.help", "label.deselect", "orient.ring", "orient.mode"]); // keys that work over an overlay
@@ -40,6 +41,8 @@ class App {
     this._queue = Promise.resolve();
     this._queued = 0;
     this._capture = null; // action being remapped
+    this._worked = false; // a labeller action since the lease was last renewed
+    this._leasedAt = 0; // Date.now() of the last lease (the server's lease lasts 10 minutes)
   }
 
   async start() {
@@ -118,6 +121,7 @@ class App {
     $("#keymap-reset").addEventListener("click", () => this.run(() => this._saveKeymap(new KeyMap())));
     document.addEventListener("keydown", (ev) => this._onKey(ev));
     window.addEventListener("beforeunload", () => this._leave(true));
+    setInterval(() => this._renewLease().catch((err) => this.notifyError(err)), LEASE_RENEW_MS / 4);
     this._status();
   }
 
@@ -345,9 +349,28 @@ class App {
     this._renderRecent();
     this._labelsChanged();
     if (this.ring.open) this.ring.hide();
+    this._leasedAt = Date.now();
+    this._worked = false;
     await this._event("shown");
     this._showScanInfo(); // sets body[data-scan]: the scan is fully shown
     await this._offerFace();
+  }
+
+  /** Keep the scan's lease while the labeller works on it; an idle page lets it run out. */
+  async _renewLease() {
+    const scan = this.scan;
+    if (!scan || scan.status !== "new" || !this._worked || Date.now() - this._leasedAt < LEASE_RENEW_MS) return;
+    this._worked = false;
+    this._leasedAt = Date.now();
+    try {
+      const leased = await this.api.post(`/api/scans/${scan.id}/lease`, {});
+      if (this.scan === scan) this.scan = { ...scan, lease_expires_at: leased.lease_expires_at };
+    } catch (err) {
+      if (err instanceof ApiError && err.status === 409) {
+        const skip = prettyKey(this.keymap.keyFor("scan.skip"));
+        this.toasts.show(`your lease on scan ${scan.id} ran out and someone else took it: press ${skip} for another scan`, "error", 30000);
+      } else if (!(err instanceof ApiError && err.offline)) throw err;
+    }
   }
 
   // ---------------------------------------------------------------- auto-orientation
@@ -497,6 +520,7 @@ class App {
 
   /** Run one labeller action after the previous ones, reporting its error. */
   run(fn) {
+    this._worked = true;
     this._queued += 1;
     this._status();
     const job = this._queue.then(fn);

@@ -115,8 +115,11 @@ export class GridTool extends EventTarget {
     return this.api.post("/api/grids", { name: trimmed, scan_id: this.scan.id, grid: this.grid });
   }
 
+  /** Apply the newest template of this scan's product (else the newest of any) to this scan. */
   async loadTemplate() {
-    const templates = await this.api.get("/api/grids?latest=1");
+    const product = this.scan.product_id ?? this.scan.product?.id;
+    let templates = product != null ? await this.api.get(`/api/grids?latest=1&product_id=${product}`) : [];
+    if (!templates?.length) templates = await this.api.get("/api/grids?latest=1");
     if (!templates?.length) throw new Error("no saved grid template yet");
     const res = await this.api.post(`/api/scans/${this.scan.id}/grid/apply`, { template_id: templates[0].id });
     this.yawOffset = 0;

@@ -30,8 +30,8 @@ export const ACTIONS = [
   { id: "grid.reject", group: "Grid", label: "Reject selected", key: "x" },
   { id: "grid.accept_all", group: "Grid", label: "Accept all suggestions", key: "a" },
   { id: "grid.reject_all", group: "Grid", label: "Reject all suggestions", key: "X" },
-  { id: "grid.save_template", group: "Grid", label: "Save grid as template", key: "t" },
-  { id: "grid.load_template", group: "Grid", label: "Load last template here", key: "T" },
+  { id: "grid.save_template", group: "Grid", label: "Save grid as template (asks for a name)", key: "t" },
+  { id: "grid.load_template", group: "Grid", label: "Load the last template (of this product) here", key: "T" },
   { id: "grid.clear", group: "Grid", label: "Clear suggestions and grid", key: "k" },
   { id: "grid.mode", group: "Grid", label: "Grid mode on/off (clicks are seeds)", key: "G" },
   { id: "label.delete", group: "Labels", label: "Delete selected", key: "Delete" },
@@ -47,10 +47,10 @@ export const ACTIONS = [
   { id: "view.fit", group: "View", label: "Fit scan to window", key: "0" },
   { id: "view.depth", group: "View", label: "Depth overlay on/off", key: "d" },
   { id: "view.help", group: "View", label: "Help and key map", key: "?" },
-  { id: "orient.ring", group: "Orientation", label: "Ring view: choose the face", key: "f" },
-  { id: "orient.mode", group: "Orientation", label: "Auto-orientation on/off", key: "A" },
+  { id: "orient.ring", group: "Orientation", label: "Ring view: choose or change the face", key: "f" },
+  { id: "orient.mode", group: "Orientation", label: "Auto-orientation on/off (on: the ring is offered while no face is chosen)", key: "A" },
   { id: "scan.submit", group: "Scan", label: "Submit and next scan", key: "Enter" },
-  { id: "scan.skip", group: "Scan", label: "Release and next scan", key: "N" },
+  { id: "scan.skip", group: "Scan", label: "Skip: another waiting scan (this one comes back last)", key: "N" },
 ];
 
 export const DEFAULT_KEYMAP = Object.freeze(Object.fromEntries(ACTIONS.map((a) => [a.id, a.key])));
