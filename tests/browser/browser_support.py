@@ -141,12 +141,17 @@ class Labeller:
         self.log.append(what)
 
 
-def open_annotator(browser, server, token: str, scan_id: int | None = None, scale: float = 1):
-    """A new page signed in with token, showing scan_id (or the queue's next scan)."""
+def open_annotator(
+    browser, server, token: str, scan_id: int | None = None, scale: float = 1, clock=False
+):
+    """A new page signed in with token, showing scan_id (or the queue's next scan); with `clock`,
+    the page's timers run on Playwright's clock (`page.clock.fast_forward`)."""
     context = browser.new_context(
         viewport={"width": 1400, "height": 860}, device_scale_factor=scale
     )
     page = context.new_page()
+    if clock:
+        page.clock.install()
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)

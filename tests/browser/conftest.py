@@ -47,6 +47,7 @@ class LiveServer:
     url: str
     admin: httpx.Client
     log: Path
+    parking: httpx.Client | None = None  # labeller that holds scans earlier tests left waiting
 
     def client(self, token: str) -> httpx.Client:
         return httpx.Client(
@@ -81,11 +82,14 @@ def serve(data_dir: Path) -> Iterator[LiveServer]:
     admin = httpx.Client(
         base_url=url, headers={"Authorization": f"Bearer {ADMIN_TOKEN}"}, timeout=30
     )
+    server = LiveServer(url=url, admin=admin, log=log)
     try:
         _wait_healthy(url, proc, log)
-        yield LiveServer(url=url, admin=admin, log=log)
+        yield server
     finally:
         admin.close()
+        if server.parking is not None:
+            server.parking.close()
         proc.terminate()
         try:
             proc.wait(timeout=10)
@@ -95,8 +99,8 @@ def serve(data_dir: Path) -> Iterator[LiveServer]:
 
 
 @pytest.fixture
-def live_server(tmp_path: Path) -> Iterator[LiveServer]:
-    """A server of this test's own: its labelling queue holds only what the test uploads."""
+def fresh_server(tmp_path: Path) -> Iterator[LiveServer]:
+    """A server of this test's own (costs a server start): nothing on it but what the test makes."""
     with serve(tmp_path) as server:
         yield server
 
@@ -106,6 +110,32 @@ def module_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServ
     """One server for a whole module, for tests that open their scans by id (not from the queue)."""
     with serve(tmp_path_factory.mktemp("server")) as server:
         yield server
+
+
+@pytest.fixture
+def live_server(module_server: LiveServer) -> LiveServer:
+    """The module's server with an empty labelling queue: it holds only what this test uploads
+    (scans earlier tests left waiting are leased for a day to a parking labeller)."""
+    park_waiting_scans(module_server)
+    return module_server
+
+
+PARK_SECONDS = 86400.0  # seconds, the longest lease the server grants
+
+
+def park_waiting_scans(server: LiveServer) -> None:
+    if server.parking is None:
+        server.parking = server.client(server.labeller("parking"))
+    parked: list[int] = []  # its own leases come first unless skipped: skip them until they recur
+    while True:
+        body = {"lease_seconds": PARK_SECONDS, "skip": parked}
+        r = server.parking.post("/api/queue/next", json=body)
+        if r.status_code == 204:
+            return
+        assert r.status_code == 200, r.text
+        if r.json()["id"] in parked:
+            return
+        parked.append(r.json()["id"])
 
 
 def _wait_healthy(url: str, proc: subprocess.Popen, log: Path) -> None:

@@ -22,12 +22,6 @@ from tests.browser.browser_support import (
 pytestmark = pytest.mark.browser
 
 
-@pytest.fixture
-def live_server(module_server):
-    """These tests open their scans by id, so they can share one server."""
-    return module_server
-
-
 def test_one_suggestion_is_deleted_by_clicking_it_and_pressing_delete(live_server, browser):
     tray = upload_tray(live_server)
     page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)

@@ -18,12 +18,6 @@ from tests.browser.browser_support import (
 pytestmark = pytest.mark.browser
 
 
-@pytest.fixture
-def live_server(module_server):
-    """These tests open their scans by id, so they can share one server."""
-    return module_server
-
-
 def _suggested(labels):
     return [x for x in labels if x["status"] == "suggested"]
 
@@ -165,3 +159,31 @@ def test_every_grid_control_works_by_button(live_server, browser):
         lambda action: lab.click(f'#toolbar [data-action="{action}"]'),
         typed_name="tray of cans",
     )
+
+
+def test_loading_the_last_template_prefers_the_one_saved_for_the_scans_product(
+    live_server, browser
+):
+    token = live_server.labeller()
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, token, tray.scan_id)
+    lab = Labeller(page)
+    seed_and_wait(lab, tray)
+    _save_template(live_server, page, lambda _action: lab.press("t"), typed=None)
+    mine = live_server.admin.get("/api/grids?latest=1").json()[0]
+    assert mine["product_id"] == tray.product_id and mine["grid"]["counts"] in ([3, 4], [4, 3])
+
+    # someone saves a one-cell grid for another product afterwards: the newest template overall
+    other = upload_tray(live_server, cell="cell-B")
+    one_cell = {**mine["grid"], "counts": [1, 1]}
+    body = {"name": "other product", "scan_id": other.scan_id, "grid": one_cell}
+    assert live_server.admin.post("/api/grids", json=body).status_code == 201
+    assert live_server.admin.get("/api/grids?latest=1").json()[0]["name"] == "other product"
+
+    again = upload_tray(live_server, product_id=tray.product_id)
+    page = open_annotator(browser, live_server, token, again.scan_id)
+    lab = Labeller(page)
+    lab.press("T")  # one key: this product's grid comes back
+    page.wait_for_function("Number(document.body.dataset.suggested) > 0", timeout=30_000)
+    lab.settle()
+    assert len(_suggested(server_labels(live_server, again.scan_id))) == 12

@@ -23,12 +23,6 @@ pytestmark = pytest.mark.browser
 RING_LOADED = "document.querySelector('#ring img.ring').naturalWidth > 0"
 
 
-@pytest.fixture
-def live_server(module_server):
-    """Each test makes its own product and scans and opens them by id: one server for the module."""
-    return module_server
-
-
 def _rotation(server, product_id: int) -> float | None:
     return server.admin.get(f"/api/products/{product_id}").json()["requested_rotation"]
 

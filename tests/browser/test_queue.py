@@ -74,3 +74,24 @@ def test_a_reload_leases_the_scan_again_or_says_who_took_it(live_server, browser
     )
     assert _holder(live_server, first.scan_id) == "otto"
     assert _holder(live_server, second.scan_id) == "rita"
+
+
+def test_the_lease_is_renewed_while_the_labeller_works_and_not_while_the_page_is_idle(
+    live_server, browser
+):
+    tray = upload_tray(live_server)
+    page = open_annotator(browser, live_server, live_server.labeller("wendy"), clock=True)
+    assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
+    expires = lambda: live_server.admin.get(f"/api/scans/{tray.scan_id}").json()["lease_expires_at"]  # noqa: E731
+    leased = expires()
+
+    Labeller(page).press("d")  # some work on the scan
+    with page.expect_response(lambda r: r.url.endswith(f"/scans/{tray.scan_id}/lease")) as renewal:
+        page.clock.fast_forward("02:30")
+    assert renewal.value.status == 200
+    renewed = expires()
+    assert renewed > leased
+
+    page.clock.fast_forward("05:00")  # nobody at the page: the lease is left to run out
+    page.wait_for_timeout(200)
+    assert expires() == renewed

@@ -149,7 +149,8 @@ def test_ring_view_opens_for_the_scan_product(live_server, browser):
     page.wait_for_selector("#ring", state="hidden")
 
 
-def test_robot_outcome_per_label_is_shown_when_the_job_completes(live_server, browser):
+def test_robot_outcome_per_label_is_shown_when_the_job_completes(fresh_server, browser):
+    live_server = fresh_server  # the job claimed below must be this test's: no other submissions
     tray = upload_tray(live_server)
     page = open_annotator(browser, live_server, live_server.labeller())
     lab = Labeller(page)

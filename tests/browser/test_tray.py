@@ -11,6 +11,7 @@ from pickgrid.sim.tray import TraySpec
 from tests.browser.browser_support import (
     Labeller,
     match_to_truth,
+    modelled_product,
     open_annotator,
     pixel_of,
     print_actions,
@@ -71,9 +72,13 @@ def test_screenshot_of_the_annotator_for_the_readme(live_server, browser, tmp_pa
         else tmp_path / "annotator.png"
     )
     spec = TraySpec(rows=3, cols=4, seed=3, camera_height=0.5, yaw=0.12, yaw_jitter=0.05)
-    tray = upload_tray(live_server, spec)
+    tray = upload_tray(live_server, spec, product_id=modelled_product(live_server))
     page = open_annotator(browser, live_server, live_server.labeller("ana"), tray.scan_id, scale=1)
     lab = Labeller(page)
+    page.wait_for_function("document.querySelector('#ring img.ring').naturalWidth > 0")
+    box = page.locator("#ring img.ring").bounding_box()  # auto-orientation offers the ring view
+    page.mouse.click(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.1)
+    page.wait_for_selector("#face .face-dot:not([hidden])")  # the face chosen, shown in the panel
     seed_and_wait(lab, tray)
     lab.click_pixel(*pixel_of(tray, (1, 1)))
     lab.press("y")  # accept that one
