@@ -261,6 +261,7 @@ class App {
   async _skip() {
     const current = this.scan;
     if (!current) return this.nextScan();
+    await this.store.idle(); // the changes made here land while the scan is still ours
     this.skipped.pass(current.id);
     await this.api.post(`/api/scans/${current.id}/release`, {});
     const scan = await this._takeFromQueue();

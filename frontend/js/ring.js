@@ -28,12 +28,22 @@ function rememberMark(product, x, y) {
   }
 }
 
-/** Place `marker` over `img` at ring pixel `mark` (percentages, so it follows the image's size). */
-function placeMark(marker, img, mark) {
+/**
+ * Place `marker` over `img` at ring pixel `mark` (percentages, so it follows the image's size), and
+ * `ray` (optional) from the ring's centre through it, out to the image's edge.
+ */
+function placeMark(marker, img, mark, ray = null) {
   marker.hidden = !mark || !img.naturalWidth;
+  if (ray) ray.hidden = marker.hidden;
   if (marker.hidden) return;
-  marker.style.left = `${(100 * (mark.x + 0.5)) / img.naturalWidth}%`;
-  marker.style.top = `${(100 * (mark.y + 0.5)) / img.naturalHeight}%`;
+  const w = img.naturalWidth;
+  const h = img.naturalHeight;
+  marker.style.left = `${(100 * (mark.x + 0.5)) / w}%`;
+  marker.style.top = `${(100 * (mark.y + 0.5)) / h}%`;
+  if (ray) {
+    const angle = Math.atan2(mark.y - (h - 1) / 2, mark.x - (w - 1) / 2);
+    ray.style.transform = `rotate(${angle}rad)`;
+  }
 }
 
 export const degrees = (rad) => `${rad > 0 ? "+" : ""}${Math.round((rad * 180) / Math.PI)}°`;
@@ -49,6 +59,7 @@ export class RingPanel extends EventTarget {
     this.img = root.querySelector("img.ring");
     this.ref = root.querySelector("img.reference");
     this.marker = root.querySelector(".ring-marker");
+    this.ray = root.querySelector(".ring-ray");
     this.caption = root.querySelector(".ring-caption");
     this._images = new Map(); // product id -> ring image (blob URL)
     this.img.addEventListener("click", (ev) => this._choose(ev));
@@ -81,6 +92,7 @@ export class RingPanel extends EventTarget {
       ? `Auto-orientation: no face of ${product.name} is chosen yet. Click the side that must face the place direction (${offer}).`
       : `${product.name}: click the side that must face the place direction`;
     this.marker.hidden = true;
+    this.ray.hidden = true;
     try {
       const img = await this.ringImage(product);
       this.img.src = img.src;
@@ -111,7 +123,7 @@ export class RingPanel extends EventTarget {
     const r = this.product?.requested_rotation;
     this.root.querySelector(".ring-rotation").textContent =
       r === null || r === undefined ? "no face chosen yet" : `chosen rotation: ${degrees(r)} (marked on the ring)`;
-    placeMark(this.marker, this.img, faceMark(this.product));
+    placeMark(this.marker, this.img, faceMark(this.product), this.ray);
   }
 
   async _choose(ev) {

@@ -81,6 +81,7 @@ def test_the_ring_is_offered_and_the_face_is_changed_with_one_key_and_one_click(
     lab.press("Escape")
     page.wait_for_selector("#ring", state="hidden")
     assert _rotation(live_server, product_id) == pytest.approx(second)
+    assert page.js_errors == []
 
 
 def test_with_auto_orientation_off_nothing_about_orientation_gets_in_the_way(live_server, browser):
@@ -115,3 +116,4 @@ def test_with_auto_orientation_off_nothing_about_orientation_gets_in_the_way(liv
     assert _rotation(live_server, product_id) is None
     manual = [x for x in server_labels(live_server, tray.scan_id) if x["source"] == "manual"]
     assert len(manual) == 3
+    assert page.js_errors == []
