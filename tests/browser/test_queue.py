@@ -3,6 +3,8 @@ scan in the URL again, and a scan someone else took meanwhile is refused with a 
 
 from __future__ import annotations
 
+from datetime import datetime
+
 import pytest
 
 from tests.browser.browser_support import Labeller, open_annotator, upload_tray
@@ -82,7 +84,11 @@ def test_the_lease_is_renewed_while_the_labeller_works_and_not_while_the_page_is
     tray = upload_tray(live_server)
     page = open_annotator(browser, live_server, live_server.labeller("wendy"), clock=True)
     assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
-    expires = lambda: live_server.admin.get(f"/api/scans/{tray.scan_id}").json()["lease_expires_at"]  # noqa: E731
+
+    def expires() -> datetime:
+        scan = live_server.admin.get(f"/api/scans/{tray.scan_id}").json()
+        return datetime.fromisoformat(scan["lease_expires_at"])
+
     leased = expires()
 
     Labeller(page).press("d")  # some work on the scan
