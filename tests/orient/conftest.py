@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,3 +59,26 @@ def plain_can() -> Scanned:
 @pytest.fixture(scope="session")
 def half_turn_can() -> Scanned:
     return _scanned("cylinder", "half_turn", 13)
+
+
+def format1_bytes(model: ObjectModel, version: int = 1) -> bytes:
+    """The blob `ObjectModel.to_bytes` wrote before the model kept its scan camera and poses (format
+    1, as deployed databases hold it): written here field by field, not through the current code."""
+    meta = {
+        "version": version,
+        "stated_size": list(model.stated_size),
+        "measured_size": list(model.measured_size),
+        "keypoints_per_view": list(model.keypoints_per_view),
+    }
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
+        points=model.points,
+        descriptors=model.descriptors,
+        view_of=model.view_of,
+        crops=model.crops,
+        face_azimuths=model.face_azimuths,
+        centre_xy=model.centre_xy,
+    )
+    return buf.getvalue()

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
+from pickgrid.geometry import CameraModel
 from pickgrid.orient import (
     ModelError,
     ObjectModel,
@@ -15,6 +18,7 @@ from pickgrid.orient import (
     estimate_orientation,
     pair_views,
 )
+from tests.orient.conftest import format1_bytes
 
 
 def test_model_summary_reports_views_keypoints_and_a_measured_size_close_to_the_stated(
@@ -50,6 +54,58 @@ def test_model_round_trips_through_bytes_and_answers_the_same(labelled_can):
     # each model builds its own (approximate) FLANN index, so allow a match or two of difference
     assert abs(a["object_yaw"] - b["object_yaw"]) < np.deg2rad(0.5)
     assert abs(a["inliers"] - b["inliers"]) <= 3
+
+
+def test_model_keeps_the_scan_camera_and_every_views_pose_through_bytes(labelled_can):
+    model, scan = labelled_can.model, labelled_can.scan
+    order = model.strip_order
+    assert sorted(order.tolist()) == list(range(12))
+    poses = np.stack([T for _, _, T in scan.views])
+    loaded = ObjectModel.from_bytes(model.to_bytes())
+    for m in (model, loaded):
+        assert m.has_scan_geometry
+        assert_array_equal(m.T_world_gripper, poses[order])  # strip order, like the crops
+        assert_array_equal(m.camera.K, scan.camera.K)
+        assert_array_equal(m.camera.T_world_camera, scan.camera.T_world_camera)
+        assert_array_equal(m.camera.distortion, scan.camera.distortion)
+        assert m.camera.depth_scale == scan.camera.depth_scale
+        assert_array_equal(m.strip_order, order)
+        x0, y0, x1, y1 = m.crop_box
+        assert_array_equal(m.crops, np.stack([scan.views[j][0][y0:y1, x0:x1] for j in order]))
+
+
+def test_a_lens_distortion_survives_the_round_trip(labelled_can):
+    cam = labelled_can.scan.camera
+    distorted = CameraModel(cam.K, 0.0005, cam.T_world_camera, np.array([-0.3, 0.1, 1e-3, 0, 0]))
+    model = replace(labelled_can.model, camera=distorted)
+    loaded = ObjectModel.from_bytes(model.to_bytes())
+    assert_array_equal(loaded.camera.distortion, distorted.distortion)
+    assert loaded.camera.depth_scale == 0.0005
+
+
+def test_a_format_1_blob_from_before_the_scan_geometry_still_loads_and_answers_the_same(
+    labelled_can,
+):
+    model = labelled_can.model
+    old = ObjectModel.from_bytes(format1_bytes(model))
+    assert not old.has_scan_geometry
+    assert old.camera is None and old.T_world_gripper is None
+    assert old.crop_box is None and old.strip_order is None
+    for name in ("points", "descriptors", "view_of", "crops", "face_azimuths", "centre_xy"):
+        assert_array_equal(getattr(old, name), getattr(model, name))
+    assert old.summary() == model.summary()
+    view, depth = labelled_can.inhand(-2.0, seed=6)
+    a = estimate_orientation(model, view.rgb, depth, view.camera, view.T_world_gripper).to_dict()
+    b = estimate_orientation(old, view.rgb, depth, view.camera, view.T_world_gripper).to_dict()
+    assert abs(a["object_yaw"] - b["object_yaw"]) < np.deg2rad(0.5)
+    # re-saved, it stays a model without scan geometry
+    assert not ObjectModel.from_bytes(old.to_bytes()).has_scan_geometry
+
+
+def test_a_blob_of_an_unknown_format_version_raises_model_error(labelled_can):
+    blob = format1_bytes(labelled_can.model, version=9)
+    with pytest.raises(ModelError, match="format 9"):
+        ObjectModel.from_bytes(blob)
 
 
 @pytest.mark.parametrize("blob", [b"", b"not a model", np.zeros(10).tobytes()])

@@ -10,8 +10,10 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from pickgrid.geometry import wrap_angle
-from pickgrid.orient import RingError, render_ring, ring_angle_at, ring_point_at
+from pickgrid.orient import ObjectModel, RingError, render_ring, ring_angle_at, ring_point_at
+from pickgrid.orient.panorama import ScanCameras, ScanViews, model_panorama
 from pickgrid.orient.ring import column_angle_map
+from tests.orient.conftest import format1_bytes
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +73,36 @@ def test_the_labelled_can_gets_a_panorama_ring_with_an_exact_linear_map(ring):
     assert np.arctan2(y - ring.centre[1], x - ring.centre[0]) == pytest.approx(0.3, abs=1e-9)
 
 
-def test_a_featureless_can_falls_back_to_the_concatenated_ring_and_still_round_trips(plain_can):
+def test_a_featureless_can_gets_a_panorama_from_its_recorded_scan_cameras(plain_can):
+    # nothing to match the crops back with, but the model keeps the cameras: no fit needed
     ring = render_ring(plain_can.model)
+    assert ring.surface is not None and ring.surface.kind == "cylinder"
+    assert ring.surface.half[0] == pytest.approx(0.033, abs=0.0015)
+    for angle in np.linspace(-3.0, 3.0, 13):
+        x, y = ring_point_at(ring, angle)
+        assert ring_angle_at(ring, x, y) == pytest.approx(angle, abs=1e-6)
+
+
+def test_an_old_model_without_scan_cameras_gets_them_fitted_and_the_same_ring(labelled_can, ring):
+    old = ObjectModel.from_bytes(format1_bytes(labelled_can.model))
+    assert isinstance(
+        old.matcher("ring_panorama", lambda _: model_panorama(old)).cameras, ScanCameras
+    )
+    assert isinstance(
+        labelled_can.model.matcher("ring_panorama", lambda _: None).cameras, ScanViews
+    )
+    fitted = render_ring(old)
+    assert fitted.surface is not None and fitted.theta_start == ring.theta_start
+    assert fitted.turn == ring.turn
+    # the fit is near-exact on a well-printed can: the two rings draw the same picture
+    diff = np.abs(fitted.image.astype(float) - ring.image.astype(float))
+    assert np.median(diff) < 1.0 and np.mean(diff) < 1.0
+
+
+def test_an_old_featureless_model_falls_back_to_the_concatenated_ring_and_still_round_trips(
+    plain_can,
+):
+    ring = render_ring(ObjectModel.from_bytes(format1_bytes(plain_can.model)))
     assert ring.surface is None and ring.image.shape == (1000, 1000, 3)
     for angle in np.linspace(-3.0, 3.0, 13):
         x, y = ring_point_at(ring, angle)

@@ -5,7 +5,10 @@ while the wrist turns), so a keypoint's 3D position in the gripper frame of its 
 position. The model keeps every view's keypoints (points (M, 3) metres, descriptors (M, 128)), the
 views cropped by the bounding box of all masks (for the ring view), each view's face azimuth (the
 canonical direction from the product's axis towards the camera) and the size measured from the fused
-point cloud. It is serialised to one `.npz` blob that loads without recomputation.
+point cloud. It also keeps what it was built from, so the ring can use the exact scan geometry: the
+scan camera (K, distortion, depth scale, T_world_camera), every view's T_world_gripper, the crop box
+and the strip order. It is serialised to one `.npz` blob that loads without recomputation; blobs of
+format 1 (written before the camera and poses were kept) still load, with those fields None.
 """
 
 from __future__ import annotations
@@ -28,7 +31,8 @@ from pickgrid.orient.validate import check_size, check_view
 
 logger = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)  # format 1: no scan camera, poses, crop box or strip order
 VOXEL = 0.002  # metres, down-sampling of the fused cloud
 SIZE_TOLERANCE = (0.01, 0.15)  # a measured side is ok within max(10 mm, 15 %) of the stated side
 CLOUD_STRIDE = 2  # pixels: every other mask pixel goes into the fused cloud
@@ -42,6 +46,10 @@ class ObjectModel:
     points : (M, 3) float metres, canonical frame. descriptors : (M, 128) float32. view_of : (M,) int.
     crops : (n, hc, wc, 3) uint8 RGB. face_azimuths : (n,) radians, canonical frame.
     stated_size, measured_size : (w, l, h) metres. centre_xy : (2,) metres, the product axis (canonical).
+    The scan it was built from (None in models loaded from format-1 blobs), all in strip order:
+    camera : the object scan's CameraModel. T_world_gripper : (n, 4, 4) each crop's gripper pose.
+    crop_box : (4,) int (x0, y0, x1, y1) image pixels, crop pixel (u, v) = image (u + x0, v + y0).
+    strip_order : (n,) int, the input view index (as in view_of) of each crop.
     """
 
     points: np.ndarray
@@ -53,11 +61,25 @@ class ObjectModel:
     measured_size: tuple[float, float, float]
     centre_xy: np.ndarray
     keypoints_per_view: list[int]
-    _matchers: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    camera: CameraModel | None = None
+    T_world_gripper: np.ndarray | None = None
+    crop_box: np.ndarray | None = None
+    strip_order: np.ndarray | None = None
+    # derived objects, never copied by dataclasses.replace (a replaced model gets its own)
+    _matchers: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n_views(self) -> int:
         return int(len(self.crops))
+
+    @property
+    def has_scan_geometry(self) -> bool:
+        """True when the scan camera, poses and crop box are known (not an old format-1 model)."""
+        return (
+            self.camera is not None
+            and self.T_world_gripper is not None
+            and self.crop_box is not None
+        )
 
     @property
     def size_ok(self) -> bool:
@@ -77,52 +99,48 @@ class ObjectModel:
 
     def to_bytes(self) -> bytes:
         """An uncompressed `.npz` blob (fast to load); the inverse is `ObjectModel.from_bytes`."""
-        meta = {
+        meta: dict[str, Any] = {
             "version": FORMAT_VERSION,
             "stated_size": list(self.stated_size),
             "measured_size": list(self.measured_size),
             "keypoints_per_view": list(self.keypoints_per_view),
         }
+        arrays = {name: getattr(self, name) for name in ARRAYS}
+        if self.camera is not None:
+            meta["depth_scale"] = self.camera.depth_scale
+            arrays |= {
+                "camera_K": self.camera.K,
+                "camera_distortion": self.camera.distortion,
+                "camera_T_world_camera": self.camera.T_world_camera,
+            }
+        arrays |= {k: getattr(self, k) for k in SCAN_ARRAYS if getattr(self, k) is not None}
         buf = io.BytesIO()
-        np.savez(
-            buf,
-            meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
-            points=self.points,
-            descriptors=self.descriptors,
-            view_of=self.view_of,
-            crops=self.crops,
-            face_azimuths=self.face_azimuths,
-            centre_xy=self.centre_xy,
-        )
+        np.savez(buf, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
         return buf.getvalue()
 
     @classmethod
     def from_bytes(cls, blob: bytes) -> ObjectModel:
-        """Load a model written by `to_bytes`; raises ModelError for anything else."""
+        """Load a model written by `to_bytes` (format 1 or 2); raises ModelError for anything else.
+
+        A format-1 blob (before the scan camera and poses were kept) loads with camera,
+        T_world_gripper, crop_box and strip_order None."""
         try:
             with np.load(io.BytesIO(blob), allow_pickle=False) as z:
                 meta = json.loads(bytes(z["meta"]).decode())
-                arrays = {
-                    k: z[k]
-                    for k in (
-                        "points",
-                        "descriptors",
-                        "view_of",
-                        "crops",
-                        "face_azimuths",
-                        "centre_xy",
-                    )
-                }
+                arrays = {k: z[k] for k in ARRAYS}
+                scan = {k: z[k] for k in (*CAMERA_ARRAYS, *SCAN_ARRAYS) if k in z.files}
         except (OSError, ValueError, KeyError, EOFError, json.JSONDecodeError) as exc:
             raise ModelError(f"not a serialised object model: {exc}") from exc
-        if meta.get("version") != FORMAT_VERSION:
+        if meta.get("version") not in READABLE_VERSIONS:
             raise ModelError(
-                f"object model format {meta.get('version')!r}, expected {FORMAT_VERSION}"
+                f"object model format {meta.get('version')!r}, expected one of {READABLE_VERSIONS}"
             )
         return cls(
             stated_size=tuple(meta["stated_size"]),
             measured_size=tuple(meta["measured_size"]),
             keypoints_per_view=list(meta["keypoints_per_view"]),
+            camera=_camera_from(scan, meta),
+            **{k: scan.get(k) for k in SCAN_ARRAYS},
             **arrays,
         )
 
@@ -131,6 +149,26 @@ class ObjectModel:
         if kind not in self._matchers:
             self._matchers[kind] = factory(self.descriptors)
         return self._matchers[kind]
+
+
+ARRAYS = ("points", "descriptors", "view_of", "crops", "face_azimuths", "centre_xy")
+CAMERA_ARRAYS = ("camera_K", "camera_distortion", "camera_T_world_camera")
+SCAN_ARRAYS = ("T_world_gripper", "crop_box", "strip_order")
+
+
+def _camera_from(scan: dict[str, np.ndarray], meta: dict[str, Any]) -> CameraModel | None:
+    """The stored scan camera, or None when the blob has none (format 1)."""
+    if not all(k in scan for k in CAMERA_ARRAYS):
+        return None
+    try:
+        return CameraModel(
+            K=scan["camera_K"],
+            depth_scale=float(meta["depth_scale"]),
+            T_world_camera=scan["camera_T_world_camera"],
+            distortion=scan["camera_distortion"],
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"object model: bad stored scan camera: {exc}") from exc
 
 
 def pair_views(
@@ -209,6 +247,7 @@ def _assemble(views, segs, feats: list[Features], camera, size, measured, centre
     crops = np.stack([np.ascontiguousarray(v[0][y0:y1, x0:x1]) for v in views])
     azimuths, senses = _face_azimuths(views, camera, centre)
     order = _strip_order(azimuths, senses)
+    poses = np.stack([np.asarray(v[2], float) for v in views])
     return ObjectModel(
         points=np.concatenate([f.points_gripper for f in feats]),
         descriptors=np.concatenate([f.descriptors for f in feats]).astype(np.float32),
@@ -219,7 +258,11 @@ def _assemble(views, segs, feats: list[Features], camera, size, measured, centre
         measured_size=measured,
         centre_xy=centre,
         keypoints_per_view=[len(f) for f in feats],
-    )  # crops and face_azimuths are in strip order; view_of indexes the input order
+        camera=camera,
+        T_world_gripper=poses[order],
+        crop_box=np.array([x0, y0, x1, y1], np.int64),
+        strip_order=order.astype(np.int64),
+    )  # crops, face_azimuths and poses are in strip order; view_of indexes the input order
 
 
 def _face_azimuths(views, camera: CameraModel, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

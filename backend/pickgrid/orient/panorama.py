@@ -1,12 +1,19 @@
 """The geometry behind the ring view: the product's side surface and the object scan's cameras.
 
-Everything is recovered from a persisted `ObjectModel` (which keeps neither the camera nor the view
-poses): the view crops are matched back to the model's own SIFT keypoints (same images, so the matches
-are near-exact), giving crop pixel <-> canonical 3D point pairs for every view. One pinhole camera in
-crop pixels (f, cx, cy) and one reference camera pose are fitted to all of them at once; view i's pose
-is the reference turned about the canonical z axis (the wrist axis) until the camera faces the view's
-stored `face_azimuths[i]`. The side surface (a cylinder or a box, canonical frame, z in [0, h]) is
-fitted to the keypoints with the measured size as a fall-back.
+A model keeps the object scan's camera and every view's T_world_gripper, so view i's camera in the
+canonical frame is exact: T_camera_canonical = inv(T_world_camera) T_world_gripper_i, projected with
+the scan camera's lens distortion and shifted into crop pixels by the crop box (`ScanViews`).
+
+Models serialised before the camera and poses were kept (format 1) get them re-estimated instead
+(`fit_cameras`): the view crops are matched back to the model's own SIFT keypoints (same images, so
+the matches are near-exact), giving crop pixel <-> canonical 3D point pairs for every view; one
+pinhole camera in crop pixels (f, cx, cy) and one reference camera pose are fitted to all of them at
+once, view i's pose being the reference turned about the canonical z axis (the wrist axis) until the
+camera faces the view's stored `face_azimuths[i]`. That fit ignores lens distortion and fails on
+featureless prints (the ring then falls back to the concatenated crops).
+
+The side surface (a cylinder or a box, canonical frame, z in [0, h]) is fitted to the keypoints with
+the measured size as a fall-back.
 
 With both, `SidePanorama.sample` draws the sides as a true panorama: strip column c shows the surface
 at canonical polar azimuth `theta[c]` (about the product axis), strip row k the height z_k, each
@@ -17,12 +24,13 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Protocol
 
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
 
-from pickgrid.geometry import rot_z, wrap_angle
+from pickgrid.geometry import CameraModel, rot_z, transform_points, wrap_angle
 
 logger = logging.getLogger(__name__)
 
@@ -90,7 +98,22 @@ def fit_surface(points: np.ndarray, centre: np.ndarray, measured_size) -> SideSu
     box_res = _box_residual(box, xy)
     if box_res < cyl_res:
         return box
-    return SideSurface("cylinder", centre, (r, r), 0.0, h)
+    return _fit_circle(xy, centre, r, h)
+
+
+def _fit_circle(xy: np.ndarray, centre: np.ndarray, r: float, h: float) -> SideSurface:
+    """A cylinder through the keypoints xy (M, 2) (relative to `centre`), robust least squares: the
+    cloud's bounding-box centre is a fraction of a millimetre off the axis, which shows as ring error."""
+    sol = least_squares(
+        lambda q: np.hypot(xy[:, 0] - q[0], xy[:, 1] - q[1]) - q[2],
+        [0.0, 0.0, r],
+        loss="soft_l1",
+        f_scale=0.001,
+    )
+    dx, dy, radius = (float(v) for v in sol.x)
+    if not (sol.success and 0.5 * r < radius < 2.0 * r and np.hypot(dx, dy) < 0.5 * r):
+        return SideSurface("cylinder", centre, (r, r), 0.0, h)
+    return SideSurface("cylinder", centre + np.array([dx, dy]), (radius, radius), 0.0, h)
 
 
 def _fit_box(xy: np.ndarray, centre: np.ndarray, h: float) -> SideSurface:
@@ -110,6 +133,54 @@ def _box_residual(box: SideSurface, xy: np.ndarray) -> float:
     ex, ey = np.abs(np.abs(local[:, 0]) - a), np.abs(np.abs(local[:, 1]) - b)
     on_x = np.abs(local[:, 0]) / a >= np.abs(local[:, 1]) / b
     return float(np.median(np.where(on_x, ex, ey)))
+
+
+class Cameras(Protocol):
+    """The object scan's cameras, view i projecting canonical points into its crop's pixels."""
+
+    def project(self, i: int, X: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class ScanViews:
+    """The object scan's cameras as recorded: one CameraModel (lens distortion included) and each
+    crop's T_camera_canonical (n, 4, 4); origin (2,) image pixels of crop pixel (0, 0)."""
+
+    camera: CameraModel
+    T_camera_canonical: np.ndarray
+    origin: np.ndarray
+
+    def project(self, i: int, X: np.ndarray) -> np.ndarray:
+        """Crop pixels (N, 2) of canonical points X (N, 3) in view i (NaN behind the camera)."""
+        pts = transform_points(self.T_camera_canonical[i], np.asarray(X, float).reshape(-1, 3))
+        return self.camera.project(pts) - self.origin
+
+
+def scan_views(model) -> ScanViews | None:
+    """The model's recorded cameras (strip order), or None when it keeps none (a format-1 model) or
+    they do not match its crops."""
+    if not model.has_scan_geometry:
+        return None
+    poses = np.asarray(model.T_world_gripper, float)
+    box = np.asarray(model.crop_box).reshape(-1)
+    n, hc, wc = model.crops.shape[:3]
+    if (
+        poses.shape != (n, 4, 4)
+        or box.shape != (4,)
+        or (box[3] - box[1], box[2] - box[0]) != (hc, wc)
+    ):
+        logger.warning(
+            "ring: stored poses %s / crop box %s do not match %d crops of %dx%d px",
+            poses.shape,
+            box.tolist(),
+            n,
+            wc,
+            hc,
+        )
+        return None
+    camera = model.camera
+    T = np.stack([camera.T_camera_world @ p for p in poses])
+    return ScanViews(camera, T, box[:2].astype(float))
 
 
 @dataclass(frozen=True)
@@ -289,7 +360,7 @@ class SidePanorama:
     """The fitted surface and cameras of one model, and the crops (n, hc, wc, 3) they index."""
 
     surface: SideSurface
-    cameras: ScanCameras
+    cameras: Cameras
     face_azimuths: np.ndarray
 
     def sample(self, crops: np.ndarray, theta: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -338,8 +409,25 @@ class SidePanorama:
         return weights
 
 
+def model_panorama(model) -> SidePanorama | None:
+    """The model's panorama geometry: its recorded scan cameras when it keeps them, else fitted
+    (`fit_panorama`); None when neither is available."""
+    views = scan_views(model)
+    if views is None:
+        return fit_panorama(model)
+    surface = fit_surface(model.points, model.centre_xy, model.measured_size)
+    logger.info(
+        "ring: %s surface, recorded scan cameras (%s distortion)",
+        surface.kind,
+        "with" if views.camera.has_distortion else "no",
+    )
+    return SidePanorama(surface, views, np.asarray(model.face_azimuths, float))
+
+
 def fit_panorama(model) -> SidePanorama | None:
-    """The model's panorama geometry, or None when its crops cannot be matched back well enough."""
+    """The panorama of a model that keeps no scan cameras (format 1), re-estimated from its crops;
+    None when they cannot be matched back well enough."""
+    logger.info("ring: the model keeps no scan cameras, fitting them to its crops")
     phi = np.asarray(model.face_azimuths, float)
     surface = fit_surface(model.points, model.centre_xy, model.measured_size)
     cameras = fit_cameras(crop_correspondences(model), surface.centre, phi, surface.height)

@@ -5,19 +5,19 @@ atan2(y - cy, x - cx) of a ring pixel *is* the canonical polar azimuth (about th
 surface drawn there, its radius the height (the product's top at the inner edge, its bottom at the
 outer edge). To make that true the ring is not the thesis's concatenation of view crops (a crop shows
 about +-60 degrees of a can's side, so a column -> angle map linear between view centres is off by
-tens of degrees away from a crop's centre): `pickgrid.orient.panorama` recovers the object scan's
-cameras and the side surface from the model, and every strip column is sampled from the surface at its
-own azimuth, each from the view that faces it most squarely (a true panorama with an exact, linear
-column -> azimuth map).
+tens of degrees away from a crop's centre): `pickgrid.orient.panorama` takes the object scan's
+cameras from the model (re-estimated for old models that do not keep them) and fits the side surface,
+and every strip column is sampled from the surface at its own azimuth, each from the view that faces
+it most squarely (a true panorama with an exact, linear column -> azimuth map).
 
 `ring_angle_at` turns a click into the canonical azimuth of the clicked face, the product's requested
 rotation: on a cylinder the polar azimuth itself, on a box the azimuth of the clicked face's outward
 normal (a click anywhere on a face asks for that face). `ring_point_at` is the inverse, for drawing a
 marker (a box face's normal azimuth lands on the face's centre).
 
-A model whose crops cannot be matched back to its keypoints (a featureless print: too few matches)
-falls back to the thesis's concatenated crops with the linear map, which is only exact at crop centres;
-it is logged as a warning. For such products the face hardly matters.
+An old model (no stored cameras) whose crops cannot be matched back to its keypoints (a featureless
+print: too few matches) falls back to the thesis's concatenated crops with the linear map, which is
+only exact at crop centres; it is logged as a warning. For such products the face hardly matters.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 from pickgrid.geometry import wrap_angle
 from pickgrid.orient.errors import RingError
 from pickgrid.orient.model import ObjectModel, require_model
-from pickgrid.orient.panorama import SidePanorama, SideSurface, fit_panorama
+from pickgrid.orient.panorama import SidePanorama, SideSurface, model_panorama
 
 logger = logging.getLogger(__name__)
 
@@ -106,7 +106,7 @@ def render_ring(model: ObjectModel, size: int = DEFAULT_SIZE) -> RingView:
         raise RingError(f"the model holds no view crops (shape {crops.shape})")
     if not isinstance(size, int | np.integer) or not 64 <= size <= 8000:
         raise RingError(f"size: expected 64..8000 pixels, got {size!r}")
-    panorama = model.matcher("ring_panorama", lambda _: fit_panorama(model))
+    panorama = model.matcher("ring_panorama", lambda _: model_panorama(model))
     if panorama is None:
         logger.warning("ring: no panorama for this model, drawing the concatenated crops")
         return _render_concatenated(model, int(size))
