@@ -159,3 +159,24 @@ def test_bad_product_is_422(admin, body: dict) -> None:
 
 def test_unknown_product_is_404(admin) -> None:
     assert admin.get("/api/products/99999999").status_code == 404
+
+
+def test_chosen_face_is_marked_on_the_ring_for_every_browser(admin, modelled_product: int) -> None:
+    import cv2
+
+    ring = cv2.imdecode(
+        np.frombuffer(admin.get(f"/api/products/{modelled_product}/ring.png").content, np.uint8),
+        cv2.IMREAD_COLOR,
+    )
+    h, w = ring.shape[:2]
+    click = {"ring_x": w / 2, "ring_y": h * 0.1}
+    chosen = admin.put(f"/api/products/{modelled_product}/face", json=click).json()
+    x, y = admin.get(f"/api/products/{modelled_product}").json()["ring_marker"]
+    assert 0 <= x < w and 0 <= y < h
+    # the marker is on the chosen face: clicking it gives the same rotation back
+    again = admin.put(
+        f"/api/products/{modelled_product}/face", json={"ring_x": x, "ring_y": y}
+    ).json()
+    assert math.remainder(
+        again["requested_rotation"] - chosen["requested_rotation"], 2 * math.pi
+    ) == pytest.approx(0.0, abs=math.radians(3))

@@ -57,6 +57,7 @@ class ProductOut(BaseModel):
     length: float
     height: float
     requested_rotation: float | None
+    ring_marker: list[float] | None = None
     has_model: bool
     model_status: str
     model_summary: dict[str, Any] | None = None

@@ -21,6 +21,7 @@ def product_out(product: Product) -> schemas.ProductOut:
         length=product.length,
         height=product.height,
         requested_rotation=product.requested_rotation,
+        ring_marker=product.ring_marker,
         has_model=product.model_status == ModelStatus.ready.value,
         model_status=product.model_status,
         model_summary=product.model_summary,

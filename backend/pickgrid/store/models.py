@@ -129,6 +129,7 @@ class Product(Base):
     length: Mapped[float] = mapped_column(Float)
     height: Mapped[float] = mapped_column(Float)
     requested_rotation: Mapped[float | None] = mapped_column(Float, nullable=True)
+    ring_marker: Mapped[list[Any] | None] = mapped_column(JSON, nullable=True)  # [x, y] on ring.png
     model_status: Mapped[str] = mapped_column(String(16), default=ModelStatus.none.value)
     model_blob: Mapped[str | None] = mapped_column(ForeignKey("blobs.sha256"), nullable=True)
     model_summary: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)

@@ -15,7 +15,7 @@ from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, Robot, SessionDep, StateDep
 from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import ORIENT_LATENCY
-from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
+from pickgrid.api.uploads import decode_colour, decode_depth, parse_meta, read_upload
 from pickgrid.api.views import product_out
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.transforms import as_pose
@@ -25,6 +25,7 @@ from pickgrid.orient import (
     estimate_orientation,
     render_ring,
     ring_angle_at,
+    ring_point_at,
 )
 from pickgrid.store import products
 from pickgrid.store.blobs import BlobStore, BlobWriter
@@ -39,14 +40,27 @@ MAX_FORM_FILES = 2 * 64 + 4
 
 @lru_cache(maxsize=CACHED_MODELS)
 def _model(blobs: BlobStore, sha: str) -> Any:
-
+    """A stored object model, decoded once (its matcher index stays in memory with it)."""
     return ObjectModel.from_bytes(blobs.read(sha))
 
 
 @lru_cache(maxsize=CACHED_MODELS)
 def _ring(blobs: BlobStore, sha: str) -> Any:
-
+    """The ring view of a stored model: the image served as ring.png and the map its clicks go through."""
     return render_ring(_model(blobs, sha))
+
+
+@lru_cache(maxsize=CACHED_MODELS)
+def _ring_png(blobs: BlobStore, sha: str) -> bytes:
+    return bytes(_ring(blobs, sha).to_png())
+
+
+def _ring_marker(blobs: BlobStore, product: Product) -> list[float] | None:
+    """Where the requested face sits on ring.png, or None without a face or a model."""
+    if product.requested_rotation is None or product.model_blob is None:
+        return None
+    x, y = ring_point_at(_ring(blobs, product.model_blob), product.requested_rotation)
+    return [round(float(x), 1), round(float(y), 1)]
 
 
 @router.post("", status_code=201, response_model=schemas.ProductOut)
@@ -139,7 +153,7 @@ def _build_and_store(
     colours: list[Any],
     depths: list[Any],
 ) -> dict[str, Any]:
-
+    """Build the model (seconds; progress over the WebSocket), then store it, its ring and photo at once."""
     with state.sessions() as session:
         product = products.get_product(session, product_id)
         size = (product.width, product.length, product.height)
@@ -153,7 +167,6 @@ def _build_and_store(
     ]
     started = time.perf_counter()
     model = build_object_model(views, camera, product_size=size, progress=progress)
-    ring = render_ring(model)
     logger.info(
         "built object model for product %s in %.2fs", product_id, time.perf_counter() - started
     )
@@ -162,10 +175,11 @@ def _build_and_store(
         try:
             product = products.get_product(session, product_id)
             product.model_blob = writer.put(model.to_bytes(), "application/x-pickgrid-model")
-            product.ring_blob = writer.put(encode_png(ring.image), "image/png")
+            product.ring_blob = writer.put(_ring_png(state.blobs, product.model_blob), "image/png")
             product.reference_blob = writer.put(rgb_bytes[0], "image/png")
             product.model_summary = model.summary()
             product.model_status = ModelStatus.ready.value
+            product.ring_marker = _ring_marker(state.blobs, product)
             session.commit()
         except BaseException:
             session.rollback()
@@ -226,9 +240,8 @@ async def orient(
 )
 def ring_png(state: StateDep, session: SessionDep, _user: AnyRole, product_id: IdPath) -> Response:
     """The flattened ring view of the product's sides."""
-    product, _ = _product_with_model(session, product_id)
-    assert product.ring_blob is not None
-    return Response(state.blobs.read(product.ring_blob), media_type="image/png")
+    _, sha = _product_with_model(session, product_id)
+    return Response(_ring_png(state.blobs, sha), media_type="image/png")
 
 
 @router.get(
@@ -256,10 +269,14 @@ def set_face(
     elif body.ring_x is not None and body.ring_y is not None:
         _, sha = _product_with_model(session, product_id)
         # RingError (-> 422) when the click is off the ring
-        angle = schemas.wrap(float(ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y)))
+        angle = schemas.wrap(
+            float(ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y))
+        )
     else:
         raise UploadError(422, "give either angle, or ring_x and ring_y")
     product = products.get_product(session, product_id)
     product.requested_rotation = angle
+    product.ring_marker = _ring_marker(state.blobs, product)
     session.commit()
+    state.hub.publish("product.updated", product_id=product.id, requested_rotation=angle)
     return product_out(product)
