@@ -4,17 +4,19 @@ The truth comes from a second rendering of the very same object scan (same seed,
 grasp and noise) with a print that encodes the position along the product's perimeter in its hue.
 The model is built from the labelled print; its ring geometry then draws the coded crops, and the hue
 under a click says which surface point - hence which canonical face azimuth - the ring shows there.
+The simulator renders a pinhole; `distort_scan` resamples a scan as a panned, distorting lens sees it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from pickgrid.geometry import wrap_angle, yaw_of
+from pickgrid.geometry import CameraModel, make_rigid, wrap_angle, yaw_of
 from pickgrid.orient import (
     ObjectModel,
     build_object_model,
@@ -23,6 +25,7 @@ from pickgrid.orient import (
     ring_point_at,
     segment_held_product,
 )
+from pickgrid.orient.panorama import model_panorama
 from pickgrid.orient.ring import RingView, _render_concatenated, render_panorama_ring
 from pickgrid.sim.inhand import ObjectScanViews, make_product, render_object_scan
 
@@ -72,12 +75,62 @@ class Truth:
         return np.asarray(wrap_angle(normal + beta)), clear
 
 
-def _truth(kind: str, seed: int, model: ObjectModel | None = None) -> Truth:
+def distort_scan(scan: ObjectScanViews, distortion: np.ndarray, pan_deg: float) -> ObjectScanViews:
+    """The same scan seen through a lens with OpenCV `distortion`, panned by `pan_deg` about its
+    image's vertical axis so that the product sits off-axis, where distortion is strong (the
+    simulator renders a pinhole looking straight at it). Each lens pixel takes the pinhole pixel on
+    its ray: colour bilinear, depth nearest and rescaled from the pinhole's z to the lens's z."""
+    pinhole = scan.camera
+    R = rot_y(np.deg2rad(pan_deg))  # lens ray directions -> pinhole camera frame
+    lens = CameraModel(
+        pinhole.K,
+        pinhole.depth_scale,
+        pinhole.T_world_camera @ make_rigid(R, np.zeros(3)),
+        distortion,
+    )
+    h, w = scan.views[0][0].shape[:2]
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    rays = np.column_stack(
+        [lens.normalized(np.column_stack([u.ravel(), v.ravel()])), np.ones(h * w)]
+    )
+    rays = rays @ R.T
+    src = rays @ pinhole.K.T
+    mx, my = ((src[:, k] / src[:, 2]).reshape(h, w).astype(np.float32) for k in (0, 1))
+    z_ratio = rays[:, 2].reshape(h, w)  # pinhole z = lens z * z_ratio
+    views = []
+    for rgb, d, T in scan.views:
+        depth = cv2.remap(
+            d, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
+        depth = np.round(depth / z_ratio).astype(np.uint16)
+        views.append(
+            (cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE), depth, T)
+        )
+    return replace(scan, camera=lens, views=views)
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _truth(
+    kind: str,
+    seed: int,
+    model: ObjectModel | None = None,
+    distortion: np.ndarray | None = None,
+    pan_deg: float = 0.0,
+) -> Truth:
     product = make_product(kind, "label", seed=seed)
     scan = render_object_scan(product, 12, seed=seed)
     coded = render_object_scan(
         replace(product, texture=hue_texture(product.texture.shape)), 12, seed=seed
     )
+    if distortion is not None:
+        scan, coded = (
+            distort_scan(scan, distortion, pan_deg),
+            distort_scan(coded, distortion, pan_deg),
+        )
     views = [(rgb, scan.camera.depth_metres(d), T) for rgb, d, T in scan.views]
     if model is None:
         model = build_object_model(views, scan.camera, product.size)
@@ -136,15 +189,15 @@ def _errors_deg(truth: Truth) -> np.ndarray:
 def test_every_click_on_the_can_ring_gives_the_azimuth_of_the_surface_drawn_there(can_truth):
     err = _errors_deg(can_truth)
     assert len(err) > 900
-    assert np.median(err) < 1.0
-    assert err.max() < 3.0
+    assert np.median(err) < 0.6
+    assert err.max() < 2.5
 
 
 def test_every_click_on_the_box_ring_gives_the_normal_of_the_face_drawn_there(box_truth):
     err = _errors_deg(box_truth)
     assert len(err) > 800
-    assert np.median(err) < 0.5
-    assert err.max() < 3.0
+    assert np.median(err) < 0.3
+    assert err.max() < 0.6
 
 
 def test_clicks_near_the_former_segment_edges_are_right_too(can_truth):
@@ -155,7 +208,7 @@ def test_clicks_near_the_former_segment_edges_are_right_too(can_truth):
     azimuth, valid = _truth_at(can_truth, can_truth.coded, xy)
     assert valid.all()
     clicked = np.array([ring_angle_at(can_truth.ring, x, y) for x, y in xy])
-    assert np.rad2deg(np.abs(wrap_angle(clicked - azimuth))).max() < 3.0
+    assert np.rad2deg(np.abs(wrap_angle(clicked - azimuth))).max() < 2.5
 
 
 def test_the_thesis_concatenated_map_was_off_by_tens_of_degrees(can_truth):
@@ -174,7 +227,7 @@ def test_box_face_normals_round_trip_to_their_face_centres(box_truth):
     for normal in wrap_angle(beta + np.pi / 2 * np.arange(4)):
         for share in (0.2, 0.5, 0.8):
             x, y = ring_point_at(ring, normal, share)
-            assert abs(wrap_angle(ring_angle_at(ring, x, y) - normal)) < np.deg2rad(1.5)
+            assert abs(wrap_angle(ring_angle_at(ring, x, y) - normal)) < np.deg2rad(0.5)
 
 
 def test_the_fitted_box_has_the_product_size_and_orientation(box_truth):
@@ -185,4 +238,36 @@ def test_the_fitted_box_has_the_product_size_and_orientation(box_truth):
     beta = yaw_of(box_truth.scan.T_gripper_body[:3, :3])
     long_axis = surface.angle if surface.half[1] > surface.half[0] else surface.angle + np.pi / 2
     # the box's length runs along its body y axis
-    assert abs(wrap_angle(2 * (long_axis - (beta + np.pi / 2)))) / 2 < np.deg2rad(1.5)
+    assert abs(wrap_angle(2 * (long_axis - (beta + np.pi / 2)))) / 2 < np.deg2rad(0.5)
+
+
+LENS = np.array([-0.4, 0.2, 0.002, -0.001, 0.0])  # k1, k2, p1, p2, k3: a wide-angle lens
+LENS_PAN_DEG = 15.0  # the product sits this far off the lens axis (about 160 px)
+
+
+@pytest.fixture(scope="module")
+def distorted_can_truth() -> Truth:
+    return _truth("cylinder", 11, distortion=LENS, pan_deg=LENS_PAN_DEG)
+
+
+def test_a_distorting_lens_is_honoured_every_click_still_gives_the_surface_drawn_there(
+    distorted_can_truth,
+):
+    assert distorted_can_truth.model.camera.has_distortion
+    err = _errors_deg(distorted_can_truth)
+    assert len(err) > 900
+    assert np.median(err) < 0.6
+    assert err.max() < 2.5
+
+
+def test_the_same_ring_drawn_ignoring_the_lens_distortion_is_off_by_degrees(distorted_can_truth):
+    # the check can tell: a pinhole projection through the same poses draws the wrong surface
+    t = distorted_can_truth
+    cam = t.model.camera
+    pinhole = replace(t.model, camera=CameraModel(cam.K, cam.depth_scale, cam.T_world_camera))
+    panorama = model_panorama(pinhole)
+    assert panorama is not None
+    ring = render_panorama_ring(panorama, pinhole.crops, 1000)
+    coded = render_panorama_ring(panorama, t.coded_crops, 1000)
+    err = _errors_deg(Truth(t.scan, pinhole, ring, coded, t.coded_crops))
+    assert np.median(err) > 2.0
