@@ -140,7 +140,9 @@ class ObjectModel:
             measured_size=tuple(meta["measured_size"]),
             keypoints_per_view=list(meta["keypoints_per_view"]),
             camera=_camera_from(scan, meta),
-            **{k: scan.get(k) for k in SCAN_ARRAYS},
+            T_world_gripper=scan.get("T_world_gripper"),
+            crop_box=scan.get("crop_box"),
+            strip_order=scan.get("strip_order"),
             **arrays,
         )
 
