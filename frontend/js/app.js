@@ -189,6 +189,9 @@ class App {
       this.store.refresh().then(() => this.toasts.show(`labels changed by ${event.by ?? "someone else"}`, "info")).catch(() => {});
     } else if (event.type === "job.updated") {
       this._onJob(event).catch((err) => this.notifyError(err));
+    } else if (event.type === "product.updated" && String(this.scan?.product?.id) === String(event.product_id)) {
+      // someone chose a face for this scan's product: show it without waiting for the next scan
+      this.api.get(`/api/products/${event.product_id}`).then((product) => this._faceChosen(product)).catch(() => {});
     }
   }
 

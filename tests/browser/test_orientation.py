@@ -69,7 +69,8 @@ def test_the_ring_is_offered_and_the_face_is_changed_with_one_key_and_one_click(
     assert lab.actions == 3
     assert f"{round(math.degrees(second)):d}°" in page.text_content("#face .face-text")
 
-    # the ring marks the chosen face where it was clicked, also after a reload (not offered again)
+    # the ring marks the chosen face (the server's marker, on the ray through the click), also after a
+    # reload (not offered again)
     page.reload()
     page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
     page.wait_for_selector("#face .face-dot:not([hidden])")
@@ -77,7 +78,9 @@ def test_the_ring_is_offered_and_the_face_is_changed_with_one_key_and_one_click(
     lab.press("f")
     page.wait_for_selector("#ring .ring-marker:not([hidden])")
     x, y = _centre(page, "#ring .ring-marker")
-    assert math.hypot(x - clicked["x"], y - clicked["y"]) < 3
+    cx, cy = _centre(page, "#ring img.ring")
+    ray = math.atan2(clicked["y"] - cy, clicked["x"] - cx)
+    assert abs(math.remainder(math.atan2(y - cy, x - cx) - ray, math.tau)) < math.radians(3)
     lab.press("Escape")
     page.wait_for_selector("#ring", state="hidden")
     assert _rotation(live_server, product_id) == pytest.approx(second)
@@ -117,3 +120,19 @@ def test_with_auto_orientation_off_nothing_about_orientation_gets_in_the_way(liv
     manual = [x for x in server_labels(live_server, tray.scan_id) if x["source"] == "manual"]
     assert len(manual) == 3
     assert page.js_errors == []
+
+
+def test_a_face_chosen_by_another_labeller_shows_up_live(live_server, browser):
+    product_id = modelled_product(live_server)
+    tray = upload_tray(live_server, product_id=product_id)
+    page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
+    page.wait_for_selector("#ring:not([hidden])")
+    page.keyboard.press("Escape")  # later: this labeller leaves the face to someone else
+    page.wait_for_selector("#ring", state="hidden")
+
+    chosen = live_server.admin.put(f"/api/products/{product_id}/face", json={"angle": 1.0}).json()
+    assert chosen["ring_marker"] is not None  # the server marks the face for every browser
+    page.wait_for_function(
+        "document.querySelector('#face .face-text')?.textContent.includes('57°')"
+    )
+    page.wait_for_selector("#face .face-dot:not([hidden])")
