@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -113,3 +115,12 @@ def test_an_old_featureless_model_falls_back_to_the_concatenated_ring_and_still_
 def test_a_bad_ring_size_raises_ring_error(labelled_can, size):
     with pytest.raises(RingError, match="size"):
         render_ring(labelled_can.model, size=size)
+
+
+def test_stored_poses_that_do_not_match_the_crops_are_not_trusted(labelled_can, caplog):
+    model = labelled_can.model
+    broken = replace(model, T_world_gripper=model.T_world_gripper[:3])
+    with caplog.at_level("WARNING", logger="pickgrid.orient.panorama"):
+        panorama = model_panorama(broken)
+    assert "do not match" in caplog.text
+    assert panorama is not None and isinstance(panorama.cameras, ScanCameras)
