@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,6 +14,11 @@ if str(TESTS) not in sys.path:
     sys.path.insert(0, str(TESTS))
 
 from pickgrid.sim.cell import CellSpec, SimCell  # noqa: E402
+from pickgrid.worker.arm.sim import SimArm  # noqa: E402
+from pickgrid.worker.camera.sim import SimInhandCamera, SimTrayCamera  # noqa: E402
+from pickgrid.worker.client import JobClient  # noqa: E402
+from pickgrid.worker.loop import Worker, WorkerConfig  # noqa: E402
+from pickgrid.worker.robot import Robot  # noqa: E402
 
 SMALL_TRAY = replace(CellSpec().tray, rows=2, cols=2, width_px=320, height_px=180)
 
@@ -38,3 +44,20 @@ def true_picks(cell: SimCell, offset=(0.0, 0.0)) -> list[dict]:
             }
         )
     return picks
+
+
+def make_worker(cell, server, arm=None, **config):
+    """A worker on the simulated cell (or `arm`), talking to the fake job server, one job by default."""
+    arm = arm or SimArm(cell)
+    place, place_yaw = cell.place_pose()
+    robot = Robot(
+        arm,
+        SimTrayCamera(cell),
+        SimInhandCamera(cell, arm.pose),
+        cell.scan_pose(0.0),
+        place,
+        place_yaw,
+    )
+    client = JobClient("http://server", server.token, transport=server.transport)
+    settings = {"worker_name": "sim-1", "once": True, **config}
+    return Worker(client, robot, WorkerConfig(**settings), threading.Event())

@@ -13,31 +13,13 @@ import pytest
 from fakes.job_server import FakeJobServer
 from pickgrid.sim.cell import CellSpec, SimCell
 from pickgrid.worker.arm.sim import SimArm
-from pickgrid.worker.camera.sim import SimInhandCamera, SimTrayCamera
+from pickgrid.worker.camera.sim import SimTrayCamera
 from pickgrid.worker.client import JobClient
-from pickgrid.worker.loop import Worker, WorkerConfig
 from pickgrid.worker.main import run_worker
-from pickgrid.worker.robot import Robot
 
-from .conftest import SMALL_TRAY, true_picks
+from .conftest import SMALL_TRAY, make_worker, true_picks
 
 ROTATION = 0.8  # radians, the requested rotation in the orientation tests
-
-
-def make_worker(cell, server, arm=None, **config):
-    arm = arm or SimArm(cell)
-    place, place_yaw = cell.place_pose()
-    robot = Robot(
-        arm,
-        SimTrayCamera(cell),
-        SimInhandCamera(cell, arm.pose),
-        cell.scan_pose(0.0),
-        place,
-        place_yaw,
-    )
-    client = JobClient("http://server", server.token, transport=server.transport)
-    settings = {"worker_name": "sim-1", "once": True, **config}
-    return Worker(client, robot, WorkerConfig(**settings), threading.Event())
 
 
 def product(server, requested=ROTATION, has_model=True):

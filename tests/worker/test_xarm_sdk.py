@@ -7,7 +7,6 @@ Nothing here mocks the SDK: `XArmAPI` opens real TCP sockets to the fake on loop
 from __future__ import annotations
 
 import math
-import threading
 
 import numpy as np
 import pytest
@@ -17,13 +16,9 @@ from fakes.job_server import FakeJobServer
 from fakes.xarm_controller import FakeXArmController
 from pickgrid.worker.arm.poses import pose_down
 from pickgrid.worker.arm.xarm import XArm
-from pickgrid.worker.camera.sim import SimInhandCamera, SimTrayCamera
-from pickgrid.worker.client import JobClient
 from pickgrid.worker.errors import ArmError
-from pickgrid.worker.loop import Worker, WorkerConfig
-from pickgrid.worker.robot import Robot
 
-from .conftest import true_picks
+from .conftest import make_worker, true_picks
 
 pytestmark = pytest.mark.hardware
 
@@ -113,23 +108,11 @@ def test_worker_drives_the_fake_controller_through_the_real_sdk(cell):
     job_id = server.add_job(picks)
     with FakeXArmController(world=cell, time_scale=0.02) as fake:
         arm = XArm(fake.host, call_timeout=3.0)
-        place, place_yaw = cell.place_pose()
-        robot = Robot(
-            arm,
-            SimTrayCamera(cell),
-            SimInhandCamera(cell, arm.pose),
-            cell.scan_pose(0.0),
-            place,
-            place_yaw,
-        )
-        client = JobClient("http://server", server.token, transport=server.transport)
-        worker = Worker(
-            client, robot, WorkerConfig(worker_name="xarm-1", once=True), threading.Event()
-        )
+        worker = make_worker(cell, server, arm=arm, worker_name="xarm-1")
         try:
             assert worker.run() == 1
         finally:
-            robot.close()
+            worker.robot.close()
     results = server.results[job_id]
     assert [r["success"] for r in results] == [True] * len(picks)
     assert len(cell.placements) == len(picks) and all(p.on_conveyor for p in cell.placements)
