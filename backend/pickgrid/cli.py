@@ -46,6 +46,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
         port=args.port,
         log_config=None,
         log_level=settings.log_level.lower(),
+        access_log=settings.log_level.upper() == "DEBUG",  # else errors and slow requests only
         ws="websockets-sansio",
     )
     return 0
