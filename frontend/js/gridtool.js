@@ -9,6 +9,7 @@ export const MOVE_M = 0.005; // metres per translate press
 export const TURN_RAD = (2 * Math.PI) / 180; // grid rotation per press
 export const YAW_RAD = (15 * Math.PI) / 180; // suggestion yaw turn per press
 export const STEP_M = 0.002; // metres per grow/shrink press
+const REMOTE_SAVE_MS = 300; // ms: a burst of grid edits is saved to the server once
 
 export class GridTool extends EventTarget {
   /**
@@ -184,14 +185,35 @@ export class GridTool extends EventTarget {
     } catch {
       /* storage full or disabled: the labels themselves are on the server */
     }
+    this._saveRemote();
   }
 
+  /** Keep the grid on the server too (batched), so another browser can carry on editing it. */
+  _saveRemote() {
+    clearTimeout(this._remoteTimer);
+    this._remoteTimer = setTimeout(() => {
+      const body = { grid: this.grid, yaw_offset: this.yawOffset };
+      this.api.put(`/api/scans/${this.scan.id}/grid`, body).catch(() => {
+        /* the labels are saved; losing the grid object only costs a "generate" */
+      });
+    }, REMOTE_SAVE_MS);
+  }
+
+  /** This browser's copy first, else the grid the server kept for the scan (edited elsewhere). */
   _restore() {
     try {
       const saved = JSON.parse(localStorage.getItem(this._storageKey) ?? "null");
-      if (saved?.grid) Object.assign(this, { grid: saved.grid, suggestions: saved.suggestions ?? [], yawOffset: saved.yawOffset ?? 0 });
+      if (saved?.grid) {
+        Object.assign(this, { grid: saved.grid, suggestions: saved.suggestions ?? [], yawOffset: saved.yawOffset ?? 0 });
+        return;
+      }
     } catch {
       /* ignore a corrupt entry */
+    }
+    const remote = this.scan.grid_state;
+    if (remote?.grid) {
+      const suggestions = this.suggested().map((l) => ({ u: l.u, v: l.v, yaw: l.yaw, index: l.grid_index }));
+      Object.assign(this, { grid: remote.grid, suggestions, yawOffset: remote.yaw_offset ?? 0 });
     }
   }
 

@@ -153,3 +153,24 @@ def test_suggest_on_unknown_scan_is_404(admin) -> None:
         "/api/scans/99999999/grid/suggest", json={"seeds": [{"u": 1, "v": 1}, {"u": 9, "v": 1}]}
     )
     assert response.status_code == 404
+
+
+def test_grid_being_edited_is_kept_on_the_scan(admin, tray, tray_scan: int) -> None:  # type: ignore[no-untyped-def]
+    grid = admin.post(
+        f"/api/scans/{tray_scan}/grid/suggest", json={"seeds": _seeds(tray, "row")}
+    ).json()["grid"]
+    saved = admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": grid, "yaw_offset": 0.5})
+    assert saved.status_code == 200
+    state = admin.get(f"/api/scans/{tray_scan}").json()["grid_state"]
+    assert state["yaw_offset"] == 0.5
+    assert state["grid"]["counts"] == grid["counts"]
+    assert np.allclose(state["grid"]["origin"], grid["origin"])
+    too_big = {**grid, "counts": [1000, 1000]}
+    assert admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": too_big}).status_code == 422
+    assert (
+        admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": {"origin": "here"}}).status_code
+        == 422
+    )
+    assert admin.get(f"/api/scans/{tray_scan}").json()["grid_state"]["yaw_offset"] == 0.5
+    assert admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": None}).status_code == 200
+    assert admin.get(f"/api/scans/{tray_scan}").json()["grid_state"] is None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from tests.browser.browser_support import (
@@ -242,3 +244,31 @@ def test_keys_do_not_edit_the_hidden_scan_while_the_help_is_open(live_server, br
     assert any(x["status"] == "suggested" for x in server_labels(live_server, tray.scan_id))
     lab.press("?")
     page.wait_for_selector("#help", state="hidden")
+
+
+def test_the_grid_carries_on_in_another_browser(live_server, browser):
+    tray = upload_tray(live_server)
+    token = live_server.labeller()
+    page = open_annotator(browser, live_server, token, tray.scan_id)
+    seed_and_wait(Labeller(page), tray)
+    deadline = time.monotonic() + 10  # the grid object reaches the server shortly after the edit
+    while not live_server.admin.get(f"/api/scans/{tray.scan_id}").json()["grid_state"]:
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    page.context.close()
+
+    other = open_annotator(
+        browser, live_server, token, tray.scan_id
+    )  # fresh context: no local copy
+    assert other.evaluate("document.body.dataset.grid") in ("4x3", "3x4")
+    before = _mean_suggested_v(live_server, tray.scan_id)
+    lab = Labeller(other)
+    lab.press("ArrowDown")  # edit the grid right away, no "generate" first
+    lab.settle()
+    assert _mean_suggested_v(live_server, tray.scan_id) > before + 1.0  # pixels
+
+
+def _mean_suggested_v(server, scan_id: int) -> float:
+    suggested = [s["v"] for s in server_labels(server, scan_id) if s["status"] == "suggested"]
+    assert suggested
+    return sum(suggested) / len(suggested)

@@ -95,6 +95,7 @@ class ScanOut(BaseModel):
     created_at: datetime
     leased_to: str | None = None
     lease_expires_at: datetime | None = None
+    grid_state: dict[str, Any] | None = None
     job: JobSummary | None = None
 
 
@@ -226,6 +227,13 @@ class GridTemplateOut(BaseModel):
     product_id: int | None
     grid: dict[str, Any]
     created_at: datetime
+
+
+class GridStateIn(Strict):
+    """The grid tool's state on one scan: the grid (as from suggest/render) and the UI's extras."""
+
+    grid: dict[str, Any] | None
+    yaw_offset: Finite = 0.0
 
 
 class GridApplyIn(Strict):

@@ -68,5 +68,6 @@ def scan_out(session: Session, scan: Scan) -> schemas.ScanOut:
         created_at=scan.created_at,
         leased_to=leased_to,
         lease_expires_at=scan.lease_expires_at,
+        grid_state=scan.grid_state,
         job=job_summary(session, scan.id),
     )

@@ -152,6 +152,9 @@ class Scan(Base):
     rgb_blob: Mapped[str] = mapped_column(ForeignKey("blobs.sha256"))
     depth_blob: Mapped[str] = mapped_column(ForeignKey("blobs.sha256"))
     status: Mapped[str] = mapped_column(String(16), default=ScanStatus.new.value)
+    grid_state: Mapped[dict[str, Any] | None] = mapped_column(
+        JSON, nullable=True
+    )  # the UI's grid tool
     leased_to: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
     lease_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)

@@ -15,6 +15,7 @@ from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
+from pickgrid.api.views import scan_out
 from pickgrid.grid import Grid, apply_template, render_grid, suggest_grid
 from pickgrid.store import events, grids, scans
 from pickgrid.store.models import Scan
@@ -127,6 +128,30 @@ def render(
         "grid": grid.to_dict(),
         "suggestions": render_grid(grid, rgb, depth_m, camera, snap=body.snap),
     }
+
+
+MAX_GRID_CELLS = 10000  # cells in a saved grid state (a 100 x 100 pallet)
+
+
+@router.put("/scans/{scan_id}/grid", response_model=schemas.ScanOut)
+def save_grid_state(
+    session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.GridStateIn
+) -> schemas.ScanOut:
+    """Keep the grid being edited on this scan, so a reload elsewhere carries on (null clears it)."""
+    scan = scans.get_scan(session, scan_id)
+    if user.role == "labeller":
+        scans.check_not_leased_by_other(scan, user.id)
+    if body.grid is None:
+        scan.grid_state = None
+    else:
+        grid = Grid.from_dict(body.grid).to_dict()
+        if int(np.prod(grid["counts"])) > MAX_GRID_CELLS:
+            raise UploadError(
+                422, f"grid: at most {MAX_GRID_CELLS} cells, got counts {grid['counts']}"
+            )
+        scan.grid_state = {"grid": grid, "yaw_offset": body.yaw_offset}
+    session.commit()
+    return scan_out(session, scan)
 
 
 @router.post("/grids", status_code=201, response_model=schemas.GridTemplateOut)
