@@ -8,10 +8,10 @@ import json
 import sys
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan
+from tests.api.scanfactory import png
 
 
 @dataclass
@@ -19,15 +19,6 @@ class UploadedTray:
     scan_id: int
     product_id: int
     truth: TrayScan
-
-
-def png(image: np.ndarray) -> bytes:
-    """PNG bytes of an RGB (H, W, 3) uint8 or a 16-bit (H, W) image."""
-    if image.ndim == 3:
-        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", image)
-    assert ok
-    return buf.tobytes()
 
 
 def modelled_product(server) -> int:

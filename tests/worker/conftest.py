@@ -15,10 +15,9 @@ if str(TESTS) not in sys.path:
 
 from pickgrid.sim.cell import CellSpec, SimCell  # noqa: E402
 from pickgrid.worker.arm.sim import SimArm  # noqa: E402
-from pickgrid.worker.camera.sim import SimInhandCamera, SimTrayCamera  # noqa: E402
 from pickgrid.worker.client import JobClient  # noqa: E402
 from pickgrid.worker.loop import Worker, WorkerConfig  # noqa: E402
-from pickgrid.worker.robot import Robot  # noqa: E402
+from pickgrid.worker.main import sim_robot  # noqa: E402
 
 SMALL_TRAY = replace(CellSpec().tray, rows=2, cols=2, width_px=320, height_px=180)
 
@@ -48,16 +47,7 @@ def true_picks(cell: SimCell, offset=(0.0, 0.0)) -> list[dict]:
 
 def make_worker(cell, server, arm=None, **config):
     """A worker on the simulated cell (or `arm`), talking to the fake job server, one job by default."""
-    arm = arm or SimArm(cell)
-    place, place_yaw = cell.place_pose()
-    robot = Robot(
-        arm,
-        SimTrayCamera(cell),
-        SimInhandCamera(cell, arm.pose),
-        cell.scan_pose(0.0),
-        place,
-        place_yaw,
-    )
+    robot = sim_robot(cell, arm or SimArm(cell))
     client = JobClient("http://server", server.token, transport=server.transport)
     settings = {"worker_name": "sim-1", "once": True, **config}
     return Worker(client, robot, WorkerConfig(**settings), threading.Event())

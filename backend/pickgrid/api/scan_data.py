@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from pickgrid.geometry import CameraModel
+from pickgrid.geometry.camera import depth_to_metres
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.errors import BlobError
 from pickgrid.store.models import Scan
@@ -22,6 +23,7 @@ class ScanImages:
         self._blobs = blobs
         self._rgb = lru_cache(maxsize=CACHE_SCANS)(self._load_rgb)
         self._depth_raw = lru_cache(maxsize=CACHE_SCANS)(self._load_depth_raw)
+        self._depth_m = lru_cache(maxsize=CACHE_SCANS)(self._load_depth_m)
 
     def _decode(self, sha: str, flags: int) -> np.ndarray:
         image = cv2.imdecode(np.frombuffer(self._blobs.read(sha), np.uint8), flags)
@@ -46,8 +48,14 @@ class ScanImages:
     def depth_raw(self, scan: Scan) -> np.ndarray:
         return self._depth_raw(scan.depth_blob)
 
+    def _load_depth_m(self, sha: str, depth_scale: float) -> np.ndarray:
+        depth = depth_to_metres(self._depth_raw(sha), depth_scale)
+        depth.setflags(write=False)
+        return depth
+
     def depth_m(self, scan: Scan) -> np.ndarray:
-        return camera_of(scan).depth_metres(self.depth_raw(scan))
+        """(H, W) float metres, NaN = no depth; converted once per scan (every grid edit reads it)."""
+        return self._depth_m(scan.depth_blob, camera_of(scan).depth_scale)
 
 
 def camera_of(scan: Scan) -> CameraModel:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from pickgrid.geometry import wrap_angle
 
 MAX_ID = 2**31 - 1  # ids are 32-bit on every database we support
 RowId = Annotated[int, Field(ge=1, le=MAX_ID)]
@@ -15,12 +16,6 @@ Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 LabelKind = Literal["pick", "place"]
 LabelStatusName = Literal["suggested", "accepted", "rejected"]
 LabelSourceName = Literal["manual", "grid"]
-
-
-def wrap(angle: float) -> float:
-    """Radians wrapped to (-pi, pi]."""
-    wrapped = math.remainder(angle, 2 * math.pi)
-    return math.pi if wrapped <= -math.pi else wrapped
 
 
 class Strict(BaseModel):
@@ -168,7 +163,7 @@ class LabelOut(BaseModel):
     @field_validator("yaw")
     @classmethod
     def _wrap(cls, value: float) -> float:
-        return wrap(value)
+        return wrap_angle(value)
 
 
 class BulkStatusIn(Strict):

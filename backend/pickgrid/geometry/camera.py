@@ -176,9 +176,7 @@ class CameraModel:
 
     def depth_metres(self, depth_raw: np.ndarray) -> np.ndarray:
         """(H, W) float metres from a raw 16-bit depth image; 0 (no depth) becomes NaN."""
-        depth = np.asarray(depth_raw, dtype=float) * self.depth_scale
-        depth[np.asarray(depth_raw) == 0] = np.nan
-        return depth
+        return depth_to_metres(depth_raw, self.depth_scale)
 
     def depth_to_points(
         self, depth_m: np.ndarray, mask: np.ndarray | None = None
@@ -191,6 +189,13 @@ class CameraModel:
         v, u = np.nonzero(valid)
         uv = np.column_stack([u, v]).astype(float)
         return self.deproject(uv, depth_m[v, u]), uv
+
+
+def depth_to_metres(depth_raw: np.ndarray, depth_scale: float) -> np.ndarray:
+    """(H, W) float metres = raw * depth_scale from a raw 16-bit depth image; 0 (no depth) becomes NaN."""
+    depth = np.asarray(depth_raw, dtype=float) * depth_scale
+    depth[np.asarray(depth_raw) == 0] = np.nan
+    return depth
 
 
 def _as_pixels(uv: object) -> np.ndarray:

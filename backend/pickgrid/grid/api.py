@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from typing import Any
 
@@ -162,14 +163,4 @@ def _register(grid: Grid, rgb, depth, camera) -> Grid:
             score = float(np.nanmean(values)) if np.any(np.isfinite(values)) else -np.inf
             if score > best_score + 1e-9:
                 best, best_score = shift, score
-    return Grid(
-        origin=grid.origin + best,
-        axes=grid.axes,
-        steps=grid.steps,
-        counts=grid.counts,
-        plane=grid.plane,
-        stagger=grid.stagger,
-        yaw=grid.yaw,
-        object_size=grid.object_size,
-        method=grid.method,
-    )
+    return dataclasses.replace(grid, origin=grid.origin + best)

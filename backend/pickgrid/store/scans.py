@@ -10,7 +10,7 @@ from sqlalchemy import case, select, update
 from sqlalchemy.orm import Session
 
 from pickgrid.store.errors import Invalid, LeaseLost, NotFound
-from pickgrid.store.models import Cell, Product, Scan, ScanStatus, utcnow
+from pickgrid.store.models import Cell, Product, Role, Scan, ScanStatus, User, utcnow
 
 
 def get_scan(session: Session, scan_id: int) -> Scan:
@@ -142,6 +142,14 @@ def release_scan(session: Session, scan_id: int, user_id: int) -> Scan:
         raise LeaseLost(f"scan {scan_id} is leased to another labeller")
     scan.leased_to = None
     scan.lease_expires_at = None
+    return scan
+
+
+def scan_for_editing(session: Session, scan_id: int, user: User) -> Scan:
+    """The scan, if `user` may change its labels or grid: a labeller not while another holds its lease."""
+    scan = get_scan(session, scan_id)
+    if user.role == Role.labeller.value:
+        check_not_leased_by_other(scan, user.id)
     return scan
 
 

@@ -85,19 +85,8 @@ def build_robot(robot: str, camera: str, cell: SimCell | None, options: dict[str
     arm = _arm(robot, cell, options)
     try:
         if camera == "sim":
-            from pickgrid.worker.camera.sim import SimInhandCamera, SimTrayCamera
-
             assert cell is not None
-            place, place_yaw = cell.place_pose()
-            return Robot(
-                arm,
-                SimTrayCamera(cell),
-                SimInhandCamera(cell, arm.pose),
-                cell.scan_pose(0.0),
-                place,
-                place_yaw,
-                cell.spec.name,
-            )
+            return sim_robot(cell, arm, cell.spec.name)
         cam = _real_camera(camera, options)
     except BaseException:
         arm.close()
@@ -114,6 +103,22 @@ def build_robot(robot: str, camera: str, cell: SimCell | None, options: dict[str
         None if place_point is None else np.asarray(place_point, float),
         float(options.get("place_yaw", 0.0)),
         options.get("cell_name"),
+    )
+
+
+def sim_robot(cell: SimCell, arm: Any, cell_name: str | None = None) -> Robot:
+    """A robot in the simulated cell: `arm` with the cell's tray and in-hand cameras and its poses."""
+    from pickgrid.worker.camera.sim import SimInhandCamera, SimTrayCamera
+
+    place, place_yaw = cell.place_pose()
+    return Robot(
+        arm,
+        SimTrayCamera(cell),
+        SimInhandCamera(cell, arm.pose),
+        cell.scan_pose(0.0),
+        place,
+        place_yaw,
+        cell_name,
     )
 
 

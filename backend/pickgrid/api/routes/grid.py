@@ -18,6 +18,7 @@ from pickgrid.api.scan_data import camera_of
 from pickgrid.api.views import scan_out
 from pickgrid.grid import Grid, apply_template, render_grid, suggest_grid
 from pickgrid.store import events, grids, scans
+from pickgrid.store.errors import Conflict
 from pickgrid.store.models import Scan
 
 router = APIRouter(prefix="/api", tags=["grid"])
@@ -138,9 +139,7 @@ def save_grid_state(
     session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.GridStateIn
 ) -> schemas.ScanOut:
     """Keep the grid being edited on this scan, so a reload elsewhere carries on (null clears it)."""
-    scan = scans.get_scan(session, scan_id)
-    if user.role == "labeller":
-        scans.check_not_leased_by_other(scan, user.id)
+    scan = scans.scan_for_editing(session, scan_id, user)
     if body.grid is None:
         scan.grid_state = None
     else:
@@ -198,7 +197,7 @@ def apply(
             session, product_id=scan.product_id, limit=1
         ) or grids.list_templates(session, limit=1)
         if not candidates:
-            raise UploadError(409, "no grid template has been saved yet")
+            raise Conflict("no grid template has been saved yet")
         template = candidates[0]
     anchors = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float) if body.seeds else None
     rgb, depth_m, camera = _scan_arrays(state, scan)

@@ -11,17 +11,11 @@ from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.scan_data import ScanImages, camera_of, lift_pixel
 from pickgrid.api.views import label_out, product_out
+from pickgrid.geometry import wrap_angle
 from pickgrid.store import events, jobs, labels, scans
-from pickgrid.store.models import Label, LabelStatus, Role, Scan, User
+from pickgrid.store.models import Label, LabelStatus, Scan, User
 
 router = APIRouter(prefix="/api", tags=["labels"])
-
-
-def _editable_scan(session: Session, scan_id: int, user: User) -> Scan:
-    scan = scans.get_scan(session, scan_id)
-    if user.role == Role.labeller.value:
-        scans.check_not_leased_by_other(scan, user.id)
-    return scan
 
 
 def _changed(state: StateDep, scan_id: int, user: User, action: str, ids: list[int]) -> None:
@@ -32,7 +26,7 @@ def _changed(state: StateDep, scan_id: int, user: User, action: str, ids: list[i
 def create_label(
     state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.LabelIn
 ) -> schemas.LabelOut:
-    scan = _editable_scan(session, scan_id, user)
+    scan = scans.scan_for_editing(session, scan_id, user)
     (label,) = labels.create_labels(session, scan, [body.model_dump()], user.id)
     session.commit()
     _changed(state, scan_id, user, "created", [label.id])
@@ -43,7 +37,7 @@ def create_label(
 def create_labels(
     state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.LabelsIn
 ) -> list[schemas.LabelOut]:
-    scan = _editable_scan(session, scan_id, user)
+    scan = scans.scan_for_editing(session, scan_id, user)
     created = labels.create_labels(
         session, scan, [item.model_dump() for item in body.labels], user.id
     )
@@ -62,7 +56,7 @@ def _patch(
     state: StateDep, session: Session, user: User, changes: list[dict[str, Any]]
 ) -> list[Label]:
     for change in changes:
-        _editable_scan(session, labels.get_label(session, change["id"]).scan_id, user)
+        scans.scan_for_editing(session, labels.get_label(session, change["id"]).scan_id, user)
     patched = labels.patch_labels(session, changes, user.id)
     session.commit()
     for scan_id in {label.scan_id for label in patched}:
@@ -106,7 +100,7 @@ def set_status(
 
 def _delete(state: StateDep, session: Session, user: User, ids: list[int]) -> int:
     for label_id in ids:
-        _editable_scan(session, labels.get_label(session, label_id).scan_id, user)
+        scans.scan_for_editing(session, labels.get_label(session, label_id).scan_id, user)
     deleted = labels.delete_labels(session, ids, user.id)
     scan_ids = {label.scan_id for label in deleted}
     session.commit()
@@ -152,7 +146,7 @@ def _job_payload(session: Session, images: ScanImages, scan: Scan) -> dict[str, 
             "label_id": label.id,
             "u": label.u,
             "v": label.v,
-            "yaw": schemas.wrap(label.yaw),
+            "yaw": wrap_angle(label.yaw),
             "position": position,
             "grid_index": label.grid_index,
         }
@@ -175,7 +169,7 @@ def submit_scan(
     state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath
 ) -> schemas.SubmitOut:
     """Send the scan's accepted labels to the robot queue as one job (409: none, or already sent)."""
-    scan = _editable_scan(session, scan_id, user)
+    scan = scans.scan_for_editing(session, scan_id, user)
     job = jobs.submit(
         session, scan, _job_payload(session, state.images, scan), state.settings.job_max_attempts
     )

@@ -17,7 +17,7 @@ from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import ORIENT_LATENCY
 from pickgrid.api.uploads import decode_colour, decode_depth, parse_meta, read_upload
 from pickgrid.api.views import product_out
-from pickgrid.geometry import CameraModel
+from pickgrid.geometry import CameraModel, wrap_angle
 from pickgrid.geometry.transforms import as_pose
 from pickgrid.orient import (
     ObjectModel,
@@ -265,13 +265,11 @@ def set_face(
 ) -> schemas.ProductOut:
     """Store the requested rotation: an angle, or a click (ring_x, ring_y) on ring.png."""
     if body.angle is not None:
-        angle = schemas.wrap(body.angle)
+        angle = wrap_angle(body.angle)
     elif body.ring_x is not None and body.ring_y is not None:
         _, sha = _product_with_model(session, product_id)
         # RingError (-> 422) when the click is off the ring
-        angle = schemas.wrap(
-            float(ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y))
-        )
+        angle = wrap_angle(float(ring_angle_at(_ring(state.blobs, sha), body.ring_x, body.ring_y)))
     else:
         raise UploadError(422, "give either angle, or ring_x and ring_y")
     product = products.get_product(session, product_id)
