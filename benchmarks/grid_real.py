@@ -1,0 +1,380 @@
+"""Grid inference on real photographs: our method against the thesis method.
+
+The photographs and their hand-checked truth live in `benchmarks/data/real/` (see SOURCES.md there).
+For every photo and click protocol the seeds are the true top-face centres of the products a
+labeller would click, in click order (the first two in one row), with the true yaw; both methods get
+the same seeds, scan and object size in this one process, through `pickgrid.grid.suggest_grid`.
+
+A suggestion is correct when it lies within TOLERANCE x the product's smaller footprint side (in
+pixels) of a true centre, one suggestion per product (Hungarian assignment). Recall = correct /
+products, precision = correct / suggestions, F1 their harmonic mean; errors are over the correct
+matches, in pixels and in millimetres at the top face.
+
+Photos without intrinsics or depth get a pinhole camera from the image size (FOV_X_DEG horizontal
+field of view, looking straight down) whose distance to the top faces makes the product's assumed
+size match its footprint in pixels, and an all-zero depth image (an RGB-only scan). The RGB-D frame
+uses its own depth, intrinsics and camera pose; its product size is measured on its depth.
+
+A method that raises on a row scores nothing there; the error is printed under the table.
+
+    .venv/bin/python benchmarks/grid_real.py
+    .venv/bin/python benchmarks/grid_real.py --photo peas_grid --protocol row --overlays /tmp/ov
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from pickgrid.geometry import CameraModel
+from pickgrid.grid import suggest_grid
+
+DATA = Path(__file__).resolve().parent / "data" / "real"
+TOLERANCE = 0.25  # x the smaller footprint side: a suggestion this close to a centre is correct
+FOV_X_DEG = 60.0  # horizontal field of view assumed for photographs without intrinsics
+PROTOCOLS = ("corners", "neighbours", "row", "random")
+METHODS = ("thesis", "ours")
+RANDOM_SEEDS = 5  # clicks in the "random" protocol
+R_DOWN = np.diag([1.0, -1.0, -1.0])  # camera looking straight down: x = world x, z = world -z
+
+
+@dataclass
+class Photo:
+    """One photograph, its camera model and its truth (pixel centres by lattice index)."""
+
+    name: str
+    lattice: str
+    rgb: np.ndarray  # (H, W, 3) uint8 RGB
+    depth_m: np.ndarray  # (H, W) float metres, 0 = none
+    camera: CameraModel
+    object_size: tuple[float, float, float]  # width (along yaw), length, height in metres
+    footprint_px: tuple[float, float]
+    yaw: float
+    sites: dict[tuple[int, int], np.ndarray]  # every site of the array, (u, v)
+    present: list[tuple[int, int]]  # sites holding a product
+    mm_per_px: float  # at the top faces
+    scale: str  # "depth" (measured) or "assumed" (from the assumed product size)
+
+    @property
+    def truth(self) -> np.ndarray:
+        return np.array([self.sites[c] for c in self.present]).reshape(-1, 2)
+
+    @property
+    def tolerance_px(self) -> float:
+        return TOLERANCE * min(self.footprint_px)
+
+
+def photo_names() -> list[str]:
+    return sorted(p.stem for p in DATA.glob("*.json"))
+
+
+def load_photo(name: str) -> Photo:
+    spec = json.loads((DATA / f"{name}.json").read_text())
+    bgr = cv2.imread(str(DATA / spec["image"]), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise FileNotFoundError(f"{name}: cannot read {spec['image']}")
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    H, W = rgb.shape[:2]
+    sites = {tuple(s["index"]): np.array([s["u"], s["v"]], float) for s in spec["sites"]}
+    present = [tuple(s["index"]) for s in spec["sites"] if s["present"]]
+    fp = (float(spec["footprint_px"][0]), float(spec["footprint_px"][1]))
+    product = spec["product"]
+    if "camera" in spec:  # a real RGB-D frame: its own intrinsics, pose and depth
+        cam = spec["camera"]
+        raw = cv2.imread(str(DATA / cam["depth"]), cv2.IMREAD_UNCHANGED)
+        depth = raw.astype(float) * float(cam["depth_scale"])
+        camera = CameraModel(
+            K=np.array(cam["K"], float),
+            depth_scale=float(cam["depth_scale"]),
+            T_world_camera=np.array(cam["T_world_camera"], float),
+        )
+        z = _median_depth(depth, np.array([sites[c] for c in present]), min(fp) / 4)
+        m_per_px = z / float(camera.K[0, 0])
+        size = (fp[0] * m_per_px, fp[1] * m_per_px, float(product["height_m"]))
+        scale = "depth"
+    else:  # an RGB photograph: stated field of view, scale from the assumed product size
+        size_m = product["size_m"]
+        size = (float(size_m[0]), float(size_m[1]), float(size_m[2]))
+        m_per_px = size[0] / fp[0]
+        f = 0.5 * W / np.tan(np.radians(FOV_X_DEG) / 2)
+        distance = f * m_per_px  # camera to the top faces
+        K = np.array([[f, 0, (W - 1) / 2], [0, f, (H - 1) / 2], [0, 0, 1.0]])
+        T = np.eye(4)
+        T[:3, :3] = R_DOWN
+        T[:3, 3] = [0.0, 0.0, size[2] + distance]  # the table at z = 0, top faces at z = height
+        camera = CameraModel(K=K, depth_scale=0.001, T_world_camera=T)
+        depth = np.zeros((H, W))
+        scale = "assumed"
+    return Photo(
+        name=name,
+        lattice=spec["lattice"],
+        rgb=rgb,
+        depth_m=depth,
+        camera=camera,
+        object_size=size,
+        footprint_px=fp,
+        yaw=float(spec["yaw"]),
+        sites=sites,
+        present=present,
+        mm_per_px=1000 * m_per_px,
+        scale=scale,
+    )
+
+
+def _median_depth(depth: np.ndarray, uv: np.ndarray, half: float) -> float:
+    values = []
+    for u, v in uv:
+        r = int(max(1, half))
+        patch = depth[int(v) - r : int(v) + r + 1, int(u) - r : int(u) + r + 1]
+        values.extend(patch[patch > 0].tolist())
+    if not values:
+        raise ValueError("no valid depth at the true centres")
+    return float(np.median(values))
+
+
+def seed_cells(photo: Photo, protocol: str, rng: np.random.Generator) -> list[tuple[int, int]]:
+    """The cells a labeller clicks, in click order; the first two share a row (lattice index i).
+
+    corners: the four corners; neighbours: a corner, its row and column neighbours, the far corner;
+    row: the whole first row; random: RANDOM_SEEDS products, the first two in one row. A cell whose
+    site is empty (or not in the array) is replaced by the nearest product.
+    """
+    present = photo.present
+    R = 1 + max(i for i, _ in photo.sites)
+    C = 1 + max(j for _, j in photo.sites)
+    if protocol == "corners":
+        wanted = [(0, 0), (0, C - 1), (R - 1, C - 1), (R - 1, 0)]
+    elif protocol == "neighbours":
+        wanted = [(0, 0), (0, 1), (1, 0), (R - 1, C - 1)]
+    elif protocol == "row":
+        first = min(i for i, _ in present)
+        wanted = sorted(c for c in present if c[0] == first)
+    elif protocol == "random":
+        rows = sorted({i for i, _ in present if sum(1 for c in present if c[0] == i) >= 2})
+        row = rows[int(rng.integers(len(rows)))]
+        in_row = [c for c in present if c[0] == row]
+        first2 = [in_row[k] for k in rng.choice(len(in_row), 2, replace=False)]
+        rest = [c for c in present if c not in first2]
+        k = min(RANDOM_SEEDS - 2, len(rest))
+        wanted = first2 + [rest[m] for m in rng.choice(len(rest), k, replace=False)]
+    else:
+        raise ValueError(f"protocol: expected one of {PROTOCOLS}, got {protocol!r}")
+    cells: list[tuple[int, int]] = []
+    for cell in wanted:
+        near = min(present, key=lambda c: (abs(c[0] - cell[0]) + abs(c[1] - cell[1]), c))
+        if near not in cells:
+            cells.append(near)
+    if len(cells) >= 2 and cells[0][0] != cells[1][0]:  # the contract: the first two in one row
+        same = [c for c in present if c[0] == cells[0][0] and c != cells[0]]
+        if same:
+            second = min(same, key=lambda c: abs(c[1] - cells[0][1]))
+            cells = [cells[0], second] + [c for c in cells[1:] if c != second]
+    return cells
+
+
+def click_seeds(photo: Photo, cells: list[tuple[int, int]]) -> np.ndarray:
+    return np.array([[*photo.sites[c], photo.yaw] for c in cells], float)
+
+
+@dataclass
+class Score:
+    recall: float = 0.0
+    precision: float = 0.0
+    errors_px: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    count: int = 0
+    error: str | None = None
+    uv: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    @property
+    def f1(self) -> float:
+        r, p = self.recall, self.precision
+        return 0.0 if r + p == 0 else 2 * r * p / (r + p)
+
+
+def score(photo: Photo, uv: np.ndarray) -> Score:
+    truth = photo.truth
+    if len(uv) == 0:
+        return Score(uv=uv)
+    d = np.linalg.norm(uv[:, None] - truth[None], axis=2)
+    rows, cols = linear_sum_assignment(d)
+    good = d[rows, cols] < photo.tolerance_px
+    return Score(
+        recall=good.sum() / len(truth),
+        precision=good.sum() / len(uv),
+        errors_px=d[rows, cols][good].tolist(),
+        count=len(uv),
+        uv=uv,
+    )
+
+
+def run(photo: Photo, seeds: np.ndarray, method: str) -> Score:
+    start = time.perf_counter()
+    try:
+        result = suggest_grid(
+            photo.rgb, photo.depth_m, photo.camera, seeds, photo.object_size, method=method
+        )
+    except Exception as exc:  # a method failing on valid input scores nothing on that row
+        return Score(seconds=time.perf_counter() - start, error=f"{type(exc).__name__}: {exc}")
+    seconds = time.perf_counter() - start
+    uv = np.array([[s["u"], s["v"]] for s in result.suggestions], float).reshape(-1, 2)
+    out = score(photo, uv)
+    out.seconds = seconds
+    return out
+
+
+def draw_overlay(photo: Photo, protocol: str, seeds: np.ndarray, scores: dict[str, Score], path):
+    """Truth (green circles, red where a site is empty), ours (magenta crosses), seeds (yellow)."""
+    scale = max(1.0, 800 / max(photo.rgb.shape[:2]))
+    im = cv2.cvtColor(photo.rgb, cv2.COLOR_RGB2BGR)
+    im = cv2.resize(im, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
+    r = max(2, int(round(photo.tolerance_px * scale)))
+    for cell, uv in photo.sites.items():
+        colour = (0, 200, 0) if cell in photo.present else (0, 0, 255)
+        cv2.circle(im, _pt(uv, scale), r, colour, 1, cv2.LINE_AA)
+    for uv in scores["ours"].uv:
+        cv2.drawMarker(im, _pt(uv, scale), (255, 0, 255), cv2.MARKER_CROSS, 2 * r, 2)
+    for uv in seeds[:, :2]:
+        cv2.drawMarker(im, _pt(uv, scale), (0, 255, 255), cv2.MARKER_TILTED_CROSS, r, 1)
+    ours, thesis = scores["ours"], scores["thesis"]
+    text = f"{photo.name} {protocol}: ours F1 {ours.f1:.2f} ({ours.count}), thesis {thesis.f1:.2f}"
+    cv2.putText(im, text, (5, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(im, text, (5, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.imwrite(str(path), im)
+
+
+def draw_truth(photo: Photo, path) -> None:
+    """The truth alone, for checking it by eye: footprints (green; red where a site is empty)."""
+    scale = max(1.0, 800 / max(photo.rgb.shape[:2]))
+    im = cv2.cvtColor(photo.rgb, cv2.COLOR_RGB2BGR)
+    im = cv2.resize(im, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
+    w, length = (scale * x for x in photo.footprint_px)
+    for cell, uv in photo.sites.items():
+        colour = (0, 220, 0) if cell in photo.present else (0, 0, 255)
+        box = cv2.boxPoints(((uv[0] * scale, uv[1] * scale), (w, length), np.degrees(photo.yaw)))
+        cv2.polylines(im, [np.round(box).astype(np.int32)], True, colour, 1, cv2.LINE_AA)
+        cv2.drawMarker(im, _pt(uv, scale), colour, cv2.MARKER_CROSS, 8, 1)
+    cv2.imwrite(str(path), im, [cv2.IMWRITE_JPEG_QUALITY, 80])
+
+
+def _pt(uv, scale: float) -> tuple[int, int]:
+    return int(round(uv[0] * scale)), int(round(uv[1] * scale))
+
+
+def benchmark(
+    photos: list[str], protocols: list[str], overlays: Path | None
+) -> tuple[list[dict[str, Any]], list[str]]:
+    rows: list[dict[str, Any]] = []
+    notes: list[str] = []
+    for name in photos:
+        photo = load_photo(name)
+        for protocol in protocols:
+            rng = np.random.default_rng(7)
+            cells = seed_cells(photo, protocol, rng)
+            seeds = click_seeds(photo, cells)
+            scores = {m: run(photo, seeds, m) for m in METHODS}
+            for m, s in scores.items():
+                if s.error:
+                    notes.append(f"{name} / {protocol} / {m}: {s.error}")
+            rows.append({"photo": photo, "protocol": protocol, "seeds": len(seeds), **scores})
+            if overlays is not None:
+                overlays.mkdir(parents=True, exist_ok=True)
+                draw_overlay(photo, protocol, seeds, scores, overlays / f"{name}_{protocol}.png")
+    return rows, notes
+
+
+def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
+    head = [
+        "photo",
+        "protocol",
+        "seeds",
+        "thesis R",
+        "thesis P",
+        "thesis F1",
+        "ours R",
+        "ours P",
+        "ours F1",
+        "ours med px",
+        "ours med mm",
+        "thesis ms",
+        "ours ms",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        photo, t, o = r["photo"], r["thesis"], r["ours"]
+        med = float(np.median(o.errors_px)) if o.errors_px else None
+        mm = "-" if med is None else f"{med * photo.mm_per_px:.1f}"
+        if photo.scale == "assumed" and med is not None:
+            mm += "*"
+        cells = [
+            photo.name,
+            r["protocol"],
+            str(r["seeds"]),
+            *(_num(t, a) for a in ("recall", "precision", "f1")),
+            *(_num(o, a) for a in ("recall", "precision", "f1")),
+            "-" if med is None else f"{med:.1f}",
+            mm,
+            f"{1000 * t.seconds:.0f}",
+            f"{1000 * o.seconds:.0f}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    f1 = {m: [r[m].f1 for r in rows] for m in METHODS}
+    worse = sum(o < t - 1e-9 for o, t in zip(f1["ours"], f1["thesis"], strict=True))
+    lines.append("")
+    lines.append(
+        f"Mean F1 over {len(rows)} rows: ours {np.mean(f1['ours']):.3f}, thesis "
+        f"{np.mean(f1['thesis']):.3f}; ours < thesis on {worse} rows."
+    )
+    lines.append(
+        f"Correct = within {TOLERANCE:g} x the smaller footprint side of a true centre; "
+        f"'x' = the method raised (F1 0); mm* = scale from an assumed product size."
+    )
+    if notes:
+        lines.append("")
+        lines.append("Errors raised:")
+        lines += [f"- {n}" for n in notes]
+    return "\n".join(lines)
+
+
+def _num(s: Score, attr: str) -> str:
+    return "x" if s.error else f"{getattr(s, attr):.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--photo", action="append", help="only this photo (repeatable)")
+    parser.add_argument("--protocol", action="append", choices=PROTOCOLS, help="only this protocol")
+    parser.add_argument("--overlays", type=Path, help="write ours-vs-truth overlays to this folder")
+    parser.add_argument(
+        "--truth-overlays", type=Path, help="only draw the truth of each photo into this folder"
+    )
+    args = parser.parse_args(argv)
+    names = photo_names()
+    for n in args.photo or []:
+        if n not in names:
+            parser.error(f"--photo: unknown photo {n!r}; expected one of {', '.join(names)}")
+    if args.truth_overlays is not None:
+        args.truth_overlays.mkdir(parents=True, exist_ok=True)
+        for n in args.photo or names:
+            draw_truth(load_photo(n), args.truth_overlays / f"{n}.jpg")
+        return 0
+    start = time.perf_counter()
+    rows, notes = benchmark(args.photo or names, args.protocol or list(PROTOCOLS), args.overlays)
+    print(markdown(rows, notes))
+    print(f"\n({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""The real-photograph benchmark's data is well-formed and its harness runs (benchmarks/grid_real.py)."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from benchmarks import grid_real
+from benchmarks.grid_real import DATA, PROTOCOLS
+
+NAMES = grid_real.photo_names()
+REQUIRED = {"name", "image", "lattice", "footprint_px", "yaw", "product", "sites"}
+
+
+def spec(name: str) -> dict:
+    return json.loads((DATA / f"{name}.json").read_text())
+
+
+def test_the_data_set_is_small_and_every_photo_is_described_in_sources():
+    total = sum(p.stat().st_size for p in DATA.rglob("*") if p.is_file())
+    assert total < 20e6, f"benchmarks/data/real holds {total / 1e6:.1f} MB"
+    sources = (DATA / "SOURCES.md").read_text()
+    assert NAMES, "no photos found"
+    for name in NAMES:
+        assert f"`{name}`" in sources, f"SOURCES.md does not describe {name}"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_truth_file_is_well_formed(name):
+    s = spec(name)
+    assert s.keys() >= REQUIRED, f"missing {REQUIRED - s.keys()}"
+    assert s["name"] == name
+    assert s["lattice"] in ("rect", "hex")
+    image = cv2.imread(str(DATA / s["image"]), cv2.IMREAD_COLOR)
+    assert image is not None, s["image"]
+    H, W = image.shape[:2]
+    fp = np.array(s["footprint_px"], float)
+    assert fp.shape == (2,) and np.all(fp > 0)
+    indices = [tuple(site["index"]) for site in s["sites"]]
+    assert len(set(indices)) == len(indices), "two sites share a lattice index"
+    present = np.array([[t["u"], t["v"]] for t in s["sites"] if t["present"]])
+    assert len(present) >= 2
+    assert np.all((present >= -0.5) & (present <= [W - 0.5, H - 0.5])), "a centre is off the image"
+    gaps = np.linalg.norm(present[:, None] - present[None], axis=2) + 1e9 * np.eye(len(present))
+    assert gaps.min() > 0.5 * fp.min(), "two true centres closer than half a footprint"
+    if "camera" in s:
+        depth = cv2.imread(str(DATA / s["camera"]["depth"]), cv2.IMREAD_UNCHANGED)
+        assert depth is not None and depth.dtype == np.uint16 and depth.shape == (H, W)
+        assert np.array(s["camera"]["K"]).shape == (3, 3)
+        assert np.array(s["camera"]["T_world_camera"]).shape == (4, 4)
+        assert s["product"]["height_m"] > 0
+    else:
+        assert len(s["product"]["size_m"]) == 3 and min(s["product"]["size_m"]) > 0
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_loaded_photo_puts_one_footprint_at_the_product_size(name):
+    photo = grid_real.load_photo(name)
+    H, W = photo.rgb.shape[:2]
+    assert photo.depth_m.shape == (H, W)
+    if photo.scale == "depth":  # the real frame: its depth is valid at every true centre
+        for u, v in photo.truth:
+            assert photo.depth_m[int(v), int(u)] > 0
+        return
+    assert not photo.depth_m.any(), "an RGB photograph gets an all-zero depth image"
+    # back-project one footprint along u onto the top-face plane: it spans the product's width
+    T, K_inv = photo.camera.T_world_camera, np.linalg.inv(photo.camera.K)
+    u, v = photo.truth[0]
+    points = []
+    for du in (0.0, photo.footprint_px[0]):
+        ray = T[:3, :3] @ K_inv @ [u + du, v, 1.0]
+        t = (photo.object_size[2] - T[2, 3]) / ray[2]
+        points.append(T[:3, 3] + t * ray)
+    assert np.linalg.norm(points[1] - points[0]) == pytest.approx(photo.object_size[0], rel=1e-6)
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_seeds_are_true_centres_with_the_first_two_in_one_row(name, protocol):
+    photo = grid_real.load_photo(name)
+    cells = grid_real.seed_cells(photo, protocol, np.random.default_rng(7))
+    assert len(cells) >= 2 and len(set(cells)) == len(cells)
+    assert cells[0][0] == cells[1][0], "the first two seeds must share a row"
+    assert all(c in photo.present for c in cells), "a seed on an empty site"
+    seeds = grid_real.click_seeds(photo, cells)
+    assert np.allclose(seeds[:, :2], [photo.sites[c] for c in cells])
+
+
+def test_scoring_counts_suggestions_within_the_tolerance_only():
+    photo = grid_real.load_photo(NAMES[0])
+    exact = grid_real.score(photo, photo.truth)
+    assert exact.recall == exact.precision == exact.f1 == 1.0
+    off = grid_real.score(photo, photo.truth + [1.5 * photo.tolerance_px, 0.0])
+    assert off.f1 == 0.0
+    doubled = grid_real.score(photo, np.vstack([photo.truth, photo.truth + 0.1]))
+    assert doubled.recall == 1.0 and doubled.precision == pytest.approx(0.5)
+    assert grid_real.score(photo, np.zeros((0, 2))).f1 == 0.0
+
+
+def test_harness_runs_on_one_photo_and_writes_its_overlay(tmp_path):
+    name = "pallet_cases_rgbd" if "pallet_cases_rgbd" in NAMES else NAMES[0]
+    rows, notes = grid_real.benchmark([name], ["row"], tmp_path)
+    assert len(rows) == 1 and rows[0]["protocol"] == "row"
+    table = grid_real.markdown(rows, notes)
+    assert f"| {name} | row |" in table and "Mean F1 over 1 rows" in table
+    assert cv2.imread(str(tmp_path / f"{name}_row.png")) is not None
+    for method in grid_real.METHODS:
+        assert rows[0][method].error is None or rows[0][method].f1 == 0.0
+
+
+def test_cli_rejects_an_unknown_photo(capsys):
+    with pytest.raises(SystemExit):
+        grid_real.main(["--photo", "no_such_photo"])
+    assert "unknown photo" in capsys.readouterr().err
