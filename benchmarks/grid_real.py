@@ -142,25 +142,25 @@ def _median_depth(depth: np.ndarray, uv: np.ndarray, half: float) -> float:
 
 
 def seed_cells(photo: Photo, protocol: str, rng: np.random.Generator) -> list[tuple[int, int]]:
-    """The cells a labeller clicks, in click order; the first two share a row (lattice index i).
+    """The cells a labeller clicks, in click order; the first two share a row or a column.
 
     corners: the four corners; neighbours: a corner, its row and column neighbours, the far corner;
-    row: the whole first row; random: RANDOM_SEEDS products, the first two in one row. A cell whose
-    site is empty (or not in the array) is replaced by the nearest product.
+    row: the whole first row that holds two products or more; random: RANDOM_SEEDS products, the
+    first two in one row. A wanted cell whose site is empty (or not in the array) is replaced by
+    the nearest product.
     """
     present = photo.present
     R = 1 + max(i for i, _ in photo.sites)
     C = 1 + max(j for _, j in photo.sites)
+    full_rows = sorted({i for i, _ in present if sum(1 for c in present if c[0] == i) >= 2})
     if protocol == "corners":
         wanted = [(0, 0), (0, C - 1), (R - 1, C - 1), (R - 1, 0)]
     elif protocol == "neighbours":
         wanted = [(0, 0), (0, 1), (1, 0), (R - 1, C - 1)]
     elif protocol == "row":
-        first = min(i for i, _ in present)
-        wanted = sorted(c for c in present if c[0] == first)
+        wanted = sorted(c for c in present if c[0] == full_rows[0])
     elif protocol == "random":
-        rows = sorted({i for i, _ in present if sum(1 for c in present if c[0] == i) >= 2})
-        row = rows[int(rng.integers(len(rows)))]
+        row = full_rows[int(rng.integers(len(full_rows)))]
         in_row = [c for c in present if c[0] == row]
         first2 = [in_row[k] for k in rng.choice(len(in_row), 2, replace=False)]
         rest = [c for c in present if c not in first2]
@@ -173,11 +173,12 @@ def seed_cells(photo: Photo, protocol: str, rng: np.random.Generator) -> list[tu
         near = min(present, key=lambda c: (abs(c[0] - cell[0]) + abs(c[1] - cell[1]), c))
         if near not in cells:
             cells.append(near)
-    if len(cells) >= 2 and cells[0][0] != cells[1][0]:  # the contract: the first two in one row
-        same = [c for c in present if c[0] == cells[0][0] and c != cells[0]]
-        if same:
-            second = min(same, key=lambda c: abs(c[1] - cells[0][1]))
-            cells = [cells[0], second] + [c for c in cells[1:] if c != second]
+    a = cells[0]
+    if len(cells) < 2 or (cells[1][0] != a[0] and cells[1][1] != a[1]):
+        # the contract: the first two in one row or column; take the nearest such product
+        partners = [c for c in present if c != a and (c[0] == a[0] or c[1] == a[1])]
+        second = min(partners, key=lambda c: (abs(c[0] - a[0]) + abs(c[1] - a[1]), c))
+        cells = [a, second] + [c for c in cells[1:] if c != second]
     return cells
 
 

@@ -76,11 +76,12 @@ def test_loaded_photo_puts_one_footprint_at_the_product_size(name):
 
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("protocol", PROTOCOLS)
-def test_seeds_are_true_centres_with_the_first_two_in_one_row(name, protocol):
+def test_seeds_are_true_centres_with_the_first_two_in_one_row_or_column(name, protocol):
     photo = grid_real.load_photo(name)
     cells = grid_real.seed_cells(photo, protocol, np.random.default_rng(7))
     assert len(cells) >= 2 and len(set(cells)) == len(cells)
-    assert cells[0][0] == cells[1][0], "the first two seeds must share a row"
+    (i0, j0), (i1, j1) = cells[:2]
+    assert i0 == i1 or j0 == j1, "the first two seeds must share a row or a column"
     assert all(c in photo.present for c in cells), "a seed on an empty site"
     seeds = grid_real.click_seeds(photo, cells)
     assert np.allclose(seeds[:, :2], [photo.sites[c] for c in cells])
