@@ -15,10 +15,15 @@ field of view, looking straight down) whose distance to the top faces makes the 
 size match its footprint in pixels, and an all-zero depth image (an RGB-only scan). The RGB-D frame
 uses its own depth, intrinsics and camera pose; its product size is measured on its depth.
 
+`--depth flat` gives the RGB photographs a flat depth image at the top faces' distance instead (an
+array without depth contrast), so that a depth-only method can run on them too. The random protocol
+averages `--trials` click draws.
+
 A method that raises on a row scores nothing there; the error is printed under the table.
 
-    .venv/bin/python benchmarks/grid_real.py
+    .venv/bin/python benchmarks/grid_real.py                       # about a minute
     .venv/bin/python benchmarks/grid_real.py --photo peas_grid --protocol row --overlays /tmp/ov
+    .venv/bin/python benchmarks/grid_real.py --depth flat
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ FOV_X_DEG = 60.0  # horizontal field of view assumed for photographs without int
 PROTOCOLS = ("corners", "neighbours", "row", "random")
 METHODS = ("thesis", "ours")
 RANDOM_SEEDS = 5  # clicks in the "random" protocol
+DEPTH_MODES = ("zero", "flat")
 R_DOWN = np.diag([1.0, -1.0, -1.0])  # camera looking straight down: x = world x, z = world -z
 
 
@@ -77,7 +83,12 @@ def photo_names() -> list[str]:
     return sorted(p.stem for p in DATA.glob("*.json"))
 
 
-def load_photo(name: str) -> Photo:
+def load_photo(name: str, depth_mode: str = "zero") -> Photo:
+    """Photo `name` from DATA. depth_mode (RGB photographs only): "zero", an all-zero depth image
+    (an RGB-only scan), or "flat", a depth image at the top faces' distance everywhere (what a depth
+    camera sees over an array with no depth contrast)."""
+    if depth_mode not in DEPTH_MODES:
+        raise ValueError(f"depth_mode: expected one of {DEPTH_MODES}, got {depth_mode!r}")
     spec = json.loads((DATA / f"{name}.json").read_text())
     bgr = cv2.imread(str(DATA / spec["image"]), cv2.IMREAD_COLOR)
     if bgr is None:
@@ -112,7 +123,7 @@ def load_photo(name: str) -> Photo:
         T[:3, :3] = R_DOWN
         T[:3, 3] = [0.0, 0.0, size[2] + distance]  # the table at z = 0, top faces at z = height
         camera = CameraModel(K=K, depth_scale=0.001, T_world_camera=T)
-        depth = np.zeros((H, W))
+        depth = np.zeros((H, W)) if depth_mode == "zero" else np.full((H, W), distance)
         scale = "assumed"
     return Photo(
         name=name,
@@ -272,25 +283,55 @@ def _pt(uv, scale: float) -> tuple[int, int]:
 
 
 def benchmark(
-    photos: list[str], protocols: list[str], overlays: Path | None
+    photos: list[str],
+    protocols: list[str],
+    overlays: Path | None,
+    trials: int = 3,
+    depth_mode: str = "zero",
 ) -> tuple[list[dict[str, Any]], list[str]]:
+    """One row per photo x protocol; the random protocol averages `trials` click draws."""
     rows: list[dict[str, Any]] = []
     notes: list[str] = []
     for name in photos:
-        photo = load_photo(name)
+        photo = load_photo(name, depth_mode)
         for protocol in protocols:
-            rng = np.random.default_rng(7)
-            cells = seed_cells(photo, protocol, rng)
-            seeds = click_seeds(photo, cells)
-            scores = {m: run(photo, seeds, m) for m in METHODS}
-            for m, s in scores.items():
-                if s.error:
-                    notes.append(f"{name} / {protocol} / {m}: {s.error}")
-            rows.append({"photo": photo, "protocol": protocol, "seeds": len(seeds), **scores})
+            runs: dict[str, list[Score]] = {m: [] for m in METHODS}
+            first_seeds = None
+            for trial in range(trials if protocol == "random" else 1):
+                cells = seed_cells(photo, protocol, np.random.default_rng(7 + trial))
+                seeds = click_seeds(photo, cells)
+                first_seeds = seeds if first_seeds is None else first_seeds
+                for m in METHODS:
+                    runs[m].append(run(photo, seeds, m))
+            scores = {m: combine(r) for m, r in runs.items()}
+            for m, r in runs.items():
+                raised = sorted({sc.error for sc in r if sc.error})
+                draws = (
+                    f" ({sum(1 for sc in r if sc.error)} of {len(r)} draws)" if len(r) > 1 else ""
+                )
+                notes += [f"{name} / {protocol} / {m}{draws}: {e}" for e in raised]
+            rows.append({"photo": photo, "protocol": protocol, "seeds": len(first_seeds), **scores})
             if overlays is not None:
                 overlays.mkdir(parents=True, exist_ok=True)
-                draw_overlay(photo, protocol, seeds, scores, overlays / f"{name}_{protocol}.png")
+                draw_overlay(
+                    photo, protocol, first_seeds, scores, overlays / f"{name}_{protocol}.png"
+                )
     return rows, notes
+
+
+def combine(scores: list[Score]) -> Score:
+    """Mean recall and precision over click draws, errors pooled, median time; overlays show the
+    first draw. A draw that raised counts as recall = precision = 0."""
+    errors = [s.error for s in scores if s.error]
+    return Score(
+        recall=float(np.mean([s.recall for s in scores])),
+        precision=float(np.mean([s.precision for s in scores])),
+        errors_px=[e for s in scores for e in s.errors_px],
+        seconds=float(np.median([s.seconds for s in scores])),
+        count=scores[0].count,
+        error=errors[0] if len(errors) == len(scores) else None,
+        uv=scores[0].uv,
+    )
 
 
 def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
@@ -358,6 +399,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--protocol", action="append", choices=PROTOCOLS, help="only this protocol")
     parser.add_argument("--overlays", type=Path, help="write ours-vs-truth overlays to this folder")
     parser.add_argument(
+        "--trials", type=int, default=3, help="click draws for the random protocol (default 3)"
+    )
+    parser.add_argument(
+        "--depth",
+        choices=DEPTH_MODES,
+        default="zero",
+        help="depth given with the RGB photographs: all zero (default) or flat at the top faces",
+    )
+    parser.add_argument(
         "--truth-overlays", type=Path, help="only draw the truth of each photo into this folder"
     )
     args = parser.parse_args(argv)
@@ -371,9 +421,18 @@ def main(argv: list[str] | None = None) -> int:
             draw_truth(load_photo(n), args.truth_overlays / f"{n}.jpg")
         return 0
     start = time.perf_counter()
-    rows, notes = benchmark(args.photo or names, args.protocol or list(PROTOCOLS), args.overlays)
+    rows, notes = benchmark(
+        args.photo or names,
+        args.protocol or list(PROTOCOLS),
+        args.overlays,
+        args.trials,
+        args.depth,
+    )
     print(markdown(rows, notes))
-    print(f"\n({time.perf_counter() - start:.0f} s)")
+    print(
+        f"\n({time.perf_counter() - start:.0f} s; RGB photographs with {args.depth} depth, "
+        f"{args.trials} draws for the random protocol, FOV {FOV_X_DEG:g} deg)"
+    )
     return 0
 
 

@@ -113,3 +113,26 @@ def test_cli_rejects_an_unknown_photo(capsys):
     with pytest.raises(SystemExit):
         grid_real.main(["--photo", "no_such_photo"])
     assert "unknown photo" in capsys.readouterr().err
+
+
+def test_flat_depth_puts_every_pixel_at_the_top_faces():
+    rgb_only = [n for n in NAMES if "camera" not in spec(n)]
+    photo = grid_real.load_photo(rgb_only[0], "flat")
+    T = photo.camera.T_world_camera
+    assert np.allclose(photo.depth_m, T[2, 3] - photo.object_size[2])
+    with pytest.raises(ValueError, match="depth_mode"):
+        grid_real.load_photo(rgb_only[0], "noisy")
+
+
+def test_random_protocol_averages_its_draws():
+    name = NAMES[0]
+    rows, _ = grid_real.benchmark([name], ["random"], None, trials=2)
+    photo = rows[0]["photo"]
+    draws = [
+        grid_real.click_seeds(
+            photo, grid_real.seed_cells(photo, "random", np.random.default_rng(s))
+        )
+        for s in (7, 8)
+    ]
+    expected = [grid_real.run(photo, d, "ours").recall for d in draws]
+    assert rows[0]["ours"].recall == pytest.approx(np.mean(expected))
