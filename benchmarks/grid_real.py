@@ -67,12 +67,17 @@ class Photo:
     yaw: float
     sites: dict[tuple[int, int], np.ndarray]  # every site of the array, (u, v)
     present: list[tuple[int, int]]  # sites holding a product
+    ignored: list[tuple[int, int]]  # sites whose content is ambiguous (scored neither way)
     mm_per_px: float  # at the top faces
     scale: str  # "depth" (measured) or "assumed" (from the assumed product size)
 
     @property
     def truth(self) -> np.ndarray:
         return np.array([self.sites[c] for c in self.present]).reshape(-1, 2)
+
+    @property
+    def ignored_uv(self) -> np.ndarray:
+        return np.array([self.sites[c] for c in self.ignored]).reshape(-1, 2)
 
     @property
     def tolerance_px(self) -> float:
@@ -97,6 +102,7 @@ def load_photo(name: str, depth_mode: str = "zero") -> Photo:
     H, W = rgb.shape[:2]
     sites = {tuple(s["index"]): np.array([s["u"], s["v"]], float) for s in spec["sites"]}
     present = [tuple(s["index"]) for s in spec["sites"] if s["present"]]
+    ignored = [tuple(s["index"]) for s in spec["sites"] if s["present"] is None]
     fp = (float(spec["footprint_px"][0]), float(spec["footprint_px"][1]))
     product = spec["product"]
     if "camera" in spec:  # a real RGB-D frame: its own intrinsics, pose and depth
@@ -136,6 +142,7 @@ def load_photo(name: str, depth_mode: str = "zero") -> Photo:
         yaw=float(spec["yaw"]),
         sites=sites,
         present=present,
+        ignored=ignored,
         mm_per_px=1000 * m_per_px,
         scale=scale,
     )
@@ -214,7 +221,14 @@ class Score:
 
 
 def score(photo: Photo, uv: np.ndarray) -> Score:
+    """Hungarian match of the suggestions `uv` (N, 2) to the true centres. A suggestion on an
+    ignored site (within the tolerance, nearer to it than to any product) is left out."""
     truth = photo.truth
+    ignored = photo.ignored_uv
+    if len(uv) and len(ignored):
+        d_ign = np.linalg.norm(uv[:, None] - ignored[None], axis=2).min(axis=1)
+        d_true = np.linalg.norm(uv[:, None] - truth[None], axis=2).min(axis=1)
+        uv = uv[~((d_ign < photo.tolerance_px) & (d_ign < d_true))]
     if len(uv) == 0:
         return Score(uv=uv)
     d = np.linalg.norm(uv[:, None] - truth[None], axis=2)
@@ -245,13 +259,14 @@ def run(photo: Photo, seeds: np.ndarray, method: str) -> Score:
 
 
 def draw_overlay(photo: Photo, protocol: str, seeds: np.ndarray, scores: dict[str, Score], path):
-    """Truth (green circles, red where a site is empty), ours (magenta crosses), seeds (yellow)."""
+    """Truth circles of the tolerance's radius (green; red = empty site, grey = ignored), ours
+    (magenta crosses), seeds (yellow)."""
     scale = max(1.0, 800 / max(photo.rgb.shape[:2]))
     im = cv2.cvtColor(photo.rgb, cv2.COLOR_RGB2BGR)
     im = cv2.resize(im, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
     r = max(2, int(round(photo.tolerance_px * scale)))
     for cell, uv in photo.sites.items():
-        colour = (0, 200, 0) if cell in photo.present else (0, 0, 255)
+        colour = _site_colour(photo, cell)
         cv2.circle(im, _pt(uv, scale), r, colour, 1, cv2.LINE_AA)
     for uv in scores["ours"].uv:
         cv2.drawMarker(im, _pt(uv, scale), (255, 0, 255), cv2.MARKER_CROSS, 2 * r, 2)
@@ -265,17 +280,24 @@ def draw_overlay(photo: Photo, protocol: str, seeds: np.ndarray, scores: dict[st
 
 
 def draw_truth(photo: Photo, path) -> None:
-    """The truth alone, for checking it by eye: footprints (green; red where a site is empty)."""
+    """The truth alone, for checking it by eye: footprints (green; red = empty, grey = ignored)."""
     scale = max(1.0, 800 / max(photo.rgb.shape[:2]))
     im = cv2.cvtColor(photo.rgb, cv2.COLOR_RGB2BGR)
     im = cv2.resize(im, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
     w, length = (scale * x for x in photo.footprint_px)
     for cell, uv in photo.sites.items():
-        colour = (0, 220, 0) if cell in photo.present else (0, 0, 255)
+        colour = _site_colour(photo, cell)
         box = cv2.boxPoints(((uv[0] * scale, uv[1] * scale), (w, length), np.degrees(photo.yaw)))
         cv2.polylines(im, [np.round(box).astype(np.int32)], True, colour, 1, cv2.LINE_AA)
         cv2.drawMarker(im, _pt(uv, scale), colour, cv2.MARKER_CROSS, 8, 1)
     cv2.imwrite(str(path), im, [cv2.IMWRITE_JPEG_QUALITY, 80])
+
+
+def _site_colour(photo: Photo, cell: tuple[int, int]) -> tuple[int, int, int]:
+    """BGR: green = a product, red = an empty site, grey = ignored (ambiguous)."""
+    if cell in photo.present:
+        return (0, 220, 0)
+    return (160, 160, 160) if cell in photo.ignored else (0, 0, 255)
 
 
 def _pt(uv, scale: float) -> tuple[int, int]:

@@ -36,6 +36,7 @@ def test_truth_file_is_well_formed(name):
     H, W = image.shape[:2]
     fp = np.array(s["footprint_px"], float)
     assert fp.shape == (2,) and np.all(fp > 0)
+    assert all(site["present"] in (True, False, None) for site in s["sites"])
     indices = [tuple(site["index"]) for site in s["sites"]]
     assert len(set(indices)) == len(indices), "two sites share a lattice index"
     present = np.array([[t["u"], t["v"]] for t in s["sites"] if t["present"]])
@@ -136,3 +137,13 @@ def test_random_protocol_averages_its_draws():
     ]
     expected = [grid_real.run(photo, d, "ours").recall for d in draws]
     assert rows[0]["ours"].recall == pytest.approx(np.mean(expected))
+
+
+def test_a_suggestion_on_an_ignored_site_counts_neither_way():
+    with_ignored = [n for n in NAMES if any(t["present"] is None for t in spec(n)["sites"])]
+    if not with_ignored:
+        pytest.skip("no photo has ignored sites")
+    photo = grid_real.load_photo(with_ignored[0])
+    both = grid_real.score(photo, np.vstack([photo.truth, photo.ignored_uv]))
+    assert both.recall == both.precision == 1.0 and both.count == len(photo.truth)
+    assert len(photo.truth) + len(photo.ignored) <= len(photo.sites)
