@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -404,9 +405,31 @@ def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
     )
     if notes:
         lines.append("")
-        lines.append("Errors raised:")
-        lines += [f"- {n}" for n in notes]
+        lines.append("Errors raised (numbers in the messages replaced by N to group them):")
+        lines += summarise(notes)
     return "\n".join(lines)
+
+
+def summarise(notes: list[str]) -> list[str]:
+    """One line per method and kind of error, with the rows it happened on."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for note in notes:
+        where, error = note.split(": ", 1)
+        name, protocol, method = where.split(" / ", 2)
+        key = (method.split(" ")[0], re.sub(r"\d+(\.\d+)?", "N", error))
+        groups.setdefault(key, []).append(f"{name} {protocol}")
+    lines = []
+    for (method, error), rows in sorted(groups.items()):
+        by_photo: dict[str, list[str]] = {}
+        for row in rows:
+            name, protocol = row.split(" ")
+            by_photo.setdefault(name, []).append(protocol)
+        where = "; ".join(
+            f"{n} ({'all' if len(ps) == len(PROTOCOLS) else ', '.join(ps)})"
+            for n, ps in by_photo.items()
+        )
+        lines.append(f"- {method} on {len(rows)} rows, {where}: {error}")
+    return lines
 
 
 def _num(s: Score, attr: str) -> str:

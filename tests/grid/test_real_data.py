@@ -147,3 +147,16 @@ def test_a_suggestion_on_an_ignored_site_counts_neither_way():
     both = grid_real.score(photo, np.vstack([photo.truth, photo.ignored_uv]))
     assert both.recall == both.precision == 1.0 and both.count == len(photo.truth)
     assert len(photo.truth) + len(photo.ignored) <= len(photo.sites)
+
+
+def test_errors_are_grouped_by_method_and_kind():
+    notes = [
+        "a / row / ours: DepthError: no depth near 4 seeds",
+        "a / corners / ours: DepthError: no depth near 5 seeds",
+        "b / row / thesis (2 of 3 draws): SeedError: bad",
+    ]
+    lines = grid_real.summarise(notes)
+    assert lines == [
+        "- ours on 2 rows, a (row, corners): DepthError: no depth near N seeds",
+        "- thesis on 1 rows, b (row): SeedError: bad",
+    ]
