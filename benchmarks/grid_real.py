@@ -29,6 +29,7 @@ A method that raises on a row scores nothing there; the error is printed under t
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import re
 import sys
@@ -71,6 +72,7 @@ class Photo:
     ignored: list[tuple[int, int]]  # sites whose content is ambiguous (scored neither way)
     mm_per_px: float  # at the top faces
     scale: str  # "depth" (measured) or "assumed" (from the assumed product size)
+    tolerance: float = TOLERANCE  # x the smaller footprint side
 
     @property
     def truth(self) -> np.ndarray:
@@ -82,7 +84,7 @@ class Photo:
 
     @property
     def tolerance_px(self) -> float:
-        return TOLERANCE * min(self.footprint_px)
+        return self.tolerance * min(self.footprint_px)
 
 
 def photo_names() -> list[str]:
@@ -311,12 +313,13 @@ def benchmark(
     overlays: Path | None,
     trials: int = 3,
     depth_mode: str = "zero",
+    tolerance: float = TOLERANCE,
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """One row per photo x protocol; the random protocol averages `trials` click draws."""
     rows: list[dict[str, Any]] = []
     notes: list[str] = []
     for name in photos:
-        photo = load_photo(name, depth_mode)
+        photo = dataclasses.replace(load_photo(name, depth_mode), tolerance=tolerance)
         for protocol in protocols:
             runs: dict[str, list[Score]] = {m: [] for m in METHODS}
             first_seeds = None
@@ -358,6 +361,7 @@ def combine(scores: list[Score]) -> Score:
 
 
 def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
+    tolerance = rows[0]["photo"].tolerance if rows else TOLERANCE
     head = [
         "photo",
         "protocol",
@@ -400,7 +404,7 @@ def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
         f"{np.mean(f1['thesis']):.3f}; ours < thesis on {worse} rows."
     )
     lines.append(
-        f"Correct = within {TOLERANCE:g} x the smaller footprint side of a true centre; "
+        f"Correct = within {tolerance:g} x the smaller footprint side of a true centre; "
         f"'x' = the method raised (F1 0); mm* = scale from an assumed product size."
     )
     if notes:
@@ -447,6 +451,12 @@ def main(argv: list[str] | None = None) -> int:
         "--trials", type=int, default=3, help="click draws for the random protocol (default 3)"
     )
     parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=TOLERANCE,
+        help=f"correct within this x the smaller footprint side (default {TOLERANCE:g})",
+    )
+    parser.add_argument(
         "--depth",
         choices=DEPTH_MODES,
         default="zero",
@@ -472,6 +482,7 @@ def main(argv: list[str] | None = None) -> int:
         args.overlays,
         args.trials,
         args.depth,
+        args.tolerance,
     )
     print(markdown(rows, notes))
     print(

@@ -101,10 +101,12 @@ def test_scoring_counts_suggestions_within_the_tolerance_only():
 
 def test_harness_runs_on_one_photo_and_writes_its_overlay(tmp_path):
     name = "pallet_cases_rgbd" if "pallet_cases_rgbd" in NAMES else NAMES[0]
-    rows, notes = grid_real.benchmark([name], ["row"], tmp_path)
+    rows, notes = grid_real.benchmark([name], ["row"], tmp_path, tolerance=0.4)
     assert len(rows) == 1 and rows[0]["protocol"] == "row"
+    assert rows[0]["photo"].tolerance_px == pytest.approx(0.4 * min(rows[0]["photo"].footprint_px))
     table = grid_real.markdown(rows, notes)
     assert f"| {name} | row |" in table and "Mean F1 over 1 rows" in table
+    assert "within 0.4 x the smaller footprint side" in table
     assert cv2.imread(str(tmp_path / f"{name}_row.png")) is not None
     for method in grid_real.METHODS:
         assert rows[0][method].error is None or rows[0][method].f1 == 0.0
