@@ -174,3 +174,61 @@ def test_grid_being_edited_is_kept_on_the_scan(admin, tray, tray_scan: int) -> N
     assert admin.get(f"/api/scans/{tray_scan}").json()["grid_state"]["yaw_offset"] == 0.5
     assert admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": None}).status_code == 200
     assert admin.get(f"/api/scans/{tray_scan}").json()["grid_state"] is None
+
+
+def test_a_grid_write_based_on_an_older_version_gets_409_with_the_current_grid(
+    admin, tray, tray_scan: int
+) -> None:  # type: ignore[no-untyped-def]
+    grid = admin.post(
+        f"/api/scans/{tray_scan}/grid/suggest", json={"seeds": _seeds(tray, "row")}
+    ).json()["grid"]
+    start = admin.get(f"/api/scans/{tray_scan}").json()["grid_version"]
+    first = admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": grid, "version": start})
+    assert first.status_code == 200, first.text
+    assert first.json()["grid_version"] == start + 1
+
+    moved = {**grid, "origin": [grid["origin"][0] + 0.01, *grid["origin"][1:]]}
+    second = admin.put(
+        f"/api/scans/{tray_scan}/grid",
+        json={"grid": moved, "yaw_offset": 0.25, "version": start + 1},
+    )
+    assert second.status_code == 200, second.text
+
+    # a tab that still holds version start + 1 (or start) writes: refused, told the current grid
+    for stale in (start, start + 1):
+        refused = admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": grid, "version": stale})
+        assert refused.status_code == 409, refused.text
+        current = refused.json()["current"]
+        assert current["grid_version"] == start + 2
+        assert current["grid_state"]["yaw_offset"] == 0.25
+        assert np.allclose(current["grid_state"]["grid"]["origin"], moved["origin"])
+        assert "changed elsewhere" in refused.json()["detail"]
+    kept = admin.get(f"/api/scans/{tray_scan}").json()
+    assert kept["grid_version"] == start + 2
+    assert np.allclose(kept["grid_state"]["grid"]["origin"], moved["origin"])
+
+    # clearing is a write too; a write without a version lands on whatever is there
+    cleared = admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": None, "version": start + 2})
+    assert cleared.status_code == 200 and cleared.json()["grid_state"] is None
+    assert cleared.json()["grid_version"] == start + 3
+    blind = admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": grid})
+    assert blind.status_code == 200 and blind.json()["grid_version"] == start + 4
+    assert (
+        admin.put(f"/api/scans/{tray_scan}/grid", json={"grid": grid, "version": -1}).status_code
+        == 422
+    )
+
+
+def test_a_refused_grid_write_changes_nothing(admin, tray, tray_scan: int) -> None:  # type: ignore[no-untyped-def]
+    before = admin.get(f"/api/scans/{tray_scan}").json()
+    too_big = admin.put(
+        f"/api/scans/{tray_scan}/grid",
+        json={
+            "grid": {**(before["grid_state"] or {}).get("grid", {}), "counts": [1000, 1000]},
+            "version": before["grid_version"],
+        },
+    )
+    assert too_big.status_code == 422
+    after = admin.get(f"/api/scans/{tray_scan}").json()
+    assert after["grid_version"] == before["grid_version"]
+    assert after["grid_state"] == before["grid_state"]

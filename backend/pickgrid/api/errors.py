@@ -1,6 +1,6 @@
 """Every subsystem's errors become HTTP responses here, and only here.
 
-    StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409     StoreError.Invalid -> 422
+    StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409 (StaleVersion adds `current`)     StoreError.Invalid -> 422
     UploadError -> its own status (413 too large, 415 not an image, 422 wrong content)
     GeometryError, GridError, OrientError (ValueErrors of the numeric core) -> 422
 Responses are JSON ``{"detail": ...}`` as the contract requires.
@@ -16,7 +16,7 @@ from fastapi.responses import JSONResponse
 from pickgrid.geometry import GeometryError
 from pickgrid.grid import GridError
 from pickgrid.orient import OrientError
-from pickgrid.store.errors import Conflict, Invalid, NotFound, StoreError
+from pickgrid.store.errors import Conflict, Invalid, NotFound, StaleVersion, StoreError
 
 logger = logging.getLogger(__name__)
 
@@ -45,6 +45,10 @@ def install_error_handlers(app: FastAPI) -> None:
     async def store_error(_request: Request, exc: StoreError) -> JSONResponse:
         if isinstance(exc, NotFound):
             return _json(404, str(exc))
+        if isinstance(exc, StaleVersion):
+            return JSONResponse(
+                status_code=409, content={"detail": str(exc), "current": exc.current}
+            )
         if isinstance(exc, Conflict):
             return _json(409, str(exc))
         if isinstance(exc, Invalid):

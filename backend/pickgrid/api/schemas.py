@@ -91,6 +91,7 @@ class ScanOut(BaseModel):
     leased_to: str | None = None
     lease_expires_at: datetime | None = None
     grid_state: dict[str, Any] | None = None
+    grid_version: int = 0  # counts the writes of grid_state (PUT /api/scans/{id}/grid)
     job: JobSummary | None = None
 
 
@@ -229,6 +230,20 @@ class GridStateIn(Strict):
 
     grid: dict[str, Any] | None
     yaw_offset: Finite = 0.0
+    # the grid_version this write is based on (None: write whatever the scan holds)
+    version: Annotated[int, Field(ge=0, le=MAX_ID)] | None = None
+
+
+class GridStateCurrent(BaseModel):
+    grid_state: dict[str, Any] | None
+    grid_version: int
+
+
+class GridStateConflict(BaseModel):
+    """409 of a grid write based on an older version: the grid as it is now."""
+
+    detail: str
+    current: GridStateCurrent
 
 
 class GridApplyIn(Strict):

@@ -69,5 +69,6 @@ def scan_out(session: Session, scan: Scan) -> schemas.ScanOut:
         leased_to=leased_to,
         lease_expires_at=scan.lease_expires_at,
         grid_state=scan.grid_state,
+        grid_version=scan.grid_version,
         job=job_summary(session, scan.id),
     )

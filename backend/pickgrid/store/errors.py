@@ -3,10 +3,15 @@
 StoreError
 ├── NotFound        a row that does not exist (404)
 ├── Conflict        a state that forbids the change: already submitted, nothing to submit (409)
-│   └── LeaseLost   the caller no longer holds the job's or scan's lease (409)
+│   ├── LeaseLost   the caller no longer holds the job's or scan's lease (409)
+│   └── StaleVersion a write based on a version that is no longer current (409, with the current state)
 ├── Invalid         input that passed the schema but not the data rules (422)
 └── BlobError       a blob that cannot be written or read (500-class, never user input)
 """
+
+from __future__ import annotations
+
+from typing import Any
 
 
 class StoreError(Exception):
@@ -23,6 +28,14 @@ class Conflict(StoreError):
 
 class LeaseLost(Conflict):
     """The caller does not (or no longer) hold the lease."""
+
+
+class StaleVersion(Conflict):
+    """A write based on an older version of the row; `current` is the row's current state."""
+
+    def __init__(self, message: str, current: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.current = current
 
 
 class Invalid(StoreError):

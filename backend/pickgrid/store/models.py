@@ -155,6 +155,9 @@ class Scan(Base):
     grid_state: Mapped[dict[str, Any] | None] = mapped_column(
         JSON, nullable=True
     )  # the UI's grid tool
+    grid_version: Mapped[int] = mapped_column(
+        Integer, default=0, server_default="0"
+    )  # grows with every write of grid_state
     leased_to: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
     lease_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)

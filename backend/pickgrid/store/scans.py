@@ -6,10 +6,10 @@ from collections.abc import Sequence
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import case, select, update
+from sqlalchemy import case, null, select, update
 from sqlalchemy.orm import Session
 
-from pickgrid.store.errors import Invalid, LeaseLost, NotFound
+from pickgrid.store.errors import Invalid, LeaseLost, NotFound, StaleVersion
 from pickgrid.store.models import Cell, Product, Role, Scan, ScanStatus, User, utcnow
 
 
@@ -151,6 +151,29 @@ def scan_for_editing(session: Session, scan_id: int, user: User) -> Scan:
     if user.role == Role.labeller.value:
         check_not_leased_by_other(scan, user.id)
     return scan
+
+
+def save_grid_state(
+    session: Session, scan: Scan, state: dict[str, Any] | None, based_on: int | None
+) -> None:
+    """Write the grid being edited on `scan` (None clears it) and count up its version, provided
+    the version is still `based_on` (None: whatever it is); else StaleVersion with the current one.
+    One conditional UPDATE, so of two writes based on one version exactly one lands."""
+    stmt = update(Scan).where(Scan.id == scan.id)
+    if based_on is not None:
+        stmt = stmt.where(Scan.grid_version == based_on)
+    values = {
+        "grid_state": null() if state is None else state,
+        "grid_version": Scan.grid_version + 1,
+    }
+    landed = session.execute(stmt.values(values).execution_options(synchronize_session=False))
+    session.refresh(scan)
+    if landed.rowcount == 0:  # type: ignore[attr-defined]
+        raise StaleVersion(
+            f"the grid of scan {scan.id} was changed elsewhere (version {scan.grid_version}, "
+            f"this write was based on {based_on})",
+            {"grid_state": scan.grid_state, "grid_version": scan.grid_version},
+        )
 
 
 def check_not_leased_by_other(scan: Scan, user_id: int, now: datetime | None = None) -> None:

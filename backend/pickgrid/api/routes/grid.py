@@ -134,21 +134,26 @@ def render(
 MAX_GRID_CELLS = 10000  # cells in a saved grid state (a 100 x 100 pallet)
 
 
-@router.put("/scans/{scan_id}/grid", response_model=schemas.ScanOut)
+@router.put(
+    "/scans/{scan_id}/grid",
+    response_model=schemas.ScanOut,
+    responses={409: {"model": schemas.GridStateConflict}},
+)
 def save_grid_state(
     session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.GridStateIn
 ) -> schemas.ScanOut:
-    """Keep the grid being edited on this scan, so a reload elsewhere carries on (null clears it)."""
+    """Keep the grid being edited on this scan, so a reload elsewhere carries on (null clears it).
+    With `version` the write lands only on that grid_version; else 409 with the current grid."""
     scan = scans.scan_for_editing(session, scan_id, user)
-    if body.grid is None:
-        scan.grid_state = None
-    else:
+    state = None
+    if body.grid is not None:
         grid = Grid.from_dict(body.grid).to_dict()
         if int(np.prod(grid["counts"])) > MAX_GRID_CELLS:
             raise UploadError(
                 422, f"grid: at most {MAX_GRID_CELLS} cells, got counts {grid['counts']}"
             )
-        scan.grid_state = {"grid": grid, "yaw_offset": body.yaw_offset}
+        state = {"grid": grid, "yaw_offset": body.yaw_offset}
+    scans.save_grid_state(session, scan, state, body.version)
     session.commit()
     return scan_out(session, scan)
 
