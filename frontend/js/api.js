@@ -1,12 +1,16 @@
 // HTTP client for the pickgrid API: bearer token on every call, JSON in and out, errors as ApiError.
 
 export class ApiError extends Error {
-  /** @param {number} status HTTP status (0: the network failed) @param {*} detail server's detail */
-  constructor(status, detail, path) {
+  /**
+   * @param {number} status HTTP status (0: the network failed) @param {*} detail server's detail
+   * @param {string} path @param {*} [body] the whole error body (a 409 of a stale write adds `current`)
+   */
+  constructor(status, detail, path, body = null) {
     super(typeof detail === "string" ? detail : JSON.stringify(detail));
     this.status = status;
     this.detail = detail;
     this.path = path;
+    this.body = body;
   }
 
   get offline() {
@@ -52,7 +56,7 @@ export class Api {
     } catch {
       data = text;
     }
-    if (!response.ok) throw new ApiError(response.status, data?.detail ?? data ?? response.statusText, path);
+    if (!response.ok) throw new ApiError(response.status, data?.detail ?? data ?? response.statusText, path, data);
     return data;
   }
 

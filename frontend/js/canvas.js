@@ -17,8 +17,8 @@ const STYLE = {
 
 /**
  * Intents reported to the owner (all coordinates image pixels):
- * onPlace({u, v, yaw, dragged}), onSelect(ids, additive), onMove(ids, du, dv), onTurn(ids, dyaw),
- * onViewChange().
+ * onPlace({u, v, yaw, dragged}), onSelect(ids, additive) -> the new selection (a Set),
+ * onMove(ids, du, dv), onTurn(ids, dyaw), onViewChange().
  */
 export class AnnotatorCanvas {
   constructor(canvas, intents) {
@@ -72,6 +72,13 @@ export class AnnotatorCanvas {
       this._redrawRequest = null;
       this._draw();
     });
+  }
+
+  /** Draw now (from an animation frame the page's views already run in), dropping a requested redraw. */
+  drawNow() {
+    if (this._redrawRequest !== null) cancelAnimationFrame(this._redrawRequest);
+    this._redrawRequest = null;
+    this._draw();
   }
 
   _resize() {
@@ -144,7 +151,7 @@ export class AnnotatorCanvas {
     }
     const hit = hitTest(this.labels, at, this._toScreen, HIT_PX);
     if (hit) {
-      if (!this.selection.has(hit.id) || ev.shiftKey) this.intents.onSelect([hit.id], ev.shiftKey);
+      if (!this.selection.has(hit.id) || ev.shiftKey) this.selection = this.intents.onSelect([hit.id], ev.shiftKey) ?? this.selection;
       const ids = [...this.selection];
       this._gesture = { ...base, type: "move", ids, du: 0, dv: 0 };
       return;

@@ -1,7 +1,11 @@
 // The grid tool: manual labels are seeds; after AUTO_SEEDS of them the server infers the grid and
 // its suggestions become "suggested" labels on the server; edits of the grid re-render them.
+// The grid being edited lives on the scan (PUT /api/scans/{id}/grid), versioned: every write names
+// the version it was based on, and when another browser wrote first the tool takes that grid over
+// (and the labels with it) instead of overwriting it. No copy is kept in the browser.
 
 import * as gm from "./gridmath.js";
+import { ApiError } from "./api.js";
 import { freshSuggestions, minSpacing, wrapAngle } from "./geometry2d.js";
 
 export const AUTO_SEEDS = 3; // suggestions appear by themselves after this many seeds
@@ -9,12 +13,13 @@ export const MOVE_M = 0.005; // metres per translate press
 export const TURN_RAD = (2 * Math.PI) / 180; // grid rotation per press
 export const YAW_RAD = (15 * Math.PI) / 180; // suggestion yaw turn per press
 export const STEP_M = 0.002; // metres per grow/shrink press
-const REMOTE_SAVE_MS = 300; // ms: a burst of grid edits is saved to the server once
+const LEGACY_KEY = "pickgrid.grid."; // + scan id: where earlier versions kept a browser copy
 
 export class GridTool extends EventTarget {
   /**
    * @param {{api, store, scan, kind: () => string, record: (name, rec, stateBefore, stateAfter) => void,
    *   clockwise: (u, v) => number}} o  clockwise: +1 when a larger world yaw turns an arrow clockwise on screen
+   * Events: "change" (grid, suggestions or mode changed), "stale" (another browser's newer grid was taken over).
    */
   constructor({ api, store, scan, kind, record, clockwise }) {
     super();
@@ -29,8 +34,13 @@ export class GridTool extends EventTarget {
     this.suggestions = [];
     this.yawOffset = 0;
     this.warnings = [];
-    this._storageKey = `pickgrid.grid.${scan.id}`;
-    this._restore();
+    this.version = scan.grid_version ?? 0; // the scan's grid_version this tool's grid is
+    this._adopt(scan.grid_state);
+    try {
+      localStorage.removeItem(LEGACY_KEY + scan.id); // a stale copy must never come back
+    } catch {
+      /* storage disabled */
+    }
   }
 
   /** Manual labels in the order they were made: the seeds. */
@@ -54,8 +64,7 @@ export class GridTool extends EventTarget {
     const seeds = this.seeds();
     if (seeds.length < 2) throw new Error("place at least 2 labels (the first two in one row) first");
     const res = await this.api.post(`/api/scans/${this.scan.id}/grid/suggest`, { seeds });
-    this.yawOffset = 0;
-    await this._show(res, "grid suggestions");
+    await this._show(res, "grid suggestions", 0);
   }
 
   /** Apply a pure grid edit (gridmath) and re-render on the server. */
@@ -96,11 +105,12 @@ export class GridTool extends EventTarget {
     const first = this.suggested()[0];
     const sign = first ? this.clockwise(first.u, first.v) : 1;
     const d = (clockwise ? YAW_RAD : -YAW_RAD) * sign;
-    this.yawOffset = wrapAngle(this.yawOffset + d);
+    const yawOffset = wrapAngle(this.yawOffset + d);
+    if (!(await this._commit(this.grid, yawOffset))) return;
+    this.yawOffset = yawOffset;
     const update = this.suggested().map((l) => ({ id: l.id, yaw: wrapAngle(l.yaw + d) }));
     const rec = await this.store.change({ update });
     this.record("turn suggestions", rec, before, this.state());
-    this._save();
   }
 
   /** The name a new template is offered under: the product and the grid's size. */
@@ -123,26 +133,27 @@ export class GridTool extends EventTarget {
     if (!templates?.length) templates = await this.api.get("/api/grids?latest=1");
     if (!templates?.length) throw new Error("no saved grid template yet");
     const res = await this.api.post(`/api/scans/${this.scan.id}/grid/apply`, { template_id: templates[0].id });
-    this.yawOffset = 0;
-    await this._show(res, `template ${templates[0].name ?? templates[0].id}`);
+    await this._show(res, `template ${templates[0].name ?? templates[0].id}`, 0);
     return templates[0];
   }
 
   /** Remove every suggestion and forget the grid. */
   async clear() {
     const before = this.state();
+    if (!(await this._commit(null, this.yawOffset))) return;
     const rec = await this.store.change({ remove: this.suggested().map((l) => l.id) });
     this.grid = null;
     this.suggestions = [];
     this.record("clear grid", rec, before, this.state());
-    this._save();
     this._emit();
   }
 
   /** Replace the suggested labels by the response's suggestions (cells already labelled are skipped). */
-  async _show(res, name) {
+  async _show(res, name, yawOffset = this.yawOffset) {
     const before = this.state();
+    if (!(await this._commit(res.grid, yawOffset))) return;
     this.grid = res.grid;
+    this.yawOffset = yawOffset;
     this.suggestions = res.suggestions ?? [];
     this.warnings = res.warnings ?? [];
     const kept = this.store.list().filter((l) => l.status !== "suggested");
@@ -159,7 +170,6 @@ export class GridTool extends EventTarget {
     }));
     const rec = await this.store.change({ remove: this.suggested().map((l) => l.id), create });
     this.record(name, rec, before, this.state());
-    this._save();
     this._emit();
   }
 
@@ -168,53 +178,57 @@ export class GridTool extends EventTarget {
     return { grid: this.grid, suggestions: this.suggestions, yawOffset: this.yawOffset, warnings: this.warnings };
   }
 
-  /** Put a state() back (undo/redo). */
-  setState(state) {
-    this.grid = state?.grid ?? null;
+  /**
+   * Put a state() back (undo/redo), on the server too when its grid differs from the current one.
+   * @returns {Promise<boolean>} false when another browser had changed the grid: its grid is shown instead
+   */
+  async setState(state) {
+    const grid = state?.grid ?? null;
+    const yawOffset = state?.yawOffset ?? 0;
+    if ((grid !== this.grid || yawOffset !== this.yawOffset) && !(await this._commit(grid, yawOffset))) return false;
+    this.grid = grid;
     this.suggestions = state?.suggestions ?? [];
-    this.yawOffset = state?.yawOffset ?? 0;
+    this.yawOffset = yawOffset;
     this.warnings = state?.warnings ?? [];
-    this._save();
     this._emit();
+    return true;
   }
 
-  _save() {
+  /**
+   * Write the grid to the scan, based on the version this tool holds: before the labels change, so
+   * that a stale edit changes nothing. Offline, the edit goes on (the next write carries the grid).
+   * @returns {Promise<boolean>} false: another browser wrote first, and this tool now shows its grid
+   */
+  async _commit(grid, yawOffset) {
     try {
-      if (this.grid) localStorage.setItem(this._storageKey, JSON.stringify({ grid: this.grid, suggestions: this.suggestions, yawOffset: this.yawOffset }));
-      else localStorage.removeItem(this._storageKey);
-    } catch {
-      /* storage full or disabled: the labels themselves are on the server */
-    }
-    this._saveRemote();
-  }
-
-  /** Keep the grid on the server too (batched), so another browser can carry on editing it. */
-  _saveRemote() {
-    clearTimeout(this._remoteTimer);
-    this._remoteTimer = setTimeout(() => {
-      const body = { grid: this.grid, yaw_offset: this.yawOffset };
-      this.api.put(`/api/scans/${this.scan.id}/grid`, body).catch(() => {
-        /* the labels are saved; losing the grid object only costs a "generate" */
-      });
-    }, REMOTE_SAVE_MS);
-  }
-
-  /** This browser's copy first, else the grid the server kept for the scan (edited elsewhere). */
-  _restore() {
-    try {
-      const saved = JSON.parse(localStorage.getItem(this._storageKey) ?? "null");
-      if (saved?.grid) {
-        Object.assign(this, { grid: saved.grid, suggestions: saved.suggestions ?? [], yawOffset: saved.yawOffset ?? 0 });
-        return;
+      const body = { grid, yaw_offset: yawOffset, version: this.version };
+      this.version = (await this.api.put(`/api/scans/${this.scan.id}/grid`, body)).grid_version;
+      return true;
+    } catch (err) {
+      if (err instanceof ApiError && err.status === 409 && err.body?.current) {
+        await this._takeOver(err.body.current);
+        return false;
       }
-    } catch {
-      /* ignore a corrupt entry */
+      if (err instanceof ApiError && err.offline) return true;
+      throw err;
     }
-    const remote = this.scan.grid_state;
-    if (remote?.grid) {
-      const suggestions = this.suggested().map((l) => ({ u: l.u, v: l.v, yaw: l.yaw, index: l.grid_index }));
-      Object.assign(this, { grid: remote.grid, suggestions, yawOffset: remote.yaw_offset ?? 0 });
-    }
+  }
+
+  /** Another browser's grid ({grid_state, grid_version}) replaces ours, with the labels it made. */
+  async _takeOver(current) {
+    this.version = current.grid_version;
+    await this.store.refresh();
+    this._adopt(current.grid_state);
+    this._emit();
+    this.dispatchEvent(new Event("stale"));
+  }
+
+  /** Show a grid state as the server keeps it ({grid, yaw_offset} or null); its suggestions are the labels. */
+  _adopt(saved) {
+    this.grid = saved?.grid ?? null;
+    this.yawOffset = saved?.yaw_offset ?? 0;
+    this.warnings = [];
+    this.suggestions = this.suggested().map((l) => ({ u: l.u, v: l.v, yaw: l.yaw, index: l.grid_index }));
   }
 
   _emit() {

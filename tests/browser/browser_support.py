@@ -13,6 +13,10 @@ import numpy as np
 from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan
 from tests.api.scanfactory import png
 
+# The page's test hook (frontend/js/testhook.js): every change answered and rendered; a scan shown too.
+SETTLED = "window.pickgridTest?.settled() === true"
+SHOWN_AND_SETTLED = "window.pickgridTest?.scanId() != null && window.pickgridTest.settled()"
+
 
 @dataclass
 class UploadedTray:
@@ -82,15 +86,15 @@ class Labeller:
     log: list[str] = field(default_factory=list)
 
     def click_pixel(self, u: float, v: float, **kw) -> None:
-        p = self.page.evaluate("([u, v]) => window.pickgrid.canvas.imageToClient(u, v)", [u, v])
+        p = self.page.evaluate("([u, v]) => window.pickgridTest.imageToClient(u, v)", [u, v])
         self.page.mouse.click(p["x"], p["y"], **kw)
         self._count(f"click ({u:.0f}, {v:.0f})")
 
     def drag_pixels(
         self, a: tuple[float, float], b: tuple[float, float], modifiers: tuple[str, ...] = ()
     ) -> None:
-        pa = self.page.evaluate("([u, v]) => window.pickgrid.canvas.imageToClient(u, v)", list(a))
-        pb = self.page.evaluate("([u, v]) => window.pickgrid.canvas.imageToClient(u, v)", list(b))
+        pa = self.page.evaluate("([u, v]) => window.pickgridTest.imageToClient(u, v)", list(a))
+        pb = self.page.evaluate("([u, v]) => window.pickgridTest.imageToClient(u, v)", list(b))
         for m in modifiers:
             self.page.keyboard.down(m)
         self.page.mouse.move(pa["x"], pa["y"])
@@ -104,7 +108,7 @@ class Labeller:
 
     def lasso_pixels(self, points: list[tuple[float, float]]) -> None:
         """Ctrl-drag along a closed outline through image pixels: one action."""
-        to_client = "([u, v]) => window.pickgrid.canvas.imageToClient(u, v)"
+        to_client = "([u, v]) => window.pickgridTest.imageToClient(u, v)"
         outline = [self.page.evaluate(to_client, list(p)) for p in points]
         self.page.keyboard.down("Control")
         self.page.mouse.move(outline[0]["x"], outline[0]["y"])
@@ -125,7 +129,7 @@ class Labeller:
 
     def settle(self, timeout: float = 20_000) -> None:
         """Wait until every change the page sent has been answered (not an action)."""
-        self.page.wait_for_function("document.body.dataset.pending === '0'", timeout=timeout)
+        self.page.wait_for_function(SETTLED, timeout=timeout)
 
     def _count(self, what: str) -> None:
         self.actions += 1
@@ -148,9 +152,7 @@ def open_annotator(
     page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
     hash_part = f"#scan={scan_id}" if scan_id is not None else ""
     page.goto(f"{server.url}/?token={token}{hash_part}")
-    page.wait_for_function(
-        "document.body.dataset.scan && document.body.dataset.pending === '0'", timeout=20_000
-    )
+    page.wait_for_function(SHOWN_AND_SETTLED, timeout=20_000)
     page.js_errors = errors
     return page
 

@@ -65,7 +65,7 @@ def test_a_box_selected_group_moves_turns_and_is_rejected_together(live_server, 
     lab.drag_pixels(
         (row[0]["u"] - pad, row[0]["v"] - pad), (row[-1]["u"] + pad, row[-1]["v"] + pad), ("Shift",)
     )
-    page.wait_for_function("window.pickgrid.selection.size === 4")
+    page.wait_for_function("window.pickgridTest.selection().length === 4")
     lab.drag_pixels((row[1]["u"], row[1]["v"]), (row[1]["u"] + 30, row[1]["v"] + 12))
     lab.settle()
 
@@ -121,7 +121,7 @@ def test_a_lasso_selects_an_irregular_group_and_delete_removes_it_together(live_
         (u22 - h, v22 + h),
     ]
     lab.lasso_pixels(outline)
-    page.wait_for_function("window.pickgrid.selection.size === 3")
+    page.wait_for_function("window.pickgridTest.selection().length === 3")
     lab.press("Backspace")
     lab.settle()
     after = server_labels(live_server, tray.scan_id)

@@ -7,6 +7,7 @@ import math
 import pytest
 
 from tests.browser.browser_support import (
+    SETTLED,
     Labeller,
     image_angle,
     open_annotator,
@@ -64,7 +65,7 @@ def _save_template(live_server, page, act, typed: str | None) -> None:
         page.keyboard.type(typed)  # the prefilled name is selected: typing replaces it
     page.keyboard.press("Enter")
     page.wait_for_selector("#name-dialog", state="hidden")
-    page.wait_for_function("document.body.dataset.pending === '0'")
+    page.wait_for_function(SETTLED)
     newest = live_server.admin.get("/api/grids?latest=1").json()[0]
     assert newest["name"] == (typed if typed is not None else offered)
 
@@ -72,12 +73,12 @@ def _save_template(live_server, page, act, typed: str | None) -> None:
 def _run_every_grid_control(live_server, page, tray, act, typed_name=None) -> None:
     """Drive each grid control through `act(action_id)` and check its effect on the server's labels."""
     labels = lambda: server_labels(live_server, tray.scan_id)  # noqa: E731
-    selected = lambda: page.evaluate("[...window.pickgrid.selection]")  # noqa: E731
+    selected = lambda: page.evaluate("window.pickgridTest.selection()")  # noqa: E731
 
     def step(action, check):
         before = labels()
         act(action)
-        page.wait_for_function("document.body.dataset.pending === '0'")
+        page.wait_for_function(SETTLED)
         after = labels()
         assert check(before, after), (
             f"{action} had no effect: {_suggested(before)[:2]} -> {_suggested(after)[:2]}"
@@ -129,7 +130,7 @@ def _run_every_grid_control(live_server, page, tray, act, typed_name=None) -> No
         "grid.accept_all",
         lambda b, a: s(b) and not s(a) and all(x["status"] != "suggested" for x in a),
     )
-    step("grid.mode", lambda b, a: page.evaluate("window.pickgrid.grid.enabled") is False)
+    step("grid.mode", lambda b, a: page.evaluate("window.pickgridTest.grid().enabled") is False)
 
 
 def test_every_grid_control_works_by_key(live_server, browser):
@@ -137,7 +138,7 @@ def test_every_grid_control_works_by_key(live_server, browser):
     page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
     lab = Labeller(page)
     seed_and_wait(lab, tray)
-    keymap = page.evaluate("window.pickgrid.keymap.toJSON()")
+    keymap = page.evaluate("window.pickgridTest.keymap()")
     playwright_key = {"Ctrl+z": "Control+z"}
     _run_every_grid_control(
         live_server,

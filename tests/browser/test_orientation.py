@@ -10,6 +10,7 @@ import pytest
 
 from tests.browser.browser_support import (
     SEED_CELLS,
+    SHOWN_AND_SETTLED,
     Labeller,
     modelled_product,
     open_annotator,
@@ -72,7 +73,7 @@ def test_the_ring_is_offered_and_the_face_is_changed_with_one_key_and_one_click(
     # the ring marks the chosen face (the server's marker, on the ray through the click), also after a
     # reload (not offered again)
     page.reload()
-    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+    page.wait_for_function(SHOWN_AND_SETTLED)
     page.wait_for_selector("#face .face-dot:not([hidden])")
     assert page.locator("#ring").is_hidden()
     lab.press("f")
@@ -111,7 +112,7 @@ def test_with_auto_orientation_off_nothing_about_orientation_gets_in_the_way(liv
     lab.settle()
 
     page.reload()  # the choice is kept: no ring view offered, no face indicator
-    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+    page.wait_for_function(SHOWN_AND_SETTLED)
     page.wait_for_timeout(300)
     assert page.locator("#ring").is_hidden() and page.locator("#face").is_hidden()
     assert tools[0] == {"type": "tools", "tools": {"grid": True, "orient": False}}

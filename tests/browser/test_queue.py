@@ -21,7 +21,7 @@ def _holder(server, scan_id: int) -> str | None:
 
 def _shown(page, scan_id: int) -> None:
     page.wait_for_function(
-        f"document.body.dataset.scan === '{scan_id}' && document.body.dataset.pending === '0'",
+        f"window.pickgridTest?.scanId() === {scan_id} && window.pickgridTest.settled()",
         timeout=20_000,
     )
 

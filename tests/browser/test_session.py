@@ -8,6 +8,7 @@ import pytest
 
 from tests.browser.browser_support import (
     SEED_CELLS,
+    SHOWN_AND_SETTLED,
     Labeller,
     open_annotator,
     pixel_of,
@@ -36,13 +37,13 @@ def test_remapped_key_is_saved_and_works_after_a_reload(live_server, browser):
     assert set(help_actions) - {"label.delete_alt"} <= buttons
     lab.click('[data-remap="grid.accept_all"]')
     lab.press("j")
-    page.wait_for_function("window.pickgrid.keymap.keyFor('grid.accept_all') === 'j'")
+    page.wait_for_function("window.pickgridTest.keymap()['grid.accept_all'] === 'j'")
     saved = live_server.client(token).get("/api/me").json()["keymap"]
     assert saved["grid.accept_all"] == "j"
     lab.press("Escape")
 
     page.reload()
-    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+    page.wait_for_function(SHOWN_AND_SETTLED)
     seed_and_wait(lab, tray)
     lab.press("a")  # no longer bound: nothing happens
     lab.settle()
@@ -72,11 +73,11 @@ def test_work_survives_a_reload(live_server, browser):
     )
 
     page.reload()
-    page.wait_for_function("document.body.dataset.scan && document.body.dataset.pending === '0'")
+    page.wait_for_function(SHOWN_AND_SETTLED)
 
     assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
     shown = page.evaluate(
-        "window.pickgrid.store.list().map(l => [l.id, l.status, Math.round(l.u * 1000) / 1000])"
+        "window.pickgridTest.labels().map(l => [l.id, l.status, Math.round(l.u * 1000) / 1000])"
     )
     assert sorted(tuple(x) for x in shown) == before
     assert (
@@ -102,8 +103,8 @@ def test_canvas_is_crisp_on_hi_dpi_and_depth_overlay_toggles(live_server, browse
         " return [c.width, c.height, r.width, r.height]; })()"
     )
     assert size[0] == round(size[2] * 2) and size[1] == round(size[3] * 2)
-    fitted = page.evaluate("window.pickgrid.canvas.view.scale")
-    zoomed_to = "(s) => Math.abs(window.pickgrid.canvas.view.scale - s) < 1e-9"
+    fitted = page.evaluate("window.pickgridTest.viewScale()")
+    zoomed_to = "(s) => Math.abs(window.pickgridTest.viewScale() - s) < 1e-9"
     Labeller(page).press("+")
     page.wait_for_function(zoomed_to, arg=fitted * 1.25)
     Labeller(page).press("0")
@@ -176,7 +177,7 @@ def test_robot_outcome_per_label_is_shown_when_the_job_completes(fresh_server, b
     lab.click("#recent button:has-text('2/3 ok')")
     assert entry is not None
     page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
-    outcomes = page.evaluate("[...window.pickgrid.canvas.outcomes.values()].map(r => r.success)")
+    outcomes = page.evaluate("window.pickgridTest.outcomes().map(r => r.success)")
     assert sorted(outcomes) == [False, True, True]
 
 
@@ -188,7 +189,7 @@ def test_labels_made_by_someone_else_appear_without_a_reload(live_server, browse
         f"/api/scans/{tray.scan_id}/labels", json={"kind": "pick", "u": u, "v": v, "yaw": 0.5}
     )
     assert r.status_code == 201, r.text
-    page.wait_for_function(f"window.pickgrid.store.list().some(l => l.id === {r.json()['id']})")
+    page.wait_for_function(f"window.pickgridTest.labels().some(l => l.id === {r.json()['id']})")
 
 
 def test_a_new_scan_shows_up_by_itself_when_the_queue_was_empty(live_server, browser):

@@ -1,0 +1,31 @@
+// window.pickgridTest: what the browser tests (tests/browser/) may ask the page, and nothing more.
+// Queries return copies (changing them changes nothing); the one action is the same as a key press.
+//
+//   settled()            true when no labeller action, label write or render is outstanding
+//   scanId()             id of the scan fully shown, or null
+//   labels()             the open scan's labels [{id, kind, u, v, yaw, status, source, grid_index}]
+//   selection()          ids of the selected labels
+//   grid()               {grid, version, enabled} of the grid tool, or null without a scan
+//   keymap()             {action: key} in use
+//   viewScale()          CSS pixels per image pixel of the canvas view
+//   outcomes()           the robot's results shown on the labels [{label_id, success, ...}]
+//   imageToClient(u, v)  page coordinates {x, y} of image pixel (u, v), to click there
+//   dispatch(action)     run an action as its key or button would
+
+const copy = (value) => (value === undefined ? null : JSON.parse(JSON.stringify(value)));
+
+export function installTestHook(app) {
+  const { state } = app;
+  window.pickgridTest = Object.freeze({
+    settled: () => state.pending === 0 && !app.views.dirty,
+    scanId: () => state.shown,
+    labels: () => copy(state.labelList()),
+    selection: () => [...state.selection],
+    grid: () => (state.grid ? copy({ grid: state.grid.grid, version: state.grid.version, enabled: state.grid.enabled }) : null),
+    keymap: () => state.keymap.toJSON(),
+    viewScale: () => app.canvas.view.scale,
+    outcomes: () => copy([...app.canvas.outcomes.values()]),
+    imageToClient: (u, v) => app.canvas.imageToClient(u, v),
+    dispatch: (action) => app.dispatch(action),
+  });
+}

@@ -1,0 +1,156 @@
+// The page around the canvas, rendered from the AppState: every state change marks what it touches,
+// and one animation frame renders all of it (and the canvas) at once. Views only read the state; a
+// click on something they draw carries a data- attribute that the input handler acts on.
+
+import { prettyKey } from "./keymap.js";
+import { renderHelp, renderToolbar } from "./ui.js";
+
+const $ = (sel) => document.querySelector(sel);
+
+/** Which parts of the page each state field shows up in. */
+const PARTS = {
+  me: ["user"],
+  keymap: ["keys", "face"],
+  remapping: ["keys"],
+  scan: ["scan", "canvas", "face"],
+  shown: ["scan"],
+  labels: ["status", "canvas"],
+  grid: ["status"],
+  selection: ["status", "canvas"],
+  kind: ["status"],
+  orient: ["status", "face"],
+  queued: ["status"],
+  recent: ["recent"],
+  waiting: ["queue"],
+  live: ["conn"],
+  offline: ["offline"],
+  help: ["help"],
+  depth: ["canvas"],
+};
+
+export class Views {
+  /** @param {{state: AppState, canvas: AnnotatorCanvas, face: FaceIndicator}} o */
+  constructor({ state, canvas, face }) {
+    this.state = state;
+    this.canvas = canvas;
+    this.face = face;
+    this._dirty = new Set(Object.values(PARTS).flat());
+    this._frame = null;
+    state.addEventListener("change", (ev) => {
+      for (const key of ev.detail.keys) for (const part of PARTS[key] ?? []) this._dirty.add(part);
+      this._request();
+    });
+    this._request();
+  }
+
+  /** True while a render is waiting for its animation frame. */
+  get dirty() {
+    return this._frame !== null;
+  }
+
+  _request() {
+    this._frame ??= requestAnimationFrame(() => {
+      this._frame = null;
+      const parts = this._dirty;
+      this._dirty = new Set();
+      for (const part of parts) this[`_${part}`]();
+    });
+  }
+
+  _user() {
+    const me = this.state.me;
+    $("#user").textContent = me ? `${me.name} (${me.role})` : "";
+  }
+
+  _keys() {
+    if (!this.state.keymap) return;
+    renderToolbar($("#toolbar"), this.state.keymap);
+    renderHelp($("#help-table"), this.state.keymap, this.state.remapping);
+  }
+
+  _scan() {
+    const { scan, shown } = this.state;
+    if (shown !== null && String(scan?.id) !== String(shown)) return; // the next scan is still loading
+    $("#scan-info").textContent = scan && shown !== null
+      ? `scan ${scan.id} · cell ${scan.cell ?? "—"} · ${scan.product?.name ?? "no product"} · ${scan.kind} task · ${scan.status}`
+      : "no scan";
+    const job = scan?.job;
+    const results = job?.results ?? [];
+    const ok = results.filter((r) => r.success).length;
+    $("#outcome").textContent = job ? `robot: ${job.status}${results.length ? `, ${ok}/${results.length} picks ok` : ""}` : "";
+    document.body.dataset.scan = shown === null ? "" : String(shown);
+  }
+
+  _status() {
+    const { grid, selection, kind, orient } = this.state;
+    const labels = this.state.labelList();
+    const count = (s) => labels.filter((l) => l.status === s).length;
+    const d = document.body.dataset;
+    d.accepted = String(count("accepted"));
+    d.suggested = String(count("suggested"));
+    d.rejected = String(count("rejected"));
+    d.pending = String(this.state.pending);
+    d.grid = grid?.grid ? grid.grid.counts.join("x") : "";
+    $("#counts").textContent = `${d.accepted} accepted · ${d.suggested} suggested · ${d.rejected} rejected · ${selection.size} selected`;
+    $("#mode").textContent = `${kind} labels · grid ${grid?.enabled ?? true ? "on" : "off"} · auto-orientation ${orient ? "on" : "off"}`;
+    const g = grid?.grid;
+    $("#grid-info").textContent = g
+      ? `grid ${g.counts.join("×")}, steps ${g.steps.map((s) => (s * 1000).toFixed(0)).join("×")} mm`
+      : "grid: place 3 labels (first two in one row)";
+    const warnings = g ? grid.warnings : [];
+    const more = warnings.length > 1 ? ` (+${warnings.length - 1} more)` : "";
+    $("#grid-warnings").textContent = warnings.length ? `⚠ ${warnings[0]}${more}` : "";
+    $("#grid-warnings").title = warnings.join("\n");
+  }
+
+  _canvas() {
+    const { scan, selection, depth } = this.state;
+    const c = this.canvas;
+    c.labels = this.state.labelList();
+    c.selection = selection;
+    c.outcomes = new Map((scan?.job?.results ?? []).filter((r) => r.label_id != null).map((r) => [r.label_id, r]));
+    c.showDepth = depth && Boolean(c.depth);
+    $("#view").dataset.depth = c.showDepth ? "on" : "off";
+    c.drawNow();
+  }
+
+  _face() {
+    const key = prettyKey(this.state.keymap?.keyFor("orient.ring"));
+    this.face.show(this.state.scan?.product, this.state.orient, key).catch(() => {});
+  }
+
+  _recent() {
+    $("#recent").replaceChildren(
+      ...this.state.recent.map((r) => {
+        const li = document.createElement("li");
+        const b = document.createElement("button");
+        b.type = "button";
+        b.dataset.openScan = String(r.scan_id);
+        b.textContent = `scan ${r.scan_id}: ${r.status}${r.total ? ` ${r.ok}/${r.total} ok` : ""}`;
+        li.append(b);
+        return li;
+      }),
+    );
+  }
+
+  _queue() {
+    const n = this.state.waiting;
+    $("#queue").textContent = n === null ? "" : `${n} waiting`;
+  }
+
+  _conn() {
+    const live = this.state.live;
+    $("#conn").dataset.state = live ? "live" : "down";
+    $("#conn").textContent = live === null ? "connecting…" : live ? "live" : "reconnecting…";
+  }
+
+  _offline() {
+    const waiting = this.state.offline;
+    $("#offline").hidden = waiting === 0;
+    $("#offline").textContent = `connection lost: ${waiting} change(s) waiting, retrying…`;
+  }
+
+  _help() {
+    $("#help").hidden = !this.state.help;
+  }
+}
