@@ -240,10 +240,11 @@ class GridStateCurrent(BaseModel):
 
 
 class GridStateConflict(BaseModel):
-    """409 of a grid write based on an older version: the grid as it is now."""
+    """409 of a grid write: based on an older version, with the grid as it is now (`current`), or
+    refused because another labeller holds the scan's lease (no `current`)."""
 
     detail: str
-    current: GridStateCurrent
+    current: GridStateCurrent | None = None
 
 
 class GridApplyIn(Strict):
