@@ -50,3 +50,22 @@ def test_numeric_core_imports_no_web_database_or_worker(folder: str) -> None:
 
 def test_worker_talks_to_the_server_only_over_http() -> None:
     assert _offending("worker", FORBIDDEN_IN_WORKER) == []
+
+
+def test_the_worker_command_configures_logging_without_importing_the_web_app() -> None:
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys; from pickgrid import cli; cli._configure_logging('INFO'); "
+        "import pickgrid.worker.main; "
+        "print(sorted(m for m in sys.modules if m.startswith(('pickgrid.api', 'fastapi'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_worker_package_exports_only_names_it_has() -> None:
+    import pickgrid.worker
+
+    assert all(hasattr(pickgrid.worker, name) for name in pickgrid.worker.__all__)

@@ -14,7 +14,7 @@ logger = logging.getLogger("pickgrid")
 
 
 def _configure_logging(level: str) -> None:
-    from pickgrid.api.app import RequestIdFilter
+    from pickgrid.logs import RequestIdFilter
 
     handler = logging.StreamHandler()
     handler.addFilter(RequestIdFilter())

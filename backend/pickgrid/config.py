@@ -25,6 +25,10 @@ class Settings(BaseSettings):
     )
     admin_token: str | None = Field(default=None, description="a bearer token with every role")
     log_level: str = "INFO"
+    frontend_dir: Path = Field(
+        default=Path(__file__).resolve().parents[2] / "frontend",
+        description="the browser UI's files (index.html, js/, css/), served at / and /static",
+    )
 
     max_upload_bytes: int = 32 * 1024 * 1024  # bytes per uploaded file
     max_image_pixels: int = 4096 * 4096  # pixels per image

@@ -9,7 +9,6 @@ import time
 import uuid
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from contextvars import ContextVar
 from pathlib import Path
 
 from fastapi import FastAPI, Request, Response
@@ -22,6 +21,7 @@ from pickgrid.api.errors import install_error_handlers
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
+from pickgrid.logs import request_id
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.db import make_engine, make_session_factory
@@ -31,16 +31,6 @@ from pickgrid.store.users import ensure_admin
 logger = logging.getLogger(__name__)
 
 SLOW_REQUEST_MS = 500.0  # milliseconds; slower requests are logged at INFO
-FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
-request_id: ContextVar[str] = ContextVar("request_id", default="-")
-
-
-class RequestIdFilter(logging.Filter):
-    """Adds `request_id` to every log record (configure it in the entry point's handler)."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        record.request_id = request_id.get()
-        return True
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -67,7 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
         app.include_router(module.router)
     app.middleware("http")(_request_id_middleware)
-    _mount_frontend(app)
+    _mount_frontend(app, settings.frontend_dir)
     return app
 
 
@@ -156,8 +146,8 @@ async def _request_id_middleware(request: Request, call_next) -> Response:  # ty
     return response
 
 
-def _mount_frontend(app: FastAPI) -> None:
-    index = FRONTEND_DIR / "index.html"
+def _mount_frontend(app: FastAPI, frontend_dir: Path) -> None:
+    index = frontend_dir / "index.html"
 
     @app.get("/", include_in_schema=False)
     def ui() -> Response:
@@ -165,5 +155,5 @@ def _mount_frontend(app: FastAPI) -> None:
             return Response("pickgrid UI is not built into this checkout", media_type="text/plain")
         return FileResponse(index, headers={"Cache-Control": "no-cache"})
 
-    if FRONTEND_DIR.is_dir():
-        app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
+    if frontend_dir.is_dir():
+        app.mount("/static", StaticFiles(directory=frontend_dir), name="static")

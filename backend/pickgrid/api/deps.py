@@ -83,7 +83,6 @@ Labeller = Annotated[User, Depends(require(Role.labeller))]
 Robot = Annotated[User, Depends(require(Role.robot))]
 Admin = Annotated[User, Depends(require())]
 AnyRole = Annotated[User, Depends(require(Role.labeller, Role.robot))]
-LabellerOrRobot = AnyRole
 
 
 def websocket_user(websocket: WebSocket, token: str | None) -> User | None:

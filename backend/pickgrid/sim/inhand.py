@@ -20,7 +20,7 @@ Errors::
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import cv2
@@ -347,8 +347,3 @@ def _render(
         np.clip(raw, 0, 65535).astype(np.uint16).reshape(h, w),
         ids.astype(np.int8).reshape(h, w),
     )
-
-
-def with_conditions(base: Conditions, **changes: float) -> Conditions:
-    """A copy of `base` with some fields changed."""
-    return replace(base, **changes)

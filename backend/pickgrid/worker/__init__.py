@@ -20,6 +20,7 @@ from pickgrid.worker.errors import (
     ArmError,
     CallTimeout,
     CameraError,
+    JobError,
     LeaseLost,
     ServerError,
     WorkerError,

@@ -8,7 +8,7 @@ from typing import Any, Literal
 from fastapi import APIRouter, Response
 from fastapi.responses import FileResponse
 
-from pickgrid.api.deps import Labeller, SessionDep
+from pickgrid.api.deps import Labeller, SessionDep, StateDep
 from pickgrid.store.apm import annotation_rates
 
 router = APIRouter(tags=["metrics"])
@@ -33,7 +33,6 @@ def _utc(moment: datetime | None) -> datetime | None:
 
 
 @router.get("/apm", include_in_schema=False)
-def apm_page() -> Response:
-    from pickgrid.api.app import FRONTEND_DIR
-
-    return FileResponse(FRONTEND_DIR / "apm.html", headers={"Cache-Control": "no-cache"})
+def apm_page(state: StateDep) -> Response:
+    page = state.settings.frontend_dir / "apm.html"
+    return FileResponse(page, headers={"Cache-Control": "no-cache"})
