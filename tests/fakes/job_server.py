@@ -1,6 +1,6 @@
 """An in-memory stand-in for the pickgrid server's robot endpoints, behind `httpx.MockTransport`.
 
-It speaks the contract's shapes (claim 200/204, heartbeat 200/409, complete/fail 200/409, scan and
+It speaks the contract's shapes (`pickgrid.contract.Job` on claim 200/204, complete and fail, heartbeat 200/409, complete/fail 200/409, scan and
 model uploads 201, orient 200) with the lease rules that matter to a worker: only the holder may
 heartbeat or report, and `expire_lease` lets a test take the job away mid-run.
 
@@ -61,7 +61,15 @@ class FakeJobServer:
             "product": product,
             "places": places or [],
             "cell": "sim-cans",
+            "cell_config": {},
+            "camera": {},
+            "unlocatable": [],
+            "status": "queued",
             "attempts": 0,
+            "max_attempts": 3,
+            "worker": None,
+            "lease_expires_at": None,
+            "error": None,
         }
         with self.lock:
             self.jobs[job_id] = job
@@ -108,16 +116,19 @@ class FakeJobServer:
             if action == "heartbeat":
                 self.heartbeats[job_id] = self.heartbeats.get(job_id, 0) + 1
                 return httpx.Response(200, json={"id": job_id})
+            job = self.jobs[job_id]
             if action == "complete":
                 self.results[job_id] = body["results"]
                 self.status[job_id] = "done"
             elif action == "fail":
                 self.failures[job_id] = body
                 self.status[job_id] = "queued" if body["retry"] else "failed"
+                job["error"] = body["error"]
                 if body["retry"]:
-                    self.queue.append(self.jobs[job_id])
+                    self.queue.append(job)
             self.holder[job_id] = None
-            return httpx.Response(200, json={"id": job_id, "status": self.status[job_id]})
+            job.update(status=self.status[job_id], worker=None, lease_expires_at=None)
+            return httpx.Response(200, json=job)
 
     def _claim(self, body: dict[str, Any]) -> httpx.Response:
         with self.lock:
@@ -130,9 +141,12 @@ class FakeJobServer:
             job["attempts"] += 1
             self.holder[job["id"]] = body["worker"]
             self.status[job["id"]] = "running"
-            return httpx.Response(
-                200, json={**job, "lease_expires_at": "2030-01-01T00:00:00+00:00"}
+            job.update(
+                status="running",
+                worker=body["worker"],
+                lease_expires_at="2030-01-01T00:00:00+00:00",
             )
+            return httpx.Response(200, json=job)
 
     def _upload_scan(self, request: httpx.Request) -> httpx.Response:
         meta, files = _multipart(request)
@@ -152,6 +166,7 @@ class FakeJobServer:
                 **body,
                 "requested_rotation": None,
                 "has_model": False,
+                "model_status": "none",
             }
             return httpx.Response(201, json=self.products[product_id])
         product_id = int(rest[0])
@@ -166,7 +181,7 @@ class FakeJobServer:
         meta, files = _multipart(request)
         if rest[1] == "model":
             self.models[product_id] = {"meta": meta, "files": sorted(files)}
-            product["has_model"] = True
+            product.update(has_model=True, model_status="ready")
             return httpx.Response(201, json={"views": len(meta["views"]), "keypoints": 100})
         self.orient_calls.append({"product_id": product_id, "meta": meta, "files": sorted(files)})
         answer = self.oracle() if self.oracle else None

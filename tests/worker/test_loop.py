@@ -31,6 +31,7 @@ def product(server, requested=ROTATION, has_model=True):
         "height": 0.11,
         "requested_rotation": requested,
         "has_model": has_model,
+        "model_status": "ready" if has_model else "none",
     }
     server.products[7] = p
     return p
@@ -97,6 +98,8 @@ def test_place_labels_from_the_scan_are_used_in_turn(cell):
     places = [
         {
             "label_id": 90 + k,
+            "u": 10.0,
+            "v": 20.0 * k,
             "position": (belt + [0.0, 0.1 * k - 0.05, 0.0]).tolist(),
             "yaw": 0.3 * k,
         }
@@ -356,3 +359,31 @@ def test_the_client_maps_server_answers_to_the_error_hierarchy():
     with pytest.raises(ServerError) as refused:
         client.complete(1, "sim-1", [])
     assert refused.value.status == 422 and "field required" in str(refused.value)
+
+
+def test_a_claimed_job_is_read_into_the_contract_models_and_a_bad_pick_kept_apart(cell):
+    from pickgrid import contract
+    from pickgrid.worker.jobs import InvalidTarget, Job
+
+    server = FakeJobServer()
+    picks = true_picks(cell)[:2]
+    picks[1] = {**picks[1], "position": [0.4, 0.1]}
+    job_id = server.add_job(picks)
+    client = JobClient("http://server", server.token, transport=server.transport)
+    job = client.claim("sim-1", 30.0)
+    assert isinstance(job, Job) and job.id == job_id and job.status == "running"
+    good, bad = job.picks
+    assert isinstance(good, contract.JobTarget) and good.label_id == picks[0]["label_id"]
+    assert isinstance(bad, InvalidTarget) and bad.label_id == picks[1]["label_id"]
+    assert "pick position" in bad.error
+
+
+def test_an_answer_off_the_contract_is_a_server_error():
+    from pickgrid.worker.errors import ServerError
+
+    def answer(request):
+        return httpx.Response(200, json={"id": 1, "picks": "none"})
+
+    client = JobClient("http://server", "t", transport=httpx.MockTransport(answer))
+    with pytest.raises(ServerError, match="not a Job"):
+        client.claim("sim-1", 30.0)

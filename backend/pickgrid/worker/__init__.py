@@ -1,6 +1,7 @@
 """The robot worker: claims jobs over HTTP, drives an arm and cameras, reports outcomes.
 
-One concept per module: `client` (the server's robot endpoints), `heartbeat` (the lease),
+One concept per module: `client` (the server's robot endpoints), `jobs` (the typed job it claims,
+the contract's `Job`), `heartbeat` (the lease),
 `picking` (one pick-and-place), `loop` (claim, work, report), `main` (`run_worker`, signals),
 `demo` (the simulated cell feeding the queue), `arm/` and `camera/` (drivers behind small protocols),
 `timeouts` (a deadline around every vendor SDK call).

@@ -2,21 +2,29 @@
 
 Robots live on the factory floor and the server elsewhere, so everything goes over HTTP with a
 robot bearer token. Every request has a timeout; transport failures become ServerError(status=None),
-4xx/5xx become ServerError(status) and 409 on heartbeat/complete becomes LeaseLost.
+4xx/5xx become ServerError(status) and 409 on heartbeat/complete becomes LeaseLost. Answers are read
+into the `pickgrid.contract` models the server answers with (a claimed job into `worker.jobs.Job`); an
+answer that does not fit them is a ServerError too.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Any, TypeVar
 
 import cv2
 import httpx
 import numpy as np
+from pydantic import BaseModel, ValidationError
 
+from pickgrid import contract
 from pickgrid.geometry import CameraModel
 from pickgrid.worker.errors import LeaseLost, ServerError
+from pickgrid.worker.jobs import Job
+
+M = TypeVar("M", bound=BaseModel)
 
 logger = logging.getLogger(__name__)
 
@@ -87,12 +95,12 @@ class JobClient:
 
     # -- the job queue -----------------------------------------------------------------------------
 
-    def claim(self, worker: str, lease_seconds: float) -> dict[str, Any] | None:
+    def claim(self, worker: str, lease_seconds: float) -> Job | None:
         """The oldest queued job under a fresh lease, or None when the queue is empty."""
         response = self._request(
             "POST", "/api/jobs/claim", json={"worker": worker, "lease_seconds": lease_seconds}
         )
-        return None if response.status_code == 204 else response.json()
+        return None if response.status_code == 204 else _parse(response, Job)
 
     def heartbeat(self, job_id: Any, worker: str, lease_seconds: float) -> None:
         """Extend the lease; raises LeaseLost when another worker may hold it."""
@@ -103,26 +111,33 @@ class JobClient:
             json={"worker": worker, "lease_seconds": lease_seconds},
         )
 
-    def complete(self, job_id: Any, worker: str, results: list[dict[str, Any]]) -> dict[str, Any]:
+    def complete(
+        self,
+        job_id: Any,
+        worker: str,
+        results: Sequence[contract.PickResult | Mapping[str, Any]],
+    ) -> contract.Job:
+        """Report one result per pick (extras kept); raises LeaseLost when the lease is gone."""
+        body = [contract.PickResult.model_validate(r).model_dump(mode="json") for r in results]
         response = self._request(
             "POST",
             f"/api/jobs/{job_id}/complete",
             lease=True,
-            json={"worker": worker, "results": results},
+            json={"worker": worker, "results": body},
         )
-        return response.json()
+        return _parse(response, contract.Job)
 
-    def fail(self, job_id: Any, worker: str, error: str, retry: bool) -> dict[str, Any]:
+    def fail(self, job_id: Any, worker: str, error: str, retry: bool) -> contract.Job:
         response = self._request(
             "POST",
             f"/api/jobs/{job_id}/fail",
             lease=True,
             json={"worker": worker, "error": error[:10000], "retry": retry},
         )
-        return response.json()
+        return _parse(response, contract.Job)
 
-    def get_job(self, job_id: Any) -> dict[str, Any]:
-        return self._request("GET", f"/api/jobs/{job_id}").json()
+    def get_job(self, job_id: Any) -> contract.JobWithResults:
+        return _parse(self._request("GET", f"/api/jobs/{job_id}"), contract.JobWithResults)
 
     # -- scans, products, models, orientation ------------------------------------------------------
 
@@ -202,8 +217,8 @@ class JobClient:
         depth_raw: np.ndarray,
         camera: CameraModel,
         T_world_gripper: np.ndarray,
-    ) -> dict[str, Any]:
-        """{"object_yaw": psi | None, "confidence": 0..1, ...}: p_gripper = Rz(psi) p_canonical + t."""
+    ) -> contract.Orientation:
+        """object_yaw psi (None when unknown), confidence 0..1: p_gripper = Rz(psi) p_canonical + t."""
         meta = {"camera": camera.to_dict(), "T_world_gripper": np.asarray(T_world_gripper).tolist()}
         files = {
             "rgb": ("rgb.png", encode_rgb(rgb), "image/png"),
@@ -216,7 +231,20 @@ class JobClient:
             files=files,
             timeout=ORIENT_TIMEOUT,
         )
-        return response.json()
+        return _parse(response, contract.Orientation)
+
+
+def _parse(response: httpx.Response, model: type[M]) -> M:
+    """The answer's JSON as `model`, or ServerError saying how it breaks the contract."""
+    try:
+        return model.model_validate_json(response.content)
+    except ValidationError as exc:
+        request = response.request
+        raise ServerError(
+            f"{request.method} {request.url.path}: the answer is not a {model.__name__}: "
+            f"{exc.errors()[0]['loc']} {exc.errors()[0]['msg']}",
+            status=response.status_code,
+        ) from exc
 
 
 def _detail(response: httpx.Response) -> str:

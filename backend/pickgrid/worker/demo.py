@@ -19,6 +19,7 @@ from typing import Any
 from pickgrid.sim.cell import SimCell
 from pickgrid.worker.client import JobClient
 from pickgrid.worker.errors import ServerError
+from pickgrid.worker.jobs import Job
 
 logger = logging.getLogger(__name__)
 
@@ -49,7 +50,7 @@ class Demo:
         self.write_report()
         self.upload_scan()
 
-    def after_job(self, job: dict[str, Any], results: list[dict[str, Any]]) -> None:
+    def after_job(self, job: Job, results: list[dict[str, Any]]) -> None:
         self.write_report()
         if self.scans_left is not None and self.scans_left <= 0:
             return

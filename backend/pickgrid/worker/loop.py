@@ -27,6 +27,7 @@ import numpy as np
 from pickgrid.worker.client import JobClient
 from pickgrid.worker.errors import ArmError, JobError, LeaseLost, ServerError
 from pickgrid.worker.heartbeat import Heartbeat
+from pickgrid.worker.jobs import InvalidTarget, Job, Place, Target
 from pickgrid.worker.picking import PickRunner
 from pickgrid.worker.robot import Robot
 
@@ -64,7 +65,7 @@ class Worker:
         robot: Robot,
         config: WorkerConfig | None = None,
         stop_event: threading.Event | None = None,
-        on_job_done: Callable[[dict[str, Any], list[dict[str, Any]]], None] | None = None,
+        on_job_done: Callable[[Job, list[dict[str, Any]]], None] | None = None,
     ) -> None:
         self.client = client
         self.robot = robot
@@ -108,21 +109,21 @@ class Worker:
 
     # -- one job -------------------------------------------------------------------------------------
 
-    def process(self, job: dict[str, Any]) -> list[dict[str, Any]] | None:
+    def process(self, job: Job) -> list[dict[str, Any]] | None:
         """Work every pick of `job` and report; returns the results (None when nothing was reported)."""
         log = {
-            "job_id": job.get("id"),
+            "job_id": job.id,
             "worker": self.config.worker_name,
-            "attempts": job.get("attempts"),
+            "attempts": job.attempts,
         }
-        picks = list(job.get("picks") or [])
+        picks = list(job.picks)
         logger.info("job claimed", extra={**log, "picks": len(picks)})
         results: list[dict[str, Any]] = []
         arm_error: ArmError | None = None
         halted = "worker stopped"  # why picks not reached are not attempted
         with Heartbeat(
             self.client,
-            job["id"],
+            job.id,
             self.config.worker_name,
             self.config.lease_seconds,
             self.config.heartbeat_interval,
@@ -149,12 +150,12 @@ class Worker:
             self.on_job_done(job, reported)
         return reported
 
-    def _pick(
-        self, job: dict[str, Any], pick: dict[str, Any], k: int, log: dict[str, Any]
-    ) -> dict[str, Any]:
+    def _pick(self, job: Job, pick: Target, k: int, log: dict[str, Any]) -> dict[str, Any]:
         """One pick's result; `failure` carries an ArmError or an unexpected exception out."""
-        label = {**log, "label_id": pick.get("label_id")}
+        label = {**log, "label_id": pick.label_id}
         try:
+            if isinstance(pick, InvalidTarget):
+                raise JobError(pick.error)
             return self.runner.run(job, pick, self._place_for(job, k))
         except JobError as exc:
             logger.error("invalid pick: %s", exc, extra=label)
@@ -169,29 +170,33 @@ class Worker:
             result = _arm_error_result(pick, ArmError(f"worker error: {exc!r}"))
             return {**result, "error": f"worker error: {exc!r}", "arm_error": None, "failure": exc}
 
-    def _place_for(self, job: dict[str, Any], k: int) -> dict[str, Any]:
-        places = job.get("places") or []
-        if places:
-            return places[k % len(places)]
+    def _place_for(self, job: Job, k: int) -> Place:
+        if job.places:
+            place = job.places[k % len(job.places)]
+            if isinstance(place, InvalidTarget):
+                raise JobError(place.error)
+            return Place(place.position, place.yaw)
         if self.robot.place_position is None:
             raise JobError("the job has no place labels and this cell has no configured place pose")
-        return {
-            "position": np.asarray(self.robot.place_position).tolist(),
-            "yaw": self.robot.place_yaw,
-        }
+        return Place(np.asarray(self.robot.place_position).tolist(), self.robot.place_yaw)
 
-    def _report(self, job, picks, results, reason: str, log) -> list[dict[str, Any]] | None:
+    def _report(
+        self,
+        job: Job,
+        picks: list[Target],
+        results: list[dict[str, Any]],
+        reason: str,
+        log: dict[str, Any],
+    ) -> list[dict[str, Any]] | None:
         done = {r["label_id"] for r in results}
-        rest = [_not_attempted(p, reason) for p in picks if p.get("label_id") not in done]
+        rest = [_not_attempted(p, reason) for p in picks if p.label_id not in done]
         if not results and picks:  # stopped before the first pick: let another worker have it
-            self._send(
-                lambda: self.client.fail(job["id"], self.config.worker_name, reason, True), log
-            )
+            self._send(lambda: self.client.fail(job.id, self.config.worker_name, reason, True), log)
             logger.info("job handed back before its first pick", extra=log)
             return None
         full = results + rest
         if (
-            self._send(lambda: self.client.complete(job["id"], self.config.worker_name, full), log)
+            self._send(lambda: self.client.complete(job.id, self.config.worker_name, full), log)
             is None
         ):
             return None
@@ -254,9 +259,9 @@ class Worker:
         return not self.arm_blocked
 
 
-def _arm_error_result(pick: dict[str, Any], error: ArmError) -> dict[str, Any]:
+def _arm_error_result(pick: Target, error: ArmError) -> dict[str, Any]:
     return {
-        "label_id": pick.get("label_id"),
+        "label_id": pick.label_id,
         "success": False,
         "measured_yaw": None,
         "place_yaw": None,
@@ -266,9 +271,9 @@ def _arm_error_result(pick: dict[str, Any], error: ArmError) -> dict[str, Any]:
     }
 
 
-def _not_attempted(pick: dict[str, Any], reason: str) -> dict[str, Any]:
+def _not_attempted(pick: Target, reason: str) -> dict[str, Any]:
     return {
-        "label_id": pick.get("label_id"),
+        "label_id": pick.label_id,
         "success": False,
         "measured_yaw": None,
         "place_yaw": None,

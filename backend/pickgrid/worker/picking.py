@@ -16,10 +16,12 @@ from typing import Any
 
 import numpy as np
 
+from pickgrid import contract
 from pickgrid.geometry import wrap_angle
 from pickgrid.worker.arm.poses import pose_down
 from pickgrid.worker.client import JobClient
 from pickgrid.worker.errors import CameraError, JobError, ServerError
+from pickgrid.worker.jobs import Job, Place
 from pickgrid.worker.robot import Robot
 
 logger = logging.getLogger(__name__)
@@ -56,20 +58,18 @@ class PickRunner:
         self.robot = robot
         self.client = client
 
-    def run(
-        self, job: dict[str, Any], pick: dict[str, Any], place: dict[str, Any]
-    ) -> dict[str, Any]:
+    def run(self, job: Job, pick: contract.JobTarget, place: Place) -> dict[str, Any]:
         """Pick `pick` and put it at `place`; returns the contract's result item (with extras)."""
         started = time.monotonic()
-        log = {"job_id": job.get("id"), "label_id": pick.get("label_id")}
-        product = job.get("product") or {}
-        position = _point(pick.get("position"), "pick position")
-        yaw = _angle(pick.get("yaw"), "pick yaw")
-        place_point = _point(place.get("position"), "place position")
-        place_yaw = _angle(place.get("yaw"), "place yaw")
-        height = float(product.get("height") or DEFAULT_PRODUCT_HEIGHT)
+        log = {"job_id": job.id, "label_id": pick.label_id}
+        product = job.product
+        position = _point(pick.position, "pick position")
+        yaw = _angle(pick.yaw, "pick yaw")
+        place_point = _point(place.position, "place position")
+        place_yaw = _angle(place.yaw, "place yaw")
+        height = float((product.height if product else None) or DEFAULT_PRODUCT_HEIGHT)
         result: dict[str, Any] = {
-            "label_id": pick.get("label_id"),
+            "label_id": pick.label_id,
             "success": False,
             "measured_yaw": None,
             "place_yaw": None,
@@ -83,9 +83,9 @@ class PickRunner:
             return result
         orientation = self._orient(product, log)
         result.update(orientation)
-        if orientation.get("measured_yaw") is not None:
+        if orientation.get("measured_yaw") is not None and product is not None:
             place_yaw = compose_yaw(
-                orientation["measured_yaw"], float(product["requested_rotation"]), place_yaw
+                orientation["measured_yaw"], float(product.requested_rotation or 0.0), place_yaw
             )
         self._place(place_point, place_yaw, height, log)
         result.update(
@@ -110,9 +110,9 @@ class PickRunner:
         arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
         return sealed
 
-    def _orient(self, product: dict[str, Any], log: dict[str, Any]) -> dict[str, Any]:
+    def _orient(self, product: contract.ProductOut | None, log: dict[str, Any]) -> dict[str, Any]:
         """{"measured_yaw", "orient_confidence", "orient_error"?}; measured_yaw None when unknown."""
-        if not product.get("has_model") or product.get("requested_rotation") is None:
+        if product is None or not product.has_model or product.requested_rotation is None:
             return {}
         if self.robot.inhand_camera is None or self.robot.scan_pose is None:
             return {"orient_error": "this cell has no in-hand camera or scan pose"}
@@ -121,13 +121,13 @@ class PickRunner:
         try:
             frame = self.robot.inhand_camera.capture()
             answer = self.client.orient(
-                product["id"], frame.rgb, frame.depth_raw, frame.camera, arm.pose()
+                product.id, frame.rgb, frame.depth_raw, frame.camera, arm.pose()
             )
         except (CameraError, ServerError) as exc:
             logger.warning("orientation failed: %s", exc, extra={**log, "step": "orient"})
             return {"orient_error": str(exc)}
-        psi, confidence = answer.get("object_yaw"), float(answer.get("confidence") or 0.0)
-        symmetric = bool(answer.get("symmetric")) and ACCEPT_HALF_TURN
+        psi, confidence = answer.object_yaw, float(answer.confidence)
+        symmetric = answer.symmetric and ACCEPT_HALF_TURN
         out: dict[str, Any] = {"orient_confidence": confidence}
         if psi is not None and math.isfinite(psi) and (confidence >= MIN_CONFIDENCE or symmetric):
             out["measured_yaw"] = float(wrap_angle(psi))

@@ -12,6 +12,7 @@ from typing import Any
 from pickgrid.worker.camera import Camera
 from pickgrid.worker.client import JobClient
 from pickgrid.worker.errors import CameraError, ServerError
+from pickgrid.worker.jobs import Job
 
 logger = logging.getLogger(__name__)
 
@@ -53,5 +54,5 @@ class ScanUploader:
         logger.info("scan uploaded", extra={"scan_id": created["id"], "cell": self.cell})
         return created["id"]
 
-    def after_job(self, job: dict[str, Any], results: list[dict[str, Any]]) -> None:
+    def after_job(self, job: Job, results: list[dict[str, Any]]) -> None:
         self.upload()
