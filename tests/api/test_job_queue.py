@@ -163,3 +163,29 @@ def test_restart_loses_no_queued_job(tmp_path: Path) -> None:
                 with run_server(kind, base, database_url=url) as second, second.client() as admin:
                     claimed = [_claim(admin, "after-restart")["id"] for _ in job_ids]
             assert claimed == job_ids
+
+
+def test_the_worker_client_reads_the_servers_answers_into_the_shared_job_models(
+    fresh_server: LiveServer,
+) -> None:
+    from pickgrid import contract
+    from pickgrid.worker.client import JobClient
+    from pickgrid.worker.jobs import Job
+
+    with fresh_server.client() as admin:
+        (job_id,) = _submit_jobs(admin, 1)
+    with JobClient(fresh_server.url, fresh_server.token("robot")) as client:
+        job = client.claim("typed-1", 30.0)
+        assert isinstance(job, Job) and job.id == job_id and job.worker == "typed-1"
+        (pick,) = job.picks
+        assert isinstance(pick, contract.JobTarget) and len(pick.position) == 3
+        client.heartbeat(job.id, "typed-1", 30.0)
+        done = client.complete(
+            job.id,
+            "typed-1",
+            [{"label_id": pick.label_id, "success": True, "place_yaw": 0.5, "attempted": True}],
+        )
+        assert isinstance(done, contract.Job) and done.status == "done"
+        (result,) = client.get_job(job.id).results
+    assert result.label_id == pick.label_id and result.place_yaw == 0.5
+    assert result.model_extra is not None and result.model_extra["attempted"] is True

@@ -10,7 +10,9 @@ from typing import Any
 
 import pytest
 import websockets
+from pydantic import TypeAdapter
 
+from pickgrid.contract import Event
 from tests.api import scanfactory as sf
 from tests.conftest import ADMIN_TOKEN, LiveServer
 
@@ -42,6 +44,8 @@ def test_events_reach_connected_browsers(server: LiveServer) -> None:
             admin.post(f"/api/scans/{scan_id}/submit")
 
     seen = run_async(_events_until(url, {"scan.created", "labels.changed", "job.updated"}, act))
+    events = TypeAdapter(list[Event])  # every event is one of the contract's models, exactly
+    assert events.dump_python(events.validate_python(seen), mode="json", exclude_unset=True) == seen
     by_type = {event["type"]: event for event in seen}
     assert by_type["labels.changed"]["scan_id"] == by_type["scan.created"]["scan_id"]
     assert by_type["job.updated"]["status"] == "queued"

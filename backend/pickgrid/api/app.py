@@ -16,12 +16,14 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from pickgrid.api.broadcast import Hub
+from pickgrid.api.caches import ObjectModels
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import install_error_handlers
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
 from pickgrid.logs import request_id
+from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.db import make_engine, make_session_factory
@@ -52,6 +54,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         blobs=blobs,
         hub=Hub(),
         images=ScanImages(blobs),
+        models=ObjectModels(blobs),
     )
     install_error_handlers(app)
     for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
@@ -107,9 +110,7 @@ async def _sweep_leases(state: AppState, stopping: asyncio.Event) -> None:
                 change.status,
                 extra={"job_id": change.job_id, "status": change.status},
             )
-            state.hub.publish(
-                "job.updated", job_id=change.job_id, scan_id=change.scan_id, status=change.status
-            )
+        notify.jobs_swept(state.hub, changes)
 
 
 def _sweep_once(state: AppState) -> list[job_queue.JobChange]:

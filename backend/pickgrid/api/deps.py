@@ -11,6 +11,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
+from pickgrid.api.caches import ObjectModels
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
@@ -31,6 +32,7 @@ class AppState:
     blobs: BlobStore
     hub: Hub
     images: ScanImages
+    models: ObjectModels
 
 
 def get_state(request: Request) -> AppState:

@@ -2,6 +2,7 @@
 
     StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409     StoreError.Invalid -> 422
     UploadError -> its own status (413 too large, 415 not an image, 422 wrong content)
+    InvalidRequest (a well-formed request that breaks a rule the schema cannot say) -> 422
     GeometryError, GridError, OrientError (ValueErrors of the numeric core) -> 422
 Responses are JSON ``{"detail": ...}`` as the contract requires.
 """
@@ -30,6 +31,10 @@ class UploadError(Exception):
         self.detail = detail
 
 
+class InvalidRequest(Exception):
+    """A request that passed its schema but breaks a rule across its fields (-> 422)."""
+
+
 def _json(status: int, detail: str) -> JSONResponse:
     return JSONResponse(status_code=status, content={"detail": detail})
 
@@ -40,6 +45,10 @@ def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(UploadError)
     async def upload_error(_request: Request, exc: UploadError) -> JSONResponse:
         return _json(exc.status_code, exc.detail)
+
+    @app.exception_handler(InvalidRequest)
+    async def invalid_request(_request: Request, exc: InvalidRequest) -> JSONResponse:
+        return _json(422, str(exc))
 
     @app.exception_handler(StoreError)
     async def store_error(_request: Request, exc: StoreError) -> JSONResponse:

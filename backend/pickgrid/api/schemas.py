@@ -1,4 +1,8 @@
-"""Pydantic request and response bodies (tables live apart, in store/models.py)."""
+"""Pydantic request and response bodies (tables live apart, in store/models.py).
+
+The bodies the worker shares (jobs, results, products, grids, orientation, events) are defined in
+`pickgrid.contract` and re-exported here, so that routes name every model as `schemas.X`.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,33 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from pickgrid.contract import (
+    GridApplyOut,
+    GridRenderOut,
+    GridSpec,
+    GridSuggestOut,
+    Job,
+    JobLease,
+    JobSummary,
+    JobWithResults,
+    ModelBuilt,
+    Orientation,
+    PickResult,
+    ProductOut,
+)
 from pickgrid.geometry import wrap_angle
+
+__all__ = [  # the contract's models, used through this module by the routes
+    "GridApplyOut",
+    "GridRenderOut",
+    "GridSuggestOut",
+    "Job",
+    "JobLease",
+    "JobWithResults",
+    "ModelBuilt",
+    "Orientation",
+    "PickResult",
+]
 
 MAX_ID = 2**31 - 1  # ids are 32-bit on every database we support
 RowId = Annotated[int, Field(ge=1, le=MAX_ID)]
@@ -45,38 +75,6 @@ class ScanCreated(BaseModel):
     height: int
 
 
-class ProductOut(BaseModel):
-    id: int
-    name: str
-    width: float
-    length: float
-    height: float
-    requested_rotation: float | None
-    ring_marker: list[float] | None = None
-    has_model: bool
-    model_status: str
-    model_summary: dict[str, Any] | None = None
-    reference_image: str | None = None
-    ring_image: str | None = None
-
-
-class PickResultOut(BaseModel):
-    label_id: int | None
-    success: bool
-    measured_yaw: float | None
-    place_yaw: float | None
-    error: str | None
-    extra: dict[str, Any] = {}
-
-
-class JobSummary(BaseModel):
-    id: int
-    status: str
-    attempts: int
-    error: str | None
-    results: list[PickResultOut]
-
-
 class ScanOut(BaseModel):
     id: int
     width: int
@@ -97,6 +95,10 @@ class ScanOut(BaseModel):
 class LeaseIn(Strict):
     lease_seconds: Annotated[float, Field(gt=0, le=86400)] | None = None
     skip: Annotated[list[RowId], Field(max_length=1000)] = []
+
+
+class EventLogged(BaseModel):
+    id: int
 
 
 class ScanEventIn(Strict):
@@ -205,14 +207,14 @@ class GridSuggestIn(BaseModel):
 
 
 class GridRenderIn(BaseModel):
-    grid: dict[str, Any]
+    grid: GridSpec
     snap: bool = False
 
 
 class GridTemplateIn(Strict):
     name: Annotated[str, Field(min_length=1, max_length=200)] = "grid"
     scan_id: RowId | None = None
-    grid: dict[str, Any]
+    grid: GridSpec
 
 
 class GridTemplateOut(BaseModel):
@@ -220,7 +222,7 @@ class GridTemplateOut(BaseModel):
     name: str
     scan_id: int | None
     product_id: int | None
-    grid: dict[str, Any]
+    grid: GridSpec
     created_at: datetime
 
 
@@ -280,9 +282,10 @@ class WorkerIn(BaseModel):
     lease_seconds: Annotated[float, Field(gt=0, le=3600)] = 30.0
 
 
-class PickResultIn(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    label_id: RowId
+class PickResultIn(PickResult):
+    """One pick's outcome as the worker reports it (extras such as `attempted` are kept)."""
+
+    label_id: RowId  # type: ignore[assignment]
     success: bool
     measured_yaw: Finite | None = None
     place_yaw: Finite | None = None
@@ -301,6 +304,30 @@ class FailIn(BaseModel):
 
 
 # -- users -----------------------------------------------------------------------------------------
+
+
+class ApmRow(BaseModel):
+    """Annotations per minute of one labeller under one condition (grid tool, orientation on)."""
+
+    labeller: str
+    grid: bool
+    orient: bool
+    period: str
+    minutes: float
+    seconds: float
+    scans: int
+    annotations: int
+    successful: int
+    accurate: int
+    inaccurate: int
+    successful_apm: float | None
+    accurate_apm: float | None
+    inaccurate_apm: float | None
+
+
+class ApmOut(BaseModel):
+    bucket: str
+    rows: list[ApmRow]
 
 
 class MeOut(BaseModel):

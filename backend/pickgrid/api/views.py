@@ -1,12 +1,13 @@
-"""Rows to response bodies."""
+"""Rows to response bodies: the one place a table row becomes a `schemas`/`contract` model."""
 
 from __future__ import annotations
 
 from sqlalchemy.orm import Session
 
+from pickgrid import contract
 from pickgrid.api import schemas
 from pickgrid.store import jobs
-from pickgrid.store.models import Label, ModelStatus, Product, Scan, User
+from pickgrid.store.models import Job, Label, ModelStatus, PickResult, Product, Scan, User
 
 
 def label_out(label: Label) -> schemas.LabelOut:
@@ -36,17 +37,7 @@ def job_summary(session: Session, scan_id: int) -> schemas.JobSummary | None:
     job = jobs.job_for_scan(session, scan_id)
     if job is None:
         return None
-    results = [
-        schemas.PickResultOut(
-            label_id=r.label_id,
-            success=r.success,
-            measured_yaw=r.measured_yaw,
-            place_yaw=r.place_yaw,
-            error=r.error,
-            extra=r.extra or {},
-        )
-        for r in jobs.results_for(session, job.id)
-    ]
+    results = [pick_result_out(r) for r in jobs.results_for(session, job.id)]
     return schemas.JobSummary(
         id=job.id, status=job.status, attempts=job.attempts, error=job.error, results=results
     )
@@ -71,3 +62,37 @@ def scan_out(session: Session, scan: Scan) -> schemas.ScanOut:
         grid_state=scan.grid_state,
         job=job_summary(session, scan.id),
     )
+
+
+def pick_result_out(row: PickResult) -> contract.PickResult:
+    """A stored result as the worker reported it: the named fields and its extras, flat."""
+    return contract.PickResult(
+        **(row.extra or {}),
+        label_id=row.label_id,
+        success=row.success,
+        measured_yaw=row.measured_yaw,
+        place_yaw=row.place_yaw,
+        error=row.error,
+    )
+
+
+def job_out(job: Job) -> contract.Job:
+    """The contract's job: what it carries (fixed at submission) and where it stands in the queue."""
+    return contract.Job.model_validate(
+        {
+            **job.payload,
+            "id": job.id,
+            "scan_id": job.scan_id,
+            "status": job.status,
+            "attempts": job.attempts,
+            "max_attempts": job.max_attempts,
+            "worker": job.worker,
+            "lease_expires_at": job.lease_expires_at,
+            "error": job.error,
+        }
+    )
+
+
+def job_with_results(session: Session, job: Job) -> contract.JobWithResults:
+    results = [pick_result_out(r) for r in jobs.results_for(session, job.id)]
+    return contract.JobWithResults(**dict(job_out(job)), results=results)

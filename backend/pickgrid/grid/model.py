@@ -65,29 +65,38 @@ class Grid:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Grid:
-        """Parse the JSON of `to_dict` (the contract's grid plus optional extras)."""
-        if not isinstance(data, dict):
-            raise GridSpecError(f"grid: expected an object, got {type(data).__name__}")
-        missing = [k for k in ("origin", "axes", "steps", "counts", "plane") if k not in data]
-        if missing:
-            raise GridSpecError(f"grid: missing fields {missing}")
+    def from_arrays(
+        cls,
+        origin: Any,
+        axes: Any,
+        steps: Any,
+        counts: Any,
+        plane_point: Any,
+        plane_normal: Any,
+        stagger: float = 0.0,
+        yaw: float = 0.0,
+        object_size: Any = None,
+        method: str = "ours",
+    ) -> Grid:
+        """A grid from array-likes, checked: origin (3,), axes (2, 3) non-zero (normalised here),
+        steps (2,) positive metres, counts (2,) ints in 1..1000, plane point and normal (3,).
+        Raises GridSpecError saying which field is wrong."""
         try:
-            origin = _vector(data["origin"], (3,), "origin")
-            axes = _vector(data["axes"], (2, 3), "axes")
-            steps = _vector(data["steps"], (2,), "steps")
-            counts = tuple(int(c) for c in data["counts"])
+            origin = _vector(origin, (3,), "origin")
+            axes = _vector(axes, (2, 3), "axes")
+            steps = _vector(steps, (2,), "steps")
+            counts = tuple(int(c) for c in counts)
+            stagger, yaw = float(stagger), float(yaw)
             plane = Plane(
-                _vector(data["plane"]["point"], (3,), "plane.point"),
-                _vector(data["plane"]["normal"], (3,), "plane.normal"),
+                _vector(plane_point, (3,), "plane.point"),
+                _vector(plane_normal, (3,), "plane.normal"),
             )
-            size = data.get("object_size")
             size = (
                 None
-                if size is None
-                else tuple(float(x) for x in _vector(size, (3,), "object_size"))
+                if object_size is None
+                else tuple(float(x) for x in _vector(object_size, (3,), "object_size"))
             )
-        except (TypeError, KeyError, ValueError) as exc:
+        except (TypeError, ValueError) as exc:
             if isinstance(exc, GridSpecError):
                 raise
             raise GridSpecError(f"grid: {exc}") from exc
@@ -106,10 +115,34 @@ class Grid:
             steps=steps,
             counts=(counts[0], counts[1]),
             plane=plane,
-            stagger=float(data.get("stagger", 0.0)),
-            yaw=float(data.get("yaw", 0.0)),
-            object_size=size,
-            method=str(data.get("method", "ours")),
+            stagger=stagger,
+            yaw=yaw,
+            object_size=size,  # type: ignore[arg-type]
+            method=str(method),
+        )
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Grid:
+        """Parse the JSON of `to_dict` (the contract's grid plus optional extras)."""
+        if not isinstance(data, dict):
+            raise GridSpecError(f"grid: expected an object, got {type(data).__name__}")
+        missing = [k for k in ("origin", "axes", "steps", "counts", "plane") if k not in data]
+        if missing:
+            raise GridSpecError(f"grid: missing fields {missing}")
+        plane = data["plane"]
+        if not isinstance(plane, dict) or "point" not in plane or "normal" not in plane:
+            raise GridSpecError("grid: plane expected an object with point and normal")
+        return cls.from_arrays(
+            data["origin"],
+            data["axes"],
+            data["steps"],
+            data["counts"],
+            plane["point"],
+            plane["normal"],
+            stagger=data.get("stagger", 0.0),
+            yaw=data.get("yaw", 0.0),
+            object_size=data.get("object_size"),
+            method=data.get("method", "ours"),
         )
 
 

@@ -197,18 +197,3 @@ def queue_depth(session: Session) -> int:
         )
         or 0
     )
-
-
-def to_dict(job: Job) -> dict[str, Any]:
-    """The contract's job JSON (payload fields merged in)."""
-    return {
-        **job.payload,
-        "id": job.id,
-        "scan_id": job.scan_id,
-        "status": job.status,
-        "attempts": job.attempts,
-        "max_attempts": job.max_attempts,
-        "worker": job.worker,
-        "lease_expires_at": job.lease_expires_at.isoformat() if job.lease_expires_at else None,
-        "error": job.error,
-    }

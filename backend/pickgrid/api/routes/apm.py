@@ -3,28 +3,30 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Literal
 
 from fastapi import APIRouter, Response
 from fastapi.responses import FileResponse
 
+from pickgrid.api import schemas
 from pickgrid.api.deps import Labeller, SessionDep, StateDep
 from pickgrid.store.apm import annotation_rates
 
 router = APIRouter(tags=["metrics"])
 
 
-@router.get("/api/metrics/apm")
+@router.get("/api/metrics/apm", response_model=schemas.ApmOut)
 def apm(
     session: SessionDep,
     _user: Labeller,
     since: datetime | None = None,
     until: datetime | None = None,
     bucket: Literal["hour", "day"] | None = None,
-) -> dict[str, Any]:
+) -> schemas.ApmOut:
     """Successful, accurate and inaccurate annotations per minute of scan-on-screen time."""
     since, until = (_utc(moment) for moment in (since, until))
-    return {"bucket": bucket or "all", "rows": annotation_rates(session, since, until, bucket)}
+    rows = annotation_rates(session, since, until, bucket)
+    return schemas.ApmOut(bucket=bucket or "all", rows=[schemas.ApmRow(**row) for row in rows])
 
 
 def _utc(moment: datetime | None) -> datetime | None:

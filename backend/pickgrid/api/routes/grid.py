@@ -17,8 +17,8 @@ from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
 from pickgrid.api.views import scan_out
 from pickgrid.grid import Grid, apply_template, render_grid, suggest_grid
+from pickgrid.services import grids as grid_seam
 from pickgrid.store import events, grids, scans
-from pickgrid.store.errors import Conflict
 from pickgrid.store.models import Scan
 
 router = APIRouter(prefix="/api", tags=["grid"])
@@ -72,14 +72,14 @@ def _scan_arrays(state: StateDep, scan: Scan) -> tuple[np.ndarray, np.ndarray, A
     return state.images.rgb(scan), state.images.depth_m(scan), camera_of(scan)
 
 
-@router.post("/scans/{scan_id}/grid/suggest")
+@router.post("/scans/{scan_id}/grid/suggest", response_model=schemas.GridSuggestOut)
 def suggest(
     state: StateDep,
     session: SessionDep,
     user: Labeller,
     scan_id: IdPath,
     body: schemas.GridSuggestIn,
-) -> dict[str, Any]:
+) -> schemas.GridSuggestOut:
     """Infer the whole array from the seeds (click order) and suggest every pick; creates no labels."""
 
     scan = scans.get_scan(session, scan_id)
@@ -98,37 +98,35 @@ def suggest(
     )
     GRID_LATENCY.observe(time.perf_counter() - started)
     ONLINE.store(scan_id, seeds, result.grid)
-    out = result.to_dict()
+    out = grid_seam.suggest_out(result)
     events.record(
         session,
         "grid.suggested",
         user.id,
         scan_id,
         seeds=len(seeds),
-        suggestions=len(out.get("suggestions", [])),
+        suggestions=len(out.suggestions),
         method=body.method,
     )
     session.commit()
     return out
 
 
-@router.post("/scans/{scan_id}/grid/render")
+@router.post("/scans/{scan_id}/grid/render", response_model=schemas.GridRenderOut)
 def render(
     state: StateDep,
     session: SessionDep,
     _user: Labeller,
     scan_id: IdPath,
     body: schemas.GridRenderIn,
-) -> dict[str, Any]:
+) -> schemas.GridRenderOut:
     """Suggestions for a grid the labeller edited (moved, rotated, resized) on this scan."""
-
-    scan = scans.get_scan(session, scan_id)
-    grid = Grid.from_dict(body.grid)
-    rgb, depth_m, camera = _scan_arrays(state, scan)
-    return {
-        "grid": grid.to_dict(),
-        "suggestions": render_grid(grid, rgb, depth_m, camera, snap=body.snap),
-    }
+    grid = grid_seam.to_core(body.grid)
+    rgb, depth_m, camera = _scan_arrays(state, scans.get_scan(session, scan_id))
+    items = render_grid(grid, rgb, depth_m, camera, snap=body.snap)
+    return schemas.GridRenderOut(
+        grid=grid_seam.spec_of(grid), suggestions=grid_seam.suggestions(items)
+    )
 
 
 MAX_GRID_CELLS = 10000  # cells in a saved grid state (a 100 x 100 pallet)
@@ -162,7 +160,7 @@ def save_template(
     product_id = (
         scans.get_scan(session, body.scan_id).product_id if body.scan_id is not None else None
     )
-    grid = Grid.from_dict(body.grid).to_dict()
+    grid = grid_seam.spec_of(grid_seam.to_core(body.grid)).model_dump(mode="json")
     template = grids.save_template(session, body.name, grid, body.scan_id, product_id, user.id)
     session.commit()
     return schemas.GridTemplateOut.model_validate(template, from_attributes=True)
@@ -179,29 +177,20 @@ def list_templates(
     return [schemas.GridTemplateOut.model_validate(row, from_attributes=True) for row in rows]
 
 
-@router.post("/scans/{scan_id}/grid/apply")
+@router.post("/scans/{scan_id}/grid/apply", response_model=schemas.GridApplyOut)
 def apply(
     state: StateDep,
     session: SessionDep,
     _user: Labeller,
     scan_id: IdPath,
     body: schemas.GridApplyIn,
-) -> dict[str, Any]:
+) -> schemas.GridApplyOut:
     """Load a template (default: the newest for this scan's product, else the newest) onto this scan."""
-
     scan = scans.get_scan(session, scan_id)
-    if body.template_id is not None:
-        template = grids.get_template(session, body.template_id)
-    else:
-        candidates = grids.list_templates(
-            session, product_id=scan.product_id, limit=1
-        ) or grids.list_templates(session, limit=1)
-        if not candidates:
-            raise Conflict("no grid template has been saved yet")
-        template = candidates[0]
+    template = grid_seam.template_for(session, scan, body.template_id)
     anchors = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float) if body.seeds else None
     rgb, depth_m, camera = _scan_arrays(state, scan)
-    result = apply_template(template.grid, rgb, depth_m, camera, anchor_seeds=anchors)
-    out = result.to_dict()
-    out["template_id"] = template.id
-    return out
+    grid = grid_seam.stored(template)
+    result = apply_template(grid, rgb, depth_m, camera, anchor_seeds=anchors)
+    out = grid_seam.suggest_out(result)
+    return schemas.GridApplyOut(**dict(out), template_id=template.id)

@@ -1,10 +1,17 @@
 """Liveness: the only route without a token."""
 
+from typing import Literal
+
 from fastapi import APIRouter
+from pydantic import BaseModel
 
 router = APIRouter(prefix="/api", tags=["health"])
 
 
-@router.get("/health")
-def health() -> dict[str, str]:
-    return {"status": "ok"}
+class Health(BaseModel):
+    status: Literal["ok"]
+
+
+@router.get("/health", response_model=Health)
+def health() -> Health:
+    return Health(status="ok")

@@ -2,103 +2,62 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter, Response
 
 from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Robot, SessionDep, StateDep
-from pickgrid.api.metrics import JOB_LATENCY, JOBS_FINISHED
-from pickgrid.store import jobs
-from pickgrid.store.models import utcnow
+from pickgrid.services import jobs
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
 
-def _publish_sweep(state: StateDep, changes: list[jobs.JobChange]) -> None:
-    for change in changes:
-        state.hub.publish(
-            "job.updated", job_id=change.job_id, scan_id=change.scan_id, status=change.status
-        )
-
-
-@router.post("/claim", responses={204: {"description": "the queue is empty"}})
-def claim(state: StateDep, session: SessionDep, _robot: Robot, body: schemas.ClaimIn) -> Any:
+@router.post(
+    "/claim",
+    response_model=schemas.Job,
+    responses={204: {"description": "the queue is empty"}},
+)
+def claim(
+    state: StateDep, session: SessionDep, _robot: Robot, body: schemas.ClaimIn
+) -> schemas.Job | Response:
     """Hand the oldest queued job to this worker under a lease of `lease_seconds`."""
-    swept = jobs.sweep_expired(session)
-    job = jobs.claim(session, body.worker, body.lease_seconds)
-    session.commit()
-    _publish_sweep(state, swept)
-    if job is None:
-        return Response(status_code=204)
-    state.hub.publish(
-        "job.updated", job_id=job.id, scan_id=job.scan_id, status=job.status, worker=body.worker
-    )
-    return jobs.to_dict(job)
+    job = jobs.claim(state, session, body.worker, body.lease_seconds)
+    return Response(status_code=204) if job is None else job
 
 
-@router.get("/{job_id}")
-def get_job(session: SessionDep, _user: AnyRole, job_id: IdPath) -> dict[str, Any]:
-    job = jobs.get_job(session, job_id)
-    out = jobs.to_dict(job)
-    out["results"] = [
-        {
-            "label_id": r.label_id,
-            "success": r.success,
-            "measured_yaw": r.measured_yaw,
-            "place_yaw": r.place_yaw,
-            "error": r.error,
-            **(r.extra or {}),
-        }
-        for r in jobs.results_for(session, job_id)
-    ]
-    return out
+@router.get("/{job_id}", response_model=schemas.JobWithResults)
+def get_job(session: SessionDep, _user: AnyRole, job_id: IdPath) -> schemas.JobWithResults:
+    return jobs.get(session, job_id)
 
 
-@router.post("/{job_id}/heartbeat")
+@router.post(
+    "/{job_id}/heartbeat",
+    response_model=schemas.JobLease,
+    responses={409: {"description": "this worker no longer holds the lease"}},
+)
 def heartbeat(
     session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.WorkerIn
-) -> dict[str, Any]:
+) -> schemas.JobLease:
     """Extend the lease; 409 when this worker no longer holds it."""
-    job = jobs.heartbeat(session, job_id, body.worker, body.lease_seconds)
-    session.commit()
-    return {
-        "id": job.id,
-        "lease_expires_at": job.lease_expires_at.isoformat() if job.lease_expires_at else None,
-    }
+    return jobs.heartbeat(session, job_id, body.worker, body.lease_seconds)
 
 
-@router.post("/{job_id}/complete")
+@router.post(
+    "/{job_id}/complete",
+    response_model=schemas.Job,
+    responses={409: {"description": "this worker no longer holds the lease"}},
+)
 def complete(
     state: StateDep, session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.CompleteIn
-) -> dict[str, Any]:
-    job = jobs.complete(session, job_id, body.worker, [r.model_dump() for r in body.results])
-    session.commit()
-    _observe_finish(job)
-    state.hub.publish(
-        "job.updated",
-        job_id=job.id,
-        scan_id=job.scan_id,
-        status=job.status,
-        results=[r.model_dump() for r in body.results],
-    )
-    return jobs.to_dict(job)
+) -> schemas.Job:
+    return jobs.complete(state, session, job_id, body.worker, list(body.results))
 
 
-@router.post("/{job_id}/fail")
+@router.post(
+    "/{job_id}/fail",
+    response_model=schemas.Job,
+    responses={409: {"description": "this worker no longer holds the lease"}},
+)
 def fail(
     state: StateDep, session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.FailIn
-) -> dict[str, Any]:
-    job = jobs.fail(session, job_id, body.worker, body.error, body.retry)
-    session.commit()
-    _observe_finish(job)
-    state.hub.publish(
-        "job.updated", job_id=job.id, scan_id=job.scan_id, status=job.status, error=job.error
-    )
-    return jobs.to_dict(job)
-
-
-def _observe_finish(job: Any) -> None:
-    JOBS_FINISHED.labels(status=job.status).inc()
-    if job.finished_at is not None:
-        JOB_LATENCY.observe((utcnow() - job.created_at).total_seconds())
+) -> schemas.Job:
+    return jobs.fail(state, session, job_id, body.worker, body.error, body.retry)

@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from pickgrid.api import schemas
 from pickgrid.api.deps import Admin, CurrentUser, SessionDep
-from pickgrid.api.errors import UploadError
+from pickgrid.api.errors import InvalidRequest
 from pickgrid.store import users
 from pickgrid.store.models import User
 
@@ -28,7 +28,7 @@ def put_keymap(session: SessionDep, user: CurrentUser, body: schemas.KeymapIn) -
     keys = [key for key in body.keymap.values() if key]
     duplicates = sorted({key for key in keys if keys.count(key) > 1})
     if duplicates:
-        raise UploadError(422, f"keys bound to more than one action: {duplicates}")
+        raise InvalidRequest(f"keys bound to more than one action: {duplicates}")
     row = session.get(User, user.id)
     assert row is not None
     row.keymap = body.keymap

@@ -1,4 +1,5 @@
-"""`WS /api/ws?token=T`: JSON events (scan.created, labels.changed, job.updated, model.progress)."""
+"""`WS /api/ws?token=T`: JSON events, each one of the `pickgrid.contract` event models
+(hello, ping, scan.created, labels.changed, job.updated, model.progress, product.updated)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,9 @@ import asyncio
 import contextlib
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from starlette.concurrency import run_in_threadpool
 
+from pickgrid import contract
 from pickgrid.api.deps import websocket_user
 
 router = APIRouter(tags=["events"])
@@ -16,7 +19,7 @@ PING_SECONDS = 20.0  # seconds between keep-alive pings when nothing happens
 
 @router.websocket("/api/ws")
 async def events(websocket: WebSocket, token: str | None = None) -> None:
-    user = websocket_user(websocket, token)
+    user = await run_in_threadpool(websocket_user, websocket, token)
     await websocket.accept()
     if user is None:  # accepted first so that browsers can read the close code
         await websocket.close(code=4401, reason="missing or unknown token")
@@ -25,7 +28,8 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
     queue = hub.subscribe()
     receiver = asyncio.create_task(_drain(websocket))
     try:
-        await websocket.send_json({"type": "hello", "user": user.name, "role": user.role})
+        hello = contract.HelloEvent(user=user.name, role=user.role)
+        await websocket.send_json(hello.model_dump(mode="json"))
         while not receiver.done():
             getter = asyncio.ensure_future(queue.get())
             done, _ = await asyncio.wait(
@@ -36,7 +40,7 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
                 continue
             getter.cancel()
             if not done:
-                await websocket.send_json({"type": "ping"})
+                await websocket.send_json(contract.PingEvent().model_dump(mode="json"))
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:

@@ -1,0 +1,50 @@
+"""Labels: create, patch and delete (one scan or many), each change followed by `labels.changed`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from pickgrid.api.deps import AppState
+from pickgrid.services import notify
+from pickgrid.store import labels, scans
+from pickgrid.store.models import Label, User
+
+
+def _changed(state: AppState, user: User, action: str, rows: list[Label]) -> None:
+    """One `labels.changed` per scan the rows belong to."""
+    for scan_id in dict.fromkeys(label.scan_id for label in rows):
+        ids = [label.id for label in rows if label.scan_id == scan_id]
+        notify.labels_changed(state.hub, scan_id, action, ids, user.name)
+
+
+def create(
+    state: AppState, session: Session, user: User, scan_id: int, items: list[dict[str, Any]]
+) -> list[Label]:
+    scan = scans.scan_for_editing(session, scan_id, user)
+    created = labels.create_labels(session, scan, items, user.id)
+    session.commit()
+    notify.labels_changed(state.hub, scan_id, "created", [label.id for label in created], user.name)
+    return created
+
+
+def patch(
+    state: AppState, session: Session, user: User, changes: list[dict[str, Any]]
+) -> list[Label]:
+    """Apply `changes` ({"id", and any of u, v, yaw, status}) all or nothing."""
+    for change in changes:
+        scans.scan_for_editing(session, labels.get_label(session, change["id"]).scan_id, user)
+    patched = labels.patch_labels(session, changes, user.id)
+    session.commit()
+    _changed(state, user, "updated", patched)
+    return patched
+
+
+def delete(state: AppState, session: Session, user: User, ids: list[int]) -> int:
+    for label_id in ids:
+        scans.scan_for_editing(session, labels.get_label(session, label_id).scan_id, user)
+    deleted = labels.delete_labels(session, ids, user.id)
+    session.commit()
+    _changed(state, user, "deleted", deleted)
+    return len(deleted)

@@ -1,0 +1,62 @@
+"""Scan uploads: decode and check both images, then write the blobs and the row together or neither."""
+
+from __future__ import annotations
+
+from fastapi import UploadFile
+from sqlalchemy.orm import Session
+
+from pickgrid.api import schemas
+from pickgrid.api.deps import AppState
+from pickgrid.api.errors import UploadError
+from pickgrid.api.forms import check_same_size
+from pickgrid.api.uploads import decode_colour, decode_depth, parse_meta, read_upload
+from pickgrid.geometry import CameraModel
+from pickgrid.services import notify
+from pickgrid.store import scans
+from pickgrid.store.blobs import BlobWriter
+from pickgrid.store.models import User
+
+
+def _product_id(raw: int | str | None) -> int | None:
+    if raw is None or isinstance(raw, int):
+        return raw
+    if raw.isdigit():
+        return int(raw)
+    raise UploadError(422, f"meta.product_id: expected a product id, got {raw!r}")
+
+
+def upload(
+    state: AppState, session: Session, user: User, rgb: UploadFile, depth: UploadFile, meta: str
+) -> schemas.ScanCreated:
+    """Store a scan (colour PNG/JPEG, 16-bit depth PNG, camera in `meta`); nothing is left on error."""
+    settings = state.settings
+    parsed = parse_meta(meta, schemas.ScanMeta)
+    camera = CameraModel.from_dict(parsed.camera.model_dump())
+    rgb_bytes = read_upload(rgb, "rgb", settings.max_upload_bytes)
+    depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
+    colour = decode_colour(rgb_bytes, "rgb", settings.max_image_pixels)
+    depth_raw = decode_depth(depth_bytes, "depth", settings.max_image_pixels)
+    check_same_size(colour, depth_raw)
+    writer = BlobWriter(state.blobs, session)
+    try:
+        scan = scans.create_scan(
+            session,
+            width=colour.shape[1],
+            height=colour.shape[0],
+            camera=camera.to_dict(),
+            rgb_blob=writer.put(
+                rgb_bytes, "image/png" if rgb_bytes[:4] == b"\x89PNG" else "image/jpeg"
+            ),
+            depth_blob=writer.put(depth_bytes, "image/png"),
+            kind=parsed.kind,
+            product_id=_product_id(parsed.product_id),
+            cell=parsed.cell,
+            created_by=user.id,
+        )
+        session.commit()
+    except BaseException:
+        session.rollback()
+        writer.rollback_files()
+        raise
+    notify.scan_created(state.hub, scan.id, parsed.cell, scan.product_id)
+    return schemas.ScanCreated(id=scan.id, width=scan.width, height=scan.height)
