@@ -1,4 +1,5 @@
-"""Schemathesis fuzzes every operation in /openapi.json: malformed input never gets a 500."""
+"""Schemathesis fuzzes every operation in /openapi.json: malformed input never gets a 500, and every
+answer matches the response schema and content type the document declares for it."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from tests.conftest import ADMIN_TOKEN, LiveServer
 SCHEMATHESIS = shutil.which("schemathesis", path=str(Path(sys.executable).parent))
 
 
-def test_no_operation_answers_a_server_error(server: LiveServer, admin) -> None:
+def test_no_operation_answers_a_server_error_or_off_its_schema(server: LiveServer, admin) -> None:
     product = admin.post(
         "/api/products", json={"name": "fuzz", "width": 0.05, "length": 0.05, "height": 0.05}
     )
@@ -28,7 +29,8 @@ def test_no_operation_answers_a_server_error(server: LiveServer, admin) -> None:
             "-H",
             f"Authorization: Bearer {ADMIN_TOKEN}",
             "--checks",
-            "not_a_server_error",
+            "not_a_server_error,response_schema_conformance,content_type_conformance,"
+            "status_code_conformance",
             "--max-examples",
             "15",
             "--phases",

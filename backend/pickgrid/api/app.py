@@ -18,7 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.caches import ObjectModels
 from pickgrid.api.deps import AppState
-from pickgrid.api.errors import install_error_handlers
+from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
@@ -42,6 +42,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="pickgrid",
         version="0.1.0",
         lifespan=_lifespan,
+        responses=ERROR_RESPONSES,
         description="Labelling pick-and-place scans for cobots: grid inference, auto-orientation, "
         "and the robot job queue.",
     )

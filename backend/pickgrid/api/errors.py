@@ -10,9 +10,11 @@ Responses are JSON ``{"detail": ...}`` as the contract requires.
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel
 
 from pickgrid.geometry import GeometryError
 from pickgrid.grid import GridError
@@ -29,6 +31,29 @@ class UploadError(Exception):
         super().__init__(detail)
         self.status_code = status_code
         self.detail = detail
+
+
+class ErrorOut(BaseModel):
+    """Every error answer: a message, or (a request that fails its schema) the list of problems."""
+
+    detail: str | list[dict[str, Any]]
+
+
+_STATUS_MEANING = {
+    400: "the body cannot be parsed (not JSON, not a form)",
+    401: "missing or unknown token",
+    403: "the token's role may not do this",
+    404: "no such row",
+    409: "the row's state forbids it (already submitted, lease lost, ...)",
+    413: "an upload is too large",
+    415: "an upload is not such an image",
+    422: "the request is malformed or breaks a rule",
+}
+# Documented on every operation (FastAPI(responses=...)), so /openapi.json describes error bodies too.
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {"model": ErrorOut, "description": meaning}
+    for status, meaning in _STATUS_MEANING.items()
+}
 
 
 class InvalidRequest(Exception):
