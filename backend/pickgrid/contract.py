@@ -4,6 +4,7 @@ The API answers with these models (`response_model` on every JSON route, so /ope
 every body) and the worker reads its jobs back into the same models, so the two cannot drift apart.
 Request bodies the worker never builds stay in `pickgrid.api.schemas`.
 
+    ScanCreated . the answer of a scan upload; ProductOut, a product as every route shows it
     Job ......... the robot job (claim, get, complete, fail): picks, places, product, lease
     JobTarget ... one pick or place target of a job (pixel, yaw, world position)
     PickResult .. the outcome of one pick, as the worker reports it (extras kept)
@@ -42,7 +43,15 @@ class Open(BaseModel):
     model_config = ConfigDict(extra="allow")
 
 
-# -- products ------------------------------------------------------------------------------------
+# -- scans and products ------------------------------------------------------------------------------
+
+
+class ScanCreated(BaseModel):
+    """`POST /api/scans`: the new scan's id and image size, pixels."""
+
+    id: int
+    width: int
+    height: int
 
 
 class ProductOut(BaseModel):

@@ -182,7 +182,18 @@ class FakeJobServer:
         if rest[1] == "model":
             self.models[product_id] = {"meta": meta, "files": sorted(files)}
             product.update(has_model=True, model_status="ready")
-            return httpx.Response(201, json={"views": len(meta["views"]), "keypoints": 100})
+            views = len(meta["views"])
+            built = {
+                "product_id": product_id,
+                "views": views,
+                "keypoints": 100,
+                "keypoints_per_view": [100 // views] * views,
+                "measured_size": [product["width"], product["length"], product["height"]],
+                "stated_size": [product["width"], product["length"], product["height"]],
+                "size_ok": True,
+                "ring_size": [64, 256],
+            }
+            return httpx.Response(201, json=built)
         self.orient_calls.append({"product_id": product_id, "meta": meta, "files": sorted(files)})
         answer = self.oracle() if self.oracle else None
         if not isinstance(answer, dict):  # a bare psi (or None): a confident unambiguous answer

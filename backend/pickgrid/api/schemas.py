@@ -24,6 +24,7 @@ from pickgrid.contract import (
     Orientation,
     PickResult,
     ProductOut,
+    ScanCreated,
 )
 from pickgrid.geometry import wrap_angle
 
@@ -37,6 +38,7 @@ __all__ = [  # the contract's models, used through this module by the routes
     "ModelBuilt",
     "Orientation",
     "PickResult",
+    "ScanCreated",
 ]
 
 MAX_ID = 2**31 - 1  # ids are 32-bit on every database we support
@@ -67,12 +69,6 @@ class ScanMeta(BaseModel):
     kind: LabelKind = "pick"
     product_id: RowId | str | None = None
     cell: Annotated[str, Field(min_length=1, max_length=120)] | None = None
-
-
-class ScanCreated(BaseModel):
-    id: int
-    width: int
-    height: int
 
 
 class ScanOut(BaseModel):

@@ -17,7 +17,7 @@ from typing import Any, TypeVar
 import cv2
 import httpx
 import numpy as np
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from pickgrid import contract
 from pickgrid.geometry import CameraModel
@@ -25,6 +25,7 @@ from pickgrid.worker.errors import LeaseLost, ServerError
 from pickgrid.worker.jobs import Job
 
 M = TypeVar("M", bound=BaseModel)
+PRODUCTS = TypeAdapter(list[contract.ProductOut])
 
 logger = logging.getLogger(__name__)
 
@@ -150,7 +151,7 @@ class JobClient:
         kind: str = "pick",
         product_id: Any = None,
         cell: str | None = None,
-    ) -> dict[str, Any]:
+    ) -> contract.ScanCreated:
         meta: dict[str, Any] = {"camera": camera.to_dict(), "kind": kind}
         if product_id is not None:
             meta["product_id"] = product_id
@@ -167,31 +168,34 @@ class JobClient:
             files=files,
             timeout=UPLOAD_TIMEOUT,
         )
-        return response.json()
+        return _parse(response, contract.ScanCreated)
 
-    def list_products(self) -> list[dict[str, Any]]:
-        return self._request("GET", "/api/products").json()
+    def list_products(self) -> list[contract.ProductOut]:
+        response = self._request("GET", "/api/products")
+        try:
+            return PRODUCTS.validate_json(response.content)
+        except ValidationError as exc:
+            raise ServerError(f"GET /api/products: not a list of products: {exc}") from exc
 
-    def get_product(self, product_id: Any) -> dict[str, Any]:
-        return self._request("GET", f"/api/products/{product_id}").json()
+    def get_product(self, product_id: Any) -> contract.ProductOut:
+        return _parse(self._request("GET", f"/api/products/{product_id}"), contract.ProductOut)
 
     def create_product(
         self, name: str, width: float, length: float, height: float
-    ) -> dict[str, Any]:
+    ) -> contract.ProductOut:
         body = {"name": name, "width": width, "length": length, "height": height}
-        return self._request("POST", "/api/products", json=body).json()
+        return _parse(self._request("POST", "/api/products", json=body), contract.ProductOut)
 
-    def set_requested_rotation(self, product_id: Any, angle: float) -> dict[str, Any]:
-        return self._request(
-            "PUT", f"/api/products/{product_id}/face", json={"angle": angle}
-        ).json()
+    def set_requested_rotation(self, product_id: Any, angle: float) -> contract.ProductOut:
+        response = self._request("PUT", f"/api/products/{product_id}/face", json={"angle": angle})
+        return _parse(response, contract.ProductOut)
 
     def upload_model(
         self,
         product_id: Any,
         camera: CameraModel,
         views: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
-    ) -> dict[str, Any]:
+    ) -> contract.ModelBuilt:
         """The object scan: views [(rgb, depth_raw, T_world_gripper (4, 4))] while the wrist turns."""
         files = {}
         for i, (rgb, depth, _) in enumerate(views):
@@ -208,7 +212,7 @@ class JobClient:
             files=files,
             timeout=UPLOAD_TIMEOUT,
         )
-        return response.json()
+        return _parse(response, contract.ModelBuilt)
 
     def orient(
         self,

@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from pickgrid import contract
 from pickgrid.sim.cell import SimCell
 from pickgrid.worker.client import JobClient
 from pickgrid.worker.errors import ServerError
@@ -42,7 +43,7 @@ class Demo:
         self.cell = cell
         self.scans_left = scans
         self.report_path = Path(report_path) if report_path else None
-        self.product: dict[str, Any] | None = None
+        self.product: contract.ProductOut | None = None
         self.uploaded: list[Any] = []
 
     def start(self) -> None:
@@ -59,10 +60,10 @@ class Demo:
 
     # -- steps -----------------------------------------------------------------------------------
 
-    def ensure_product(self) -> dict[str, Any] | None:
+    def ensure_product(self) -> contract.ProductOut | None:
         spec = self.cell.spec
         try:
-            found = [p for p in self.client.list_products() if p.get("name") == spec.product_name]
+            found = [p for p in self.client.list_products() if p.name == spec.product_name]
             product = (
                 found[0]
                 if found
@@ -71,28 +72,28 @@ class Demo:
         except ServerError as exc:
             logger.error("demo: cannot find or create the product: %s", exc)
             return None
-        if not product.get("has_model"):
+        if not product.has_model:
             product = self._upload_model(product)
-        if product.get("requested_rotation") is None and spec.requested_rotation is not None:
+        if product.requested_rotation is None and spec.requested_rotation is not None:
             try:
-                product = self.client.set_requested_rotation(product["id"], spec.requested_rotation)
+                product = self.client.set_requested_rotation(product.id, spec.requested_rotation)
             except ServerError as exc:
                 logger.warning("demo: cannot set the requested rotation (%s); a labeller can", exc)
         logger.info(
             "demo product ready",
-            extra={"product_id": product["id"], "has_model": product.get("has_model")},
+            extra={"product_id": product.id, "has_model": product.has_model},
         )
         return product
 
-    def _upload_model(self, product: dict[str, Any]) -> dict[str, Any]:
+    def _upload_model(self, product: contract.ProductOut) -> contract.ProductOut:
         camera, views = self.cell.model_views()
         try:
-            summary = self.client.upload_model(product["id"], camera, views)
+            summary = self.client.upload_model(product.id, camera, views)
             logger.info(
                 "demo: object model uploaded",
-                extra={"product_id": product["id"], "summary": summary},
+                extra={"product_id": product.id, "summary": summary.model_dump()},
             )
-            return self.client.get_product(product["id"])
+            return self.client.get_product(product.id)
         except ServerError as exc:
             logger.warning(
                 "demo: the server could not build an object model (%s); picks will not be oriented",
@@ -106,7 +107,7 @@ class Demo:
                 return None
             self.scans_left -= 1
         view = self.cell.scan()
-        product_id = self.product["id"] if self.product else None
+        product_id = self.product.id if self.product else None
         try:
             created = self.client.upload_scan(
                 view.rgb,
@@ -119,18 +120,22 @@ class Demo:
         except ServerError as exc:
             logger.error("demo: scan upload failed: %s", exc)
             return None
-        self.uploaded.append(created["id"])
+        self.uploaded.append(created.id)
         logger.info(
             "demo: tray scan uploaded",
-            extra={"scan_id": created["id"], "tray": self.cell.tray_number},
+            extra={"scan_id": created.id, "tray": self.cell.tray_number},
         )
-        return created["id"]
+        return created.id
 
     def write_report(self) -> None:
         if self.report_path is None:
             return
         data = json.dumps(
-            {**self.cell.report(), "product": self.product, "scans": self.uploaded},
+            {
+                **self.cell.report(),
+                "product": self.product.model_dump(mode="json") if self.product else None,
+                "scans": self.uploaded,
+            },
             indent=1,
             default=str,
         )

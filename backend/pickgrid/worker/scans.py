@@ -50,9 +50,9 @@ class ScanUploader:
         except (CameraError, ServerError) as exc:
             logger.error("scan upload failed: %s", exc, extra={"cell": self.cell})
             return None
-        self.uploaded.append(created["id"])
-        logger.info("scan uploaded", extra={"scan_id": created["id"], "cell": self.cell})
-        return created["id"]
+        self.uploaded.append(created.id)
+        logger.info("scan uploaded", extra={"scan_id": created.id, "cell": self.cell})
+        return created.id
 
     def after_job(self, job: Job, results: list[dict[str, Any]]) -> None:
         self.upload()
