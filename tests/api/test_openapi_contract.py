@@ -69,3 +69,14 @@ def test_error_answers_are_documented_with_their_detail(app) -> None:  # type: i
     assert claim["409"]["content"]["application/json"]["schema"]["$ref"].endswith("/ErrorOut")
     job = document["components"]["schemas"]["Job"]
     assert {"id", "scan_id", "picks", "lease_expires_at"} <= set(job["required"])
+
+
+def test_the_websocket_events_are_in_the_document_one_model_per_type(app) -> None:  # type: ignore[no-untyped-def]
+    schemas = app.openapi()["components"]["schemas"]
+    event = schemas["WebSocketEvent"]
+    kinds = {
+        schemas[ref["$ref"].rsplit("/", 1)[1]]["properties"]["type"]["const"]
+        for ref in event["oneOf"]
+    }
+    assert {"scan.created", "labels.changed", "job.updated", "model.progress"} <= kinds
+    assert event["discriminator"]["propertyName"] == "type"

@@ -10,10 +10,12 @@ import uuid
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request, Response
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from pydantic import TypeAdapter
 
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.caches import ObjectModels
@@ -22,6 +24,7 @@ from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
+from pickgrid.contract import Event
 from pickgrid.logs import request_id
 from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
@@ -62,7 +65,28 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router)
     app.middleware("http")(_request_id_middleware)
     _mount_frontend(app, settings.frontend_dir)
+    _document_events(app)
     return app
+
+
+def _document_events(app: FastAPI) -> None:
+    """Add the WebSocket's event models to /openapi.json (as `WebSocketEvent`, one per `type`):
+    OpenAPI has no operation for a WebSocket, but its messages are part of the contract too."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            document = build()
+            events = TypeAdapter(Event).json_schema(
+                ref_template="#/components/schemas/{model}", mode="serialization"
+            )
+            schemas = document.setdefault("components", {}).setdefault("schemas", {})
+            for name, schema in events.pop("$defs", {}).items():
+                schemas.setdefault(name, schema)  # models the routes answer with are there already
+            schemas["WebSocketEvent"] = events
+        return app.openapi_schema  # type: ignore[return-value]
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 @asynccontextmanager
