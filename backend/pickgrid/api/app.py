@@ -9,19 +9,24 @@ import time
 import uuid
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from contextvars import ContextVar
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request, Response
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from pydantic import TypeAdapter
 
 from pickgrid.api.broadcast import Hub
+from pickgrid.api.caches import ObjectModels
 from pickgrid.api.deps import AppState
-from pickgrid.api.errors import install_error_handlers
+from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
+from pickgrid.contract import Event
+from pickgrid.logs import request_id
+from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.db import make_engine, make_session_factory
@@ -31,16 +36,6 @@ from pickgrid.store.users import ensure_admin
 logger = logging.getLogger(__name__)
 
 SLOW_REQUEST_MS = 500.0  # milliseconds; slower requests are logged at INFO
-FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
-request_id: ContextVar[str] = ContextVar("request_id", default="-")
-
-
-class RequestIdFilter(logging.Filter):
-    """Adds `request_id` to every log record (configure it in the entry point's handler)."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        record.request_id = request_id.get()
-        return True
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -50,6 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="pickgrid",
         version="0.1.0",
         lifespan=_lifespan,
+        responses=ERROR_RESPONSES,
         description="Labelling pick-and-place scans for cobots: grid inference, auto-orientation, "
         "and the robot job queue.",
     )
@@ -62,13 +58,35 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         blobs=blobs,
         hub=Hub(),
         images=ScanImages(blobs),
+        models=ObjectModels(blobs),
     )
     install_error_handlers(app)
     for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
         app.include_router(module.router)
     app.middleware("http")(_request_id_middleware)
-    _mount_frontend(app)
+    _mount_frontend(app, settings.frontend_dir)
+    _document_events(app)
     return app
+
+
+def _document_events(app: FastAPI) -> None:
+    """Add the WebSocket's event models to /openapi.json (as `WebSocketEvent`, one per `type`):
+    OpenAPI has no operation for a WebSocket, but its messages are part of the contract too."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            document = build()
+            events = TypeAdapter(Event).json_schema(
+                ref_template="#/components/schemas/{model}", mode="serialization"
+            )
+            schemas = document.setdefault("components", {}).setdefault("schemas", {})
+            for name, schema in events.pop("$defs", {}).items():
+                schemas.setdefault(name, schema)  # models the routes answer with are there already
+            schemas["WebSocketEvent"] = events
+        return app.openapi_schema  # type: ignore[return-value]
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 @asynccontextmanager
@@ -117,9 +135,7 @@ async def _sweep_leases(state: AppState, stopping: asyncio.Event) -> None:
                 change.status,
                 extra={"job_id": change.job_id, "status": change.status},
             )
-            state.hub.publish(
-                "job.updated", job_id=change.job_id, scan_id=change.scan_id, status=change.status
-            )
+        notify.jobs_swept(state.hub, changes)
 
 
 def _sweep_once(state: AppState) -> list[job_queue.JobChange]:
@@ -156,8 +172,8 @@ async def _request_id_middleware(request: Request, call_next) -> Response:  # ty
     return response
 
 
-def _mount_frontend(app: FastAPI) -> None:
-    index = FRONTEND_DIR / "index.html"
+def _mount_frontend(app: FastAPI, frontend_dir: Path) -> None:
+    index = frontend_dir / "index.html"
 
     @app.get("/", include_in_schema=False)
     def ui() -> Response:
@@ -165,5 +181,5 @@ def _mount_frontend(app: FastAPI) -> None:
             return Response("pickgrid UI is not built into this checkout", media_type="text/plain")
         return FileResponse(index, headers={"Cache-Control": "no-cache"})
 
-    if FRONTEND_DIR.is_dir():
-        app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
+    if frontend_dir.is_dir():
+        app.mount("/static", StaticFiles(directory=frontend_dir), name="static")
