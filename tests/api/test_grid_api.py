@@ -128,24 +128,60 @@ def test_bad_suggest_input_is_422_with_a_message(admin, tray_scan: int, case: st
     assert response.json()["detail"]
 
 
-def test_no_depth_around_the_seeds_is_422(admin, tray) -> None:  # type: ignore[no-untyped-def]
-    depth = tray.depth_raw.copy()
-    depth[:, : depth.shape[1] // 2] = 0
+def _upload(admin, tray, depth_png: bytes | None):  # type: ignore[no-untyped-def]
     meta = {"camera": tray.camera.to_dict(), "kind": "pick"}
-    scan_id = admin.post(
-        "/api/scans",
-        data={"meta": json.dumps(meta)},
-        files={
-            "rgb": ("rgb.png", png(tray.rgb), "image/png"),
-            "depth": ("depth.png", png(depth), "image/png"),
-        },
-    ).json()["id"]
-    seeds = [{"u": 100, "v": 300}, {"u": 200, "v": 300}]
-    response = admin.post(
-        f"/api/scans/{scan_id}/grid/suggest",
-        json={"seeds": seeds, "object": {"width": 0.066, "length": 0.066, "height": 0.1}},
-    )
-    assert response.status_code == 422 and "depth" in response.json()["detail"].lower()
+    files = {"rgb": ("rgb.png", png(tray.rgb), "image/png")}
+    if depth_png is not None:
+        files["depth"] = ("depth.png", depth_png, "image/png")
+    return admin.post("/api/scans", data={"meta": json.dumps(meta)}, files=files)
+
+
+@pytest.mark.parametrize("depth", ["left out", "all zero"])
+def test_rgb_only_scans_are_stored_and_suggested_from_the_image(admin, tray, depth: str) -> None:  # type: ignore[no-untyped-def]
+    zero = png(np.zeros_like(tray.depth_raw)) if depth == "all zero" else None
+    created = _upload(admin, tray, zero)
+    assert created.status_code == 201, created.text
+    scan_id = created.json()["id"]
+    raw = admin.get(f"/api/scans/{scan_id}/depth.png")
+    assert raw.status_code == 200 and raw.headers["content-type"] == "image/png"
+    body = {
+        "seeds": _seeds(tray, "neighbours_far"),
+        "object": {"width": SPEC.width, "length": SPEC.length, "height": SPEC.height},
+    }
+    response = admin.post(f"/api/scans/{scan_id}/grid/suggest", json=body)
+    assert response.status_code == 200, response.text
+    out = response.json()
+    assert out["notice"] == "no depth: suggestions from the image alone"
+    assert _matched(tray, out["suggestions"]) == 12 and len(out["suggestions"]) == 12
+    without_size = admin.post(f"/api/scans/{scan_id}/grid/suggest", json={"seeds": body["seeds"]})
+    assert without_size.status_code == 422
+    assert "size" in without_size.json()["detail"]
+
+
+@pytest.mark.parametrize(
+    "case, data, status",
+    [
+        ("not an image", b"depth", 415),
+        ("8-bit colour", None, 422),
+        ("empty", b"", 422),
+    ],
+)
+def test_a_bad_depth_image_is_still_a_clear_4xx(admin, tray, case, data, status) -> None:  # type: ignore[no-untyped-def]
+    depth_png = png(tray.rgb) if data is None else data
+    response = _upload(admin, tray, depth_png)
+    assert response.status_code == status, response.text
+    assert "depth" in response.json()["detail"]
+
+
+@pytest.mark.parametrize("size", [0.001, 1e-6])
+def test_objects_too_small_for_the_scan_are_422_at_once(admin, tray, tray_scan: int, size) -> None:  # type: ignore[no-untyped-def]
+    body = {
+        "seeds": _seeds(tray, "corners"),
+        "object": {"width": size, "length": size, "height": size},
+    }
+    response = admin.post(f"/api/scans/{tray_scan}/grid/suggest", json=body)
+    assert response.status_code == 422
+    assert "px on this scan" in response.json()["detail"]
 
 
 def test_suggest_on_unknown_scan_is_404(admin) -> None:

@@ -53,15 +53,22 @@ def test_two_clicks_on_one_product_are_duplicates_too(cans, seeds):
         suggest_grid(cans.rgb, cans.depth_m, cans.camera, near, CANS)
 
 
-@pytest.mark.parametrize("method", METHODS)
-def test_no_depth_around_the_seeds(cans, seeds, method):
+def test_no_depth_around_the_seeds_is_refused_by_the_thesis_method(cans, seeds):
     depth = cans.depth_m.copy()
     for u, v in np.round(seeds[:, :2]).astype(int):
         depth[max(v - 40, 0) : v + 40, max(u - 40, 0) : u + 40] = np.nan
     with pytest.raises(DepthError, match="no valid depth"):
-        suggest_grid(cans.rgb, depth, cans.camera, seeds, CANS, method=method)
+        suggest_grid(cans.rgb, depth, cans.camera, seeds, CANS, method="thesis")
     with pytest.raises(DepthError, match="no valid depth"):
-        suggest_grid(cans.rgb, np.zeros_like(cans.depth_m), cans.camera, seeds, CANS, method=method)
+        suggest_grid(
+            cans.rgb, np.zeros_like(cans.depth_m), cans.camera, seeds, CANS, method="thesis"
+        )
+
+
+def test_no_depth_without_a_product_size_says_the_size_is_needed(cans, seeds):
+    """Ours treats a scan without depth at the seeds as RGB-only: the height places the pick face."""
+    with pytest.raises(ObjectSizeError, match="no depth at the seeds"):
+        suggest_grid(cans.rgb, np.zeros_like(cans.depth_m), cans.camera, seeds, None)
 
 
 @pytest.mark.parametrize("method", METHODS)

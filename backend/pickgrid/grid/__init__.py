@@ -15,11 +15,13 @@ Errors (each message says what was expected and what arrived; the API maps all t
      +-- ImageError        colour image not (H, W, 3) uint8
      +-- ObjectSizeError   width, length or height not positive
      +-- GridSpecError     a grid dict with missing or bad fields
+     +-- GridBudgetError   more work than one request may do (sites, time budget)
 """
 
 from pickgrid.grid.api import METHODS, apply_template, render_grid, suggest_grid
 from pickgrid.grid.errors import (
     DepthError,
+    GridBudgetError,
     GridError,
     GridSpecError,
     ImageError,
@@ -32,6 +34,7 @@ __all__ = [
     "METHODS",
     "DepthError",
     "Grid",
+    "GridBudgetError",
     "GridError",
     "GridResult",
     "GridSpecError",

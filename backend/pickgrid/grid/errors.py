@@ -23,3 +23,7 @@ class ObjectSizeError(GridError):
 
 class GridSpecError(GridError):
     """A grid dict (from the UI or a saved template) that is missing fields or holds bad values."""
+
+
+class GridBudgetError(GridError):
+    """The request needs more work than one grid request may do (too many sites, or out of time)."""

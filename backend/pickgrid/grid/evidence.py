@@ -1,12 +1,23 @@
-"""What the scan itself says about where products are: top-face depth and the first seed's look.
+"""What the scan itself says about where products are: top-face depth, and the products' look.
 
 Everything is computed once per suggestion on a downscaled copy of the scan (products about
 `TARGET_PX` pixels across), so that a 1280x720 scan costs a few milliseconds:
 
 - top : pixels whose depth lies on the pick-face plane (within `tol` metres), valid : depth present;
 - depth_match : the share of valid pixels that are top face inside a disc of the product's footprint,
-  a matched filter that peaks at the centre of every separated product;
-- ncc : normalised cross-correlation with the patch around the first seed (when it has texture).
+  a matched filter that peaks at the centre of every separated product. It is NaN (depth cannot tell)
+  where the scan has no depth, and where depth has no contrast: within `CONTRAST_FOOTPRINTS`
+  footprints fewer than `MIN_CONTRAST_SHARE` of the valid pixels lie off the pick face (flat items in
+  a tray, a tight bin, a flat depth image);
+- ncc : normalised cross-correlation with the patch around the first seed (when it has texture);
+- appearance : how much each site looks like one of the clicked products, from a descriptor that
+  does not change when a product turns or the light changes across the tray (`appearance_maps`):
+  chromaticity r/(r+g+b), g/(r+g+b) inside a disc and in the ring around it, the log-brightness
+  contrast of disc against ring, and the mean log-gradient magnitude in disc and ring. Every seed's
+  descriptor is kept (mixed flavours); a site's distance is to the nearest seed, in units of each
+  feature's spread over the scan, and it looks like a product when that distance is within the
+  seeds' own spread (leave-one-out) with a floor. When most of the scan looks like the products the
+  appearance cannot tell and is left out (NaN).
 
 `presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
 pixel onto the product seen nearby, `detect` lists every product-like peak.
@@ -32,6 +43,14 @@ NCC_PRESENT = 0.55  # correlation above which the template says "product here"
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
 RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
 MIN_CONTRAST = 0.1  # a snap target must stand this far above the median of its search window
+CONTRAST_FOOTPRINTS = 2.5  # window (in footprints) in which depth must show something off the face
+MIN_CONTRAST_SHARE = 0.04  # share of valid pixels off the pick face for depth to tell anything
+APPEARANCE_FLOOR = 1.6  # descriptor distance (feature spreads) that always counts as "alike"
+APPEARANCE_LOO = 1.5  # times the seeds' leave-one-out distance, the other bound of "alike"
+APPEARANCE_ABSENT = 0.5  # below this a site's look says "no product" whatever else says
+APPEARANCE_TOO_COMMON = (
+    0.8  # share of the scan looking like a product above which looks cannot tell
+)
 _RAY_CACHE: dict[tuple, np.ndarray] = {}
 
 
@@ -42,6 +61,9 @@ class Evidence:
     valid: np.ndarray  # (h, w) float32 share of valid depth
     depth_match: np.ndarray  # (h, w) float32, NaN where there is (almost) no depth
     ncc: np.ndarray | None  # (h, w) float32 in [-1, 1], or None without texture
+    appearance: np.ndarray | None = None  # (h, w) float32, >= 1 "looks like a clicked product"
+    depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
+    nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
     _localisation: np.ndarray | None = None
 
     @property
@@ -85,8 +107,9 @@ class Evidence:
     def presence(self, uv: np.ndarray, radius_frac: float = 0.2) -> np.ndarray:
         """(N,) evidence of a product at pixels `uv` (N, 2), scaled so that >= 1 means "present".
 
-        The best cue within radius_frac * footprint; depth that shows no top face there overrules the
-        template. NaN: the scan cannot tell (no depth, no texture, off the image).
+        The best cue within radius_frac * footprint (depth, template, appearance) says "present";
+        depth that shows no top face there, or a look unlike every clicked product, says "absent"
+        and overrules it. NaN: the scan cannot tell (no depth contrast, no telling look, off the image).
         """
         if len(uv) == 0:
             return np.zeros(0)
@@ -104,7 +127,14 @@ class Evidence:
                 np.max(np.where(inside, self.ncc[rows, cols], -1.0).reshape(n, -1), axis=1)
                 / NCC_PRESENT
             )
-        out = np.where(np.isfinite(d) & (d < 0.5), d, np.fmax(d, c))
+        a = np.full(n, np.nan)
+        if self.appearance is not None:
+            av = np.where(inside, self.appearance[rows, cols], np.nan).reshape(n, -1)
+            seen = np.isfinite(av).any(axis=1)
+            a[seen] = np.max(np.where(np.isfinite(av[seen]), av[seen], -np.inf), axis=1)
+        out = np.fmax(np.fmax(d, c), a)
+        out = np.where(np.isfinite(a) & (a < APPEARANCE_ABSENT), np.fmin(a, out), out)
+        out = np.where(np.isfinite(d) & (d < 0.5), d, out)
         out[~centre] = np.nan
         return out
 
@@ -160,7 +190,8 @@ class Evidence:
         L = self.localisation().astype(np.float32)
         k = max(3, int(round(0.6 * self.footprint_px)) | 1)
         big = max(5, int(round(1.2 * self.footprint_px)) | 1)
-        dil = cv2.dilate(L, np.ones((k, k), np.uint8))
+        nms = np.ones((k, k), np.uint8) if self.nms_kernel is None else self.nms_kernel
+        dil = cv2.dilate(L, nms)
         ero = cv2.erode(L, np.ones((big, big), np.uint8))
         ring = cv2.dilate(
             L,
@@ -200,9 +231,17 @@ def build_evidence(
     footprint_px: float,
     template_uv: np.ndarray | None,
     tol: float,
+    seeds_uv: np.ndarray | None = None,
+    footprint_box: tuple[float, float, float] | None = None,
+    appearance: np.ndarray | None = None,
 ) -> Evidence:
     """Evidence maps for a scan. footprint_px : the product's smaller side in full-resolution pixels;
-    template_uv : (2,) the first seed's pixel; tol : metres from the plane that still count as top face.
+    template_uv : (2,) the first seed's pixel; tol : metres from the plane that still count as top face;
+    seeds_uv : (N, 2) every seed's pixel, whose look the sites are compared with (None: no appearance).
+    footprint_box : (a_px, b_px, angle) an elongated product's sides in full-resolution pixels and the
+    image angle (radians) of side a; the depth matched filter is then that rectangle, so that it
+    peaks at a bar's centre instead of anywhere along it. appearance : the map of an earlier call on
+    the same scan, footprint and seeds (`Evidence.appearance`), not computed again.
     """
     f = max(1, int(round(footprint_px / TARGET_PX)))
     H, W = depth_m.shape
@@ -215,14 +254,128 @@ def build_evidence(
     top = (np.abs(np.nan_to_num(depth, nan=-1.0) - plane_depth) < tol).astype(np.float32) * valid
     fp = footprint_px / f
     side = max(3, int(round(0.75 * fp)) | 1)  # a square of the area of a disc of radius 0.42 fp
-    cover = cv2.boxFilter(valid, -1, (side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    hits = cv2.boxFilter(top, -1, (side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    if footprint_box is not None and max(footprint_box[:2]) > 1.3 * min(footprint_box[:2]):
+        a = max(3, int(round(0.75 * footprint_box[0] / f)) | 1)
+        b = max(3, int(round(0.75 * footprint_box[1] / f)) | 1)
+        cover, hits = _rotated_box_sums(valid, top, (a, b), footprint_box[2])
+        area = a * b
+    else:
+        border = cv2.BORDER_CONSTANT
+        cover = cv2.boxFilter(valid, -1, (side, side), normalize=False, borderType=border)
+        hits = cv2.boxFilter(top, -1, (side, side), normalize=False, borderType=border)
+        area = side * side
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = hits / np.maximum(cover, 1e-6)
-    depth_match = np.where(cover > 0.15 * side * side, ratio, np.nan).astype(np.float32)
+    wide = max(3, int(round(CONTRAST_FOOTPRINTS * fp)) | 1)
+    off_face = valid - top
+    near_valid = cv2.boxFilter(valid, -1, (wide, wide), borderType=cv2.BORDER_REPLICATE)
+    near_off = cv2.boxFilter(off_face, -1, (wide, wide), borderType=cv2.BORDER_REPLICATE)
+    contrast = near_off > MIN_CONTRAST_SHARE * np.maximum(near_valid, 1e-6)
+    depth_match = np.where((cover > 0.15 * area) & contrast, ratio, np.nan).astype(np.float32)
     centre = None if template_uv is None else (np.asarray(template_uv) - (f - 1) / 2) / f
-    ncc = None if centre is None else _template_ncc(small_rgb, centre, fp)
-    return Evidence(factor=f, footprint_px=fp, valid=valid, depth_match=depth_match, ncc=ncc)
+    halves, nms_kernel = None, None
+    if footprint_box is not None and max(footprint_box[:2]) > 1.3 * min(footprint_box[:2]):
+        c, sn = abs(np.cos(footprint_box[2])), abs(np.sin(footprint_box[2]))
+        fa, fb = footprint_box[0] / f, footprint_box[1] / f
+        halves = (0.5 * (fa * c + fb * sn), 0.5 * (fa * sn + fb * c))
+        nms_kernel = _rotated_rect(0.8 * fa, 0.8 * fb, footprint_box[2])
+    ncc = None if centre is None else _template_ncc(small_rgb, centre, fp, halves)
+    if appearance is None and seeds_uv is not None and len(seeds_uv):
+        seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
+        appearance = appearance_map(small_rgb, seeds_small, fp)
+    return Evidence(
+        factor=f,
+        footprint_px=fp,
+        valid=valid,
+        depth_match=depth_match,
+        ncc=ncc,
+        appearance=appearance,
+        depth_contrast=float(np.mean(np.isfinite(depth_match))),
+        nms_kernel=nms_kernel,
+    )
+
+
+def _rotated_rect(a: float, b: float, angle: float) -> np.ndarray:
+    """uint8 kernel of a rectangle with sides `a` (at image angle `angle`) and `b` pixels."""
+    r = int(np.ceil(0.5 * np.hypot(a, b))) + 1
+    y, x = np.mgrid[-r : r + 1, -r : r + 1]
+    c, s = np.cos(angle), np.sin(angle)
+    along, across = x * c + y * s, -x * s + y * c
+    return ((np.abs(along) <= 0.5 * a) & (np.abs(across) <= 0.5 * b)).astype(np.uint8)
+
+
+def _rotated_box_sums(valid: np.ndarray, top: np.ndarray, sides: tuple[int, int], angle: float):
+    """Sums of `valid` and `top` (h, w) over a rectangle of `sides` (along, across) pixels whose first
+    side points at image angle `angle`: both images turned by -angle on a canvas that holds them,
+    box-filtered, and turned back."""
+    h, w = valid.shape
+    diag = int(np.ceil(np.hypot(h, w))) + 2
+    centre = (diag / 2.0, diag / 2.0)
+    shift = np.array([[1.0, 0.0, (diag - w) / 2.0], [0.0, 1.0, (diag - h) / 2.0]])
+    rot = cv2.getRotationMatrix2D(centre, float(np.degrees(angle)), 1.0)
+    fwd = np.vstack([rot, [0, 0, 1]]) @ np.vstack([shift, [0, 0, 1]])
+    inv = np.linalg.inv(fwd)[:2]
+    out = []
+    for img in (valid, top):
+        turned = cv2.warpAffine(img, fwd[:2], (diag, diag), flags=cv2.INTER_NEAREST)
+        summed = cv2.boxFilter(turned, -1, sides, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        out.append(cv2.warpAffine(summed, inv, (w, h), flags=cv2.INTER_LINEAR))
+    return out[0], out[1]
+
+
+def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
+    """(h, w, 7) float32 descriptor at every pixel of a downscaled image whose products are `fp` px
+    across: chromaticity (2) in the disc of radius ~0.3 fp and in the ring out to ~0.5 fp, the disc's
+    log-brightness against the ring's, and the mean log-gradient magnitude in disc and ring. Means
+    over squares of the disc's and ring's areas (box filters): nearly the same at any yaw."""
+    rgb = small_rgb.astype(np.float32) + 1.0
+    total = rgb.sum(axis=2)
+    chroma = rgb[..., :2] / total[..., None]
+    log_i = np.log(total)
+    gx = cv2.Sobel(log_i, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(log_i, cv2.CV_32F, 0, 1, ksize=3)
+    grad = np.sqrt(gx * gx + gy * gy)
+    inner = max(3, int(round(0.55 * fp)) | 1)
+    outer = max(inner + 2, int(round(0.9 * fp)) | 1)
+    stack = np.dstack([chroma, log_i, grad]).astype(np.float32)
+    a_in = cv2.boxFilter(stack, -1, (inner, inner), borderType=cv2.BORDER_REPLICATE)
+    s_out = cv2.boxFilter(
+        stack, -1, (outer, outer), normalize=False, borderType=cv2.BORDER_REPLICATE
+    )
+    ring = (s_out - a_in * inner * inner) / float(outer * outer - inner * inner)
+    return np.dstack(
+        [a_in[..., :2], ring[..., :2], a_in[..., 2] - ring[..., 2], a_in[..., 3], ring[..., 3]]
+    ).astype(np.float32)
+
+
+def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> np.ndarray | None:
+    """(h, w) float32: the descriptor distance's bound over the distance to the nearest seed's
+    descriptor (>= 1: looks like a clicked product); None when most of the scan looks alike."""
+    desc = appearance_maps(small_rgb, fp)
+    h, w = desc.shape[:2]
+    idx = np.round(seeds_small).astype(int)
+    inside = (idx[:, 0] >= 0) & (idx[:, 0] < w) & (idx[:, 1] >= 0) & (idx[:, 1] < h)
+    if not np.any(inside):
+        return None
+    idx = idx[inside]
+    flat = desc.reshape(-1, desc.shape[2])
+    sample = flat[:: max(1, len(flat) // 4000)]
+    spread = 1.4826 * np.median(np.abs(sample - np.median(sample, axis=0)), axis=0)
+    spread = np.maximum(spread, [0.004, 0.004, 0.004, 0.004, 0.03, 0.02, 0.02])
+    seeds = (desc[idx[:, 1], idx[:, 0]] / spread).astype(np.float32)
+    z = (flat / spread).astype(np.float32)
+    cross = z @ seeds.T  # (h w, N): |z - s|^2 = |z|^2 - 2 z.s + |s|^2, one matrix product
+    d2 = (z * z).sum(axis=1)[:, None] - 2.0 * cross + (seeds * seeds).sum(axis=1)[None, :]
+    dist = np.sqrt(np.maximum(d2.min(axis=1), 0.0) / desc.shape[2]).reshape(h, w)
+    bound = APPEARANCE_FLOOR
+    if len(seeds) >= 2:
+        gaps = np.sqrt(((seeds[:, None] - seeds[None]) ** 2).sum(axis=2) / desc.shape[2])
+        gaps += np.eye(len(seeds)) * 1e9
+        bound = max(bound, APPEARANCE_LOO * float(np.max(gaps.min(axis=1))))
+    out = (bound / np.maximum(dist, 1e-6)).astype(np.float32)
+    if float(np.mean(out >= 1.0)) > APPEARANCE_TOO_COMMON:
+        return None
+    return out
 
 
 def _ring(inner: float, outer: float) -> np.ndarray:
@@ -256,14 +409,23 @@ def _plane_depth(
     return np.where(z > 0, z, np.nan)
 
 
-def _template_ncc(small_rgb: np.ndarray, centre: np.ndarray, fp: float) -> np.ndarray | None:
-    """NCC map (h, w), centred on each pixel, of the footprint-sized patch at `centre` (small pixels)."""
+def _template_ncc(
+    small_rgb: np.ndarray,
+    centre: np.ndarray,
+    fp: float,
+    halves: tuple[float, float] | None = None,
+) -> np.ndarray | None:
+    """NCC map (h, w), centred on each pixel, of the footprint-sized patch at `centre` (small pixels);
+    halves : (x, y) half-sizes of an elongated product's bounding box (default: the smaller side)."""
     h, w = small_rgb.shape[:2]
     half = max(3, int(round(0.5 * fp)))
+    hx, hy = (
+        (half, half) if halves is None else (max(3, round(halves[0])), max(3, round(halves[1])))
+    )
     u, v = int(round(centre[0])), int(round(centre[1]))
-    if u - half < 0 or v - half < 0 or u + half >= w or v + half >= h:
+    if u - hx < 0 or v - hy < 0 or u + hx >= w or v + hy >= h:
         return None
-    patch = small_rgb[v - half : v + half + 1, u - half : u + half + 1]
+    patch = small_rgb[v - hy : v + hy + 1, u - hx : u + hx + 1]
     inner = max(1, int(round(0.3 * fp)))  # texture must be on the product, not only its outline
     core = small_rgb[v - inner : v + inner + 1, u - inner : u + inner + 1]
     if float(core.reshape(-1, 3).std(axis=0).max()) < MIN_TEXTURE:
@@ -273,5 +435,5 @@ def _template_ncc(small_rgb: np.ndarray, centre: np.ndarray, fp: float) -> np.nd
         grey, cv2.cvtColor(np.ascontiguousarray(patch), cv2.COLOR_RGB2GRAY), cv2.TM_CCOEFF_NORMED
     )
     out = np.full((h, w), -1.0, dtype=np.float32)
-    out[half : half + res.shape[0], half : half + res.shape[1]] = np.nan_to_num(res, nan=-1.0)
+    out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = np.nan_to_num(res, nan=-1.0)
     return out

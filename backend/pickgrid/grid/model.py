@@ -124,13 +124,21 @@ def _vector(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
 
 @dataclass
 class GridResult:
-    """A grid, its suggestions (contract dicts), per-axis support and warnings."""
+    """A grid, its suggestions (contract dicts), per-axis support and warnings.
+
+    notice : one line for the labeller about what the suggestions rest on, e.g. "no depth:
+    suggestions from the image alone", or None. evidence : which cues the scan had ("depth": the share
+    of the scan where depth has contrast, or "none"; "appearance": whether the products' look was
+    used; "extent_from_scan": False when the suggestions stop at the seeds' extent).
+    """
 
     grid: Grid
     suggestions: list[dict[str, Any]]
     axis_support: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     method: str = "ours"
+    notice: str | None = None
+    evidence: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -139,4 +147,6 @@ class GridResult:
             "axis_support": self.axis_support,
             "warnings": list(self.warnings),
             "method": self.method,
+            "notice": self.notice,
+            "evidence": dict(self.evidence),
         }

@@ -1,19 +1,28 @@
 """Our grid inference: the seeds set the basis, the product size bounds the steps, the scan decides.
 
 1. Plane: RANSAC over valid depth only, in windows on the seeds' top faces (holes and tilt tolerated).
+   Without depth near the seeds (an RGB-only scan) the pick face is the world plane z = height: the
+   camera pose gives the table frame and the product size its height.
 2. Seeds go onto the plane (ray intersection, no depth needed at the seed pixel itself).
-3. Evidence (`pickgrid.grid.evidence`): top-face depth and the first seed's patch matched over the scan;
-   its peaks are product detections.
+3. Evidence (`pickgrid.grid.evidence`): top-face depth where the scan has depth contrast, the first
+   seed's patch, and every seed's yaw- and lighting-invariant look; its peaks are product detections.
 4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
-   periods [0.92, 2.5] x the footprint along u; each candidate is checked against the scan (is there a
-   product at every node between the extreme points?) and the smallest period the scan accepts wins,
-   so that corners-only clicks and gapped arrays are counted from the scan, with the size as prior.
+   periods [0.92, 2.5] x the footprint along u. Each candidate's nodes between the extreme points are
+   scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell); the best score wins and
+   a tie goes to the largest period, so that d/2 or d/3 wins only when the sites in between show
+   products (a footprint never fits below 0.92 of itself).
 5. Second axis: row spacing the same way from the perpendicular offsets; the row shift from the
    seeds' phases decides rectangular, hexagonal (every other row shifted by half) or oblique (each row
    shifted by sigma) packing; v is not forced perpendicular to u.
 6. Least-squares fit of origin and both lattice vectors over every point with its integer index.
-7. Extent: the seeds' index box grown line by line while the scan shows products in the next line.
-8. Suggestions snap onto the product seen nearby; cells where the scan shows no product are dropped.
+7. Extent, site by site: the cells of the seeds' index box the scan does not show empty, then every
+   neighbouring site the scan shows a product on, in rings, until none is added (a flood fill over
+   the lattice, so the outline follows the products, whatever the lattice's own axes are).
+8. Suggestions snap onto the product seen nearby; a seed's suggestion stays within `SEED_SNAP` of
+   the click.
+
+Work is bounded: a product must be at least `MIN_FOOTPRINT_PX` pixels across on the scan, at most
+`MAX_SITES` sites are looked at, and a deadline is checked in every loop (`GridBudgetError`).
 
 Online: with `previous`, the basis (axis directions and stagger) stays as set; origin, steps and
 counts are refitted.
@@ -22,6 +31,7 @@ counts are refitted.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -30,7 +40,7 @@ from scipy.ndimage import distance_transform_edt
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
-from pickgrid.grid.errors import DepthError, SeedError
+from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
 from pickgrid.grid.evidence import Evidence, build_evidence
 from pickgrid.grid.lattice import fit_lattice_2d, fit_step, period_candidates
 from pickgrid.grid.model import Grid, GridResult
@@ -50,7 +60,6 @@ RANSAC_TOL = 0.004  # metres
 DUPLICATE_FRACTION = 0.3  # seeds closer than this share of the footprint are one product
 PERIOD_RANGE = (0.92, 2.5)  # allowed pitch, times the footprint along the axis
 ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
-EVIDENCE_SLACK = 0.15  # candidates within this of the best scan support count as accepted
 PERIOD_KEEP = (
     0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
 )
@@ -59,7 +68,30 @@ DETECT_DEPTH = 0.8
 SNAP_NCC = 0.35
 SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
-MAX_GROW = 60  # lines added per side at most
+MAX_GROW = 60  # rings of sites added around the seeds at most
+SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
+SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side
+MIN_FOOTPRINT_PX = 6.0  # a product's smaller side must span this many pixels on the scan
+MAX_SITES = 20000  # lattice sites looked at per request
+MAX_CANDIDATES = 40  # period candidates scored per axis
+TIME_BUDGET = 3.0  # seconds per request
+NO_DEPTH = "no depth: suggestions from the image alone"
+FLAT_DEPTH = "depth shows no contrast here: suggestions from the image"
+
+
+class Deadline:
+    """A time budget for one request, checked inside the loops; `check` raises GridBudgetError."""
+
+    def __init__(self, seconds: float | None = TIME_BUDGET) -> None:
+        self.seconds = seconds
+        self.until = None if seconds is None else time.monotonic() + seconds
+
+    def check(self, what: str) -> None:
+        if self.until is not None and time.monotonic() > self.until:
+            raise GridBudgetError(
+                f"grid: {what} did not finish within the {self.seconds:.1f} s budget; "
+                "check the product size and the seeds"
+            )
 
 
 @dataclass
@@ -129,6 +161,22 @@ def ours_plane(depth_m: np.ndarray, camera: CameraModel, uv: np.ndarray, half_px
         ) from exc
     logger.debug("plane: %d of %d points inliers", int(inliers.sum()), len(pts))
     return plane.facing(camera.T_world_camera[:3, 3])
+
+
+def pose_plane(camera: CameraModel, height: float) -> Plane:
+    """The pick face without depth: the world plane z = `height` (the table is z = 0), facing the camera."""
+    plane = Plane(np.array([0.0, 0.0, float(height)]), np.array([0.0, 0.0, 1.0]))
+    return plane.facing(camera.T_world_camera[:3, 3])
+
+
+def has_depth_near(depth_m: np.ndarray, uv: np.ndarray, half: int = 6) -> bool:
+    """Whether any seed has valid depth within `half` px (else the scan is treated as RGB-only)."""
+    H, W = depth_m.shape
+    for u, v in np.round(uv).astype(int):
+        win = depth_m[max(v - half, 0) : v + half + 1, max(u - half, 0) : u + half + 1]
+        if np.isfinite(win).any():
+            return True
+    return False
 
 
 def infer_size(pts: np.ndarray) -> tuple[float, float, float]:
@@ -216,47 +264,51 @@ def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> t
 # -- evidence-checked step estimates ---------------------------------------------------------------
 
 
-def _support(ev: Evidence, frame: _Frame, xy: np.ndarray) -> float:
-    """How well plane points `xy` (N, 2) sit on products the scan shows, in [0, 1]; 1 if it cannot tell.
-
-    A node scores 1 - d / r for the distinct localisation peak at distance d within r = 0.25
-    footprint, 0 where depth shows no top face; nodes on flat evidence (tight plain boxes) abstain.
-    """
+def _score(ev: Evidence, frame: _Frame, xy: np.ndarray) -> float:
+    """How many of plane points `xy` (N, 2) sit on products: +1 for each the scan shows a product
+    centred on, -0.5 for each it shows empty or off a product's centre, 0 where it cannot tell."""
     uv = frame.pixels(xy)
-    radius = 0.25
-    moved, peak = ev.locate(uv, radius)
     pres = ev.presence(uv, radius_frac=0.15)
-    r_px = radius * ev.footprint_px * ev.factor
-    dist = np.linalg.norm(moved - uv, axis=1)
-    node = np.where(
-        np.isfinite(peak) & (peak >= SNAP_LOCAL), np.clip(1.0 - dist / r_px, 0.0, 1.0), np.nan
+    moved, peak = ev.locate(uv, 0.25)
+    r_px = 0.25 * ev.footprint_px * ev.factor
+    off_centre = (
+        np.isfinite(peak) & (peak >= SNAP_LOCAL) & (np.linalg.norm(moved - uv, axis=1) > 0.6 * r_px)
     )
-    node = np.where(np.isfinite(pres) & (pres < 0.5), 0.0, node)
-    known = node[np.isfinite(node)]
-    return float(np.mean(known)) if known.size else 1.0
+    known = np.isfinite(pres)
+    present = known & (pres >= 1.0) & ~off_centre
+    absent = (known & (pres < 1.0)) | off_centre
+    return float(np.sum(present) - 0.5 * np.sum(absent))
 
 
-def _choose(cands: list[tuple[float, float]], supports: list[float]) -> int:
-    """Index of the smallest period whose scan support is within EVIDENCE_SLACK of the best."""
-    best = max(supports)
-    ok = [k for k, s in enumerate(supports) if s >= best - EVIDENCE_SLACK]
-    return min(ok, key=lambda k: cands[k][0])
+def _choose(periods: list[float], scores: list[float]) -> int:
+    """Index of the best-scoring candidate; a tie goes to the largest period (fewest assumptions)."""
+    best = max(scores)
+    ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
+    return max(ok, key=lambda k: periods[k])
 
 
 def row_step(
-    xs: np.ndarray, w: np.ndarray, fp: float, ev: Evidence, frame: _Frame, prior_gap: float
+    xs: np.ndarray,
+    w: np.ndarray,
+    fp: float,
+    ev: Evidence,
+    frame: _Frame,
+    prior_gap: float,
+    deadline: Deadline | None = None,
 ) -> tuple[float, float, str]:
     """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,)."""
     lo, hi = PERIOD_RANGE[0] * fp, PERIOD_RANGE[1] * fp
-    cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)
+    cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
     if not cands:
         return fp + prior_gap, float(xs[0]), "prior"
-    supports = []
+    scores = []
     for s, _ in cands:
+        if deadline is not None:
+            deadline.check("the step along u")
         k = np.round(xs / s)
-        nodes = np.arange(k.min(), k.max() + 1) * s
-        supports.append(_support(ev, frame, np.column_stack([nodes, np.zeros(len(nodes))])))
-    s = cands[_choose(cands, supports)][0]
+        nodes = np.arange(k.min(), min(k.max(), k.min() + MAX_SITES) + 1) * s
+        scores.append(_score(ev, frame, np.column_stack([nodes, np.zeros(len(nodes))])))
+    s = cands[_choose([c[0] for c in cands], scores)][0]
     k = np.round(xs / s)
     if len(np.unique(k)) < 2:
         return s, float(xs[0]), "prior"
@@ -302,10 +354,11 @@ def second_axis(
     gap: float,
     ev: Evidence,
     frame: _Frame,
+    deadline: Deadline | None = None,
 ) -> tuple[_Lattice, str]:
     """The lattice with the row spacing and row shift chosen from the points and the scan."""
     lo, hi = ROW_SPACING_MIN * fp_v, PERIOD_RANGE[1] * fp_v
-    cands = period_candidates(xy[:, 1], (lo, hi), w, keep=PERIOD_KEEP)
+    cands = period_candidates(xy[:, 1], (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
     options = []
     for s2, _ in cands:
         stagger, sigma = _shift_model(xy, w, s1, a1, s2)
@@ -319,19 +372,22 @@ def second_axis(
         ):
             if s2 >= lo:
                 options.append((s2, _lattice_from(a1, s1, s2, stagger, 0.0)))
-    supports = []
+    scores = []
     for _, lat in options:
+        if deadline is not None:
+            deadline.check("the row spacing")
         ij = lat.cells(xy)
         j_lo, j_hi = ij[:, 1].min() - (source == "prior"), ij[:, 1].max() + (source == "prior")
         i_lo, i_hi = ij[:, 0].min(), ij[:, 0].max()
+        if (i_hi - i_lo + 1) * (j_hi - j_lo + 1) > MAX_SITES:
+            scores.append(-np.inf)
+            continue
         box = np.array([(i, j) for i in range(i_lo, i_hi + 1) for j in range(j_lo, j_hi + 1)])
-        supports.append(_support(ev, frame, lat.at(box)))
-    best = max(supports)
-    ok = [k for k, sup in enumerate(supports) if sup >= best - EVIDENCE_SLACK]
-    if source == "prior":  # the scan cannot tell (e.g. tight plain boxes): rectangular first
-        k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, options[k][0]))
-    else:
-        k = min(ok, key=lambda k: options[k][0])
+        scores.append(_score(ev, frame, lat.at(box)))
+    best = max(scores)
+    ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
+    # a tie: rectangular before staggered, then the largest row spacing
+    k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, -options[k][0]))
     return options[k][1], source
 
 
@@ -364,70 +420,76 @@ def refine(lat: _Lattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> _Lattic
     return out
 
 
-def grow(
-    lat: _Lattice, ij_seeds: np.ndarray, ev: Evidence, frame: _Frame
-) -> tuple[int, int, int, int]:
-    """Index box (i0, i1, j0, j1) of the seeds, grown a line at a time while the scan shows products."""
-    box = [
-        int(ij_seeds[:, 0].min()),
-        int(ij_seeds[:, 0].max()),
-        int(ij_seeds[:, 1].min()),
-        int(ij_seeds[:, 1].max()),
-    ]
-    H, W = frame.shape
+def extent(
+    lat: _Lattice,
+    xy_seeds: np.ndarray,
+    ev: Evidence,
+    frame: _Frame,
+    deadline: Deadline | None = None,
+) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int], bool]:
+    """(seed cells (N, 2), occupied cells (K, 2), their index box, whether the scan told anything
+    beyond the seeds). The cells of the seeds' index box that the scan does not show empty, then,
+    ring by ring, every neighbouring site (8-connected) the scan shows a product on."""
+    ij_seeds = lat.cells(xy_seeds)
+    i0, j0 = ij_seeds.min(axis=0)
+    i1, j1 = ij_seeds.max(axis=0)
+    seed_set = {(int(i), int(j)) for i, j in ij_seeds}
+    if (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_SITES:
+        box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
+        pres, inside = _site_presence(lat, box, ev, frame)
+        keep = inside & ~(np.isfinite(pres) & (pres < 1.0))
+        accepted = {(int(i), int(j)) for i, j in box[keep]} | seed_set
+    else:
+        accepted = set(seed_set)
+    visited = set(accepted)
+    frontier = np.array(sorted(accepted))
+    told = False
     for _ in range(MAX_GROW):
-        grew = False
-        for side in range(4):
-            line = _line(box, side)
-            uv = frame.pixels(lat.at(line))
-            inside = (
-                np.all(np.isfinite(uv), axis=1)
-                & (uv[:, 0] >= 0)
-                & (uv[:, 0] < W)
-                & (uv[:, 1] >= 0)
-                & (uv[:, 1] < H)
-            )
-            if inside.mean() < 0.5:
-                continue
-            p = ev.presence(uv[inside], radius_frac=0.25)
-            known = p[np.isfinite(p)]
-            if known.size and np.mean(known >= 1.0) >= 0.5:
-                box[side] += -1 if side in (0, 2) else 1
-                grew = True
-        if not grew:
+        if deadline is not None:
+            deadline.check("the array's extent")
+        near = (frontier[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 2)
+        cand = np.array([c for c in {(int(i), int(j)) for i, j in near} if c not in visited])
+        if len(cand) == 0:
             break
-    return box[0], box[1], box[2], box[3]
+        visited.update(map(tuple, cand.tolist()))
+        pres, inside = _site_presence(lat, cand, ev, frame)
+        told = told or bool(np.any(inside & np.isfinite(pres)))
+        new = cand[inside & np.isfinite(pres) & (pres >= 1.0)]
+        if len(new) == 0:
+            break
+        if len(accepted) + len(new) > MAX_SITES:
+            logger.info("extent: stopped at %d sites", MAX_SITES)
+            break
+        accepted.update(map(tuple, new.tolist()))
+        frontier = new
+    cells = np.array(sorted(accepted), dtype=int)
+    box_out = (
+        int(cells[:, 0].min()),
+        int(cells[:, 0].max()),
+        int(cells[:, 1].min()),
+        int(cells[:, 1].max()),
+    )
+    return ij_seeds, cells, box_out, told
 
 
-def extent(lat: _Lattice, xy_seeds: np.ndarray, ev: Evidence, frame: _Frame):
-    """(lattice, seed cells, index box). Stagger +0.5 and -0.5 make the same lattice but different
-    boxes (the shifted rows stick out on the right or on the left): both are grown, and the one whose
-    cells the scan confirms best is kept."""
-    options = []
-    for cand in (lat, _Lattice(lat.o, lat.A1, lat.A2, -lat.stagger)) if lat.stagger else (lat,):
-        ij = cand.cells(xy_seeds)
-        box = grow(cand, ij, ev, frame)
-        options.append((_coverage(cand, box, ev, frame), cand, ij, box))
-    _, lat, ij, box = max(options, key=lambda o: o[0])
-    return lat, ij, box
+_NEIGHBOURS = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if (a, b) != (0, 0)])
 
 
-def _coverage(lat: _Lattice, box, ev: Evidence, frame: _Frame) -> float:
-    """Cells of the box the scan shows a product on, minus those it shows empty."""
-    i0, i1, j0, j1 = box
-    cells = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
-    p = ev.presence(frame.pixels(lat.at(cells)), radius_frac=0.25)
-    known = p[np.isfinite(p)]
-    return float(np.sum(known >= 1.0) - np.sum(known < 1.0))
-
-
-def _line(box: list[int], side: int) -> np.ndarray:
-    i0, i1, j0, j1 = box
-    if side in (0, 1):
-        i = i0 - 1 if side == 0 else i1 + 1
-        return np.array([(i, j) for j in range(j0, j1 + 1)])
-    j = j0 - 1 if side == 2 else j1 + 1
-    return np.array([(i, j) for i in range(i0, i1 + 1)])
+def _site_presence(lat: _Lattice, cells: np.ndarray, ev: Evidence, frame: _Frame):
+    """Presence (K,) at lattice cells (K, 2) and whether each projects inside the scan (K,)."""
+    uv = frame.pixels(lat.at(cells))
+    H, W = frame.shape
+    inside = (
+        np.all(np.isfinite(uv), axis=1)
+        & (uv[:, 0] >= 0)
+        & (uv[:, 0] < W)
+        & (uv[:, 1] >= 0)
+        & (uv[:, 1] < H)
+    )
+    pres = np.full(len(cells), np.nan)
+    if np.any(inside):
+        pres[inside] = ev.presence(uv[inside], radius_frac=0.25)
+    return pres, inside
 
 
 def _to_grid(lat: _Lattice, box, frame: _Frame, yaw: float, size) -> Grid:
@@ -449,27 +511,53 @@ def _to_grid(lat: _Lattice, box, frame: _Frame, yaw: float, size) -> Grid:
 
 
 def snap_cells(
-    grid: Grid, ev: Evidence | None, camera: CameraModel, keep: np.ndarray | None = None
+    grid: Grid,
+    ev: Evidence | None,
+    camera: CameraModel,
+    keep: np.ndarray | None = None,
+    cells: np.ndarray | None = None,
+    clicks: np.ndarray | None = None,
 ):
     """Cells (K, 2), their pixels (K, 2) moved onto the product seen, and presence (K,).
 
-    Cells where the scan shows no product are dropped, except those listed in `keep` (M, 2) (the seeds).
+    cells : (K, 2) the grid's cells to consider (default: every cell of its box). Cells where the scan
+    shows no product are dropped, except those listed in `keep` (M, 2) (the seeds). A suggestion moves
+    at most SNAP_MAX of the footprint; with `clicks` (M, 2) (the seeds' pixels, one per `keep` cell)
+    a seed's suggestion starts at the click and stays within SEED_SNAP of it.
     """
-    ij = grid.indices()
+    ij = grid.indices() if cells is None else np.asarray(cells, dtype=int).reshape(-1, 2)
     uv = camera.project_world(grid.positions(ij))
+    keep = np.zeros((0, 2), int) if keep is None else np.asarray(keep, dtype=int).reshape(-1, 2)
+    row_of = {(int(i), int(j)): n for n, (i, j) in enumerate(keep)}
+    seed_row = np.array([row_of.get((int(i), int(j)), -1) for i, j in ij], dtype=int)
+    if clicks is not None:
+        clicks = np.asarray(clicks, dtype=float).reshape(-1, 2)
+        uv[seed_row >= 0] = clicks[seed_row[seed_row >= 0]]
     if ev is None:
         return ij, uv, np.full(len(ij), np.nan)
     pres = ev.presence(uv, radius_frac=0.25)
     fp = min(grid.object_size[:2]) if grid.object_size else 0.9 * min(grid.steps)
-    radius = 0.3 * min(grid.steps) / fp
+    radius = min(0.3 * min(grid.steps), SNAP_MAX * fp) / fp
     moved, score = ev.locate(uv, radius)
     good = np.nan_to_num(score, nan=-1.0) >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
+    if clicks is not None and np.any(seed_row >= 0):
+        moved = _limit_seed_moves(grid, camera, uv, moved, seed_row >= 0)
     uv = np.where(good[:, None], moved, uv)
-    keep_set = {tuple(c) for c in (keep if keep is not None else np.zeros((0, 2), int))}
-    seen = ~(np.isfinite(pres) & (pres < 1.0)) | np.array(
-        [tuple(c) in keep_set for c in ij], dtype=bool
-    )
+    seen = ~(np.isfinite(pres) & (pres < 1.0)) | (seed_row >= 0)
     return ij[seen], uv[seen], pres[seen]
+
+
+def _limit_seed_moves(grid: Grid, camera: CameraModel, uv, moved, is_seed) -> np.ndarray:
+    """`moved` (N, 2) with the seeds' rows pulled back to within SEED_SNAP (on the plane) of `uv`."""
+    out = moved.copy()
+    o, d0 = camera.rays_world(uv[is_seed])
+    _, d1 = camera.rays_world(moved[is_seed])
+    p0, p1 = grid.plane.intersect(o, d0), grid.plane.intersect(o, d1)
+    dist = np.linalg.norm(p1 - p0, axis=1)
+    scale = np.where(dist > SEED_SNAP, SEED_SNAP / np.maximum(dist, 1e-12), 1.0)
+    scale = np.where(np.isfinite(scale), scale, 0.0)
+    out[is_seed] = uv[is_seed] + scale[:, None] * (moved[is_seed] - uv[is_seed])
+    return out
 
 
 def suggest_ours(
@@ -480,15 +568,30 @@ def suggest_ours(
     object_size: tuple[float, float, float] | None,
     snap: bool = True,
     previous: Grid | None = None,
+    time_budget: float | None = TIME_BUDGET,
 ) -> GridResult:
-    """Our method on checked inputs (see the module docstring)."""
+    """Our method on checked inputs (see the module docstring). time_budget : seconds, or None."""
+    deadline = Deadline(time_budget)
     uv = seeds[:, :2]
     warnings: list[str] = []
-    ppm = pixels_per_metre(camera, typical_depth(depth_m, camera, uv))
+    notice = None
     size0 = object_size or (previous.object_size if previous is not None else None)
-    half = WINDOW_FRACTION * min(size0[:2]) * ppm if size0 else 10.0
-    plane = ours_plane(depth_m, camera, uv, half)
-    pts = seeds_on_plane(camera, plane, uv)
+    if has_depth_near(depth_m, uv):
+        ppm = pixels_per_metre(camera, typical_depth(depth_m, camera, uv))
+        half = WINDOW_FRACTION * min(size0[:2]) * ppm if size0 else 10.0
+        plane = ours_plane(depth_m, camera, uv, half)
+        pts = seeds_on_plane(camera, plane, uv)
+    else:
+        if size0 is None:
+            raise ObjectSizeError(
+                "object: the scan has no depth at the seeds, so the product's size (width, length, "
+                "height) is needed to place the pick face; give it or name the product"
+            )
+        plane = pose_plane(camera, size0[2])
+        pts = seeds_on_plane(camera, plane, uv)
+        z = (pts - camera.T_world_camera[:3, 3]) @ camera.T_world_camera[:3, 2]
+        ppm = pixels_per_metre(camera, float(np.median(z)))
+        notice = NO_DEPTH
     size = size0
     if size is None:
         measured = measure_size(depth_m, camera, plane, uv[0], ppm)
@@ -497,6 +600,7 @@ def suggest_ours(
         warnings.append(
             f"object size unknown: {size[0] * 1000:.0f} x {size[1] * 1000:.0f} mm footprint {how}"
         )
+    _check_scale(size, ppm, depth_m.shape)
     _check_duplicates(pts, size)
     u_dir = previous.axes[0] if previous is not None else pts[1] - pts[0]
     frame = _Frame(pts[0], plane.basis(u_dir), plane, camera, depth_m.shape)
@@ -504,22 +608,41 @@ def suggest_ours(
     if abs(size[0] - size[1]) > 0.1 * max(size[:2]):  # the seed's yaw may not follow the width axis
         orders.append(orders[0][::-1])
     tol = float(np.clip(0.3 * size[2], 0.004, 0.015))
-    ev = build_evidence(rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol)
     xy_seeds = frame.to2(pts)
-    xy_det = _detections(ev, frame)
-    xy = np.vstack([xy_seeds, xy_det])
-    w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
-    lat, sources, frame, ij_seeds, box = _best_lattice(
-        xy, w, len(xy_seeds), orders, ev, frame, previous
-    )
+    best, look = None, None
+    for order in orders[:1] if previous is not None else orders:
+        deadline.check("the evidence")
+        box_px = _footprint_box(frame, order, ppm)
+        ev = build_evidence(
+            rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
+        )
+        look = ev.appearance
+        xy_det = _detections(ev, frame)
+        xy = np.vstack([xy_seeds, xy_det])
+        w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
+        found = _best_lattice(xy, w, len(xy_seeds), [order], ev, frame, previous, deadline)
+        if best is None or found[0] > best[0][0]:
+            best = (found, ev)
+    assert best is not None  # orders is never empty
+    (_, lat, sources, frame, ij_seeds, cells, box, told), ev = best
+    if notice is None and ev.depth_contrast < 0.05:
+        notice = FLAT_DEPTH
+    if not told:
+        warnings.append(
+            "extent: neither depth nor the products' look can tell where the array ends, so the "
+            "suggestions stop at the seeds' extent; click the products at the array's corners"
+        )
     grid = _to_grid(lat, box, frame, float(seeds[0, 2]), size)
+    origin_ij = np.array([box[0], box[2]])
     if snap:
-        ij, uv_s, pres = snap_cells(grid, ev, camera, keep=ij_seeds - [box[0], box[2]])
+        ij, uv_s, pres = snap_cells(
+            grid, ev, camera, keep=ij_seeds - origin_ij, cells=cells - origin_ij, clicks=uv
+        )
         suggestions = suggestion_dicts(
             grid, camera, depth_m.shape, ij=ij, uv=uv_s, extras={"score": pres}
         )
     else:
-        suggestions = suggestion_dicts(grid, camera, depth_m.shape)
+        suggestions = suggestion_dicts(grid, camera, depth_m.shape, ij=cells - origin_ij)
     support, more = axis_support(ij_seeds, sources)
     return GridResult(
         grid=grid,
@@ -527,13 +650,44 @@ def suggest_ours(
         axis_support=support,
         warnings=warnings + more,
         method="ours",
+        notice=notice,
+        evidence={
+            "depth": "none" if notice == NO_DEPTH else round(ev.depth_contrast, 3),
+            "appearance": ev.appearance is not None,
+            "extent_from_scan": told,
+        },
     )
 
 
-def _best_lattice(xy, w, n_seeds: int, orders, ev: Evidence, frame: _Frame, previous: Grid | None):
-    """(lattice, step sources, frame, seed cells, index box): estimated for each footprint order
-    (width or length along u), refined and grown; the one whose cells the scan confirms best wins.
-    With `previous` its basis is kept and only origin, steps and extent are refitted."""
+def _check_scale(size, ppm: float, shape: tuple[int, int]) -> None:
+    """ObjectSizeError when the product is too small or too large for this scan to show it."""
+    small, large = min(size[:2]) * ppm, max(size[:2]) * ppm
+    if small < MIN_FOOTPRINT_PX:
+        raise ObjectSizeError(
+            f"object: a {min(size[:2]) * 1000:.3g} mm side spans {small:.2g} px on this scan, "
+            f"fewer than {MIN_FOOTPRINT_PX:.0f}; check the product size (metres)"
+        )
+    if large > 2 * max(shape):
+        raise ObjectSizeError(
+            f"object: a {max(size[:2]) * 1000:.0f} mm side spans {large:.0f} px, more than twice "
+            f"the {shape[1]}x{shape[0]} scan; check the product size (metres)"
+        )
+
+
+def _best_lattice(
+    xy,
+    w,
+    n_seeds: int,
+    orders,
+    ev: Evidence,
+    frame: _Frame,
+    previous: Grid | None,
+    deadline: Deadline | None = None,
+):
+    """(score, lattice, step sources, frame, seed cells, occupied cells, index box, whether the scan
+    told the extent): estimated for each footprint order (width or length along u), refined and grown; the one
+    whose cells the scan confirms best wins. With `previous` its basis is kept and only origin,
+    steps and extent are refitted."""
     fixed = previous is not None
     best = None
     for fp_u, fp_v in orders[:1] if fixed else orders:
@@ -545,23 +699,28 @@ def _best_lattice(xy, w, n_seeds: int, orders, ev: Evidence, frame: _Frame, prev
                 xy,
             )
         else:
-            lat, sources, fr, pts = _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame)
+            lat, sources, fr, pts = _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame, deadline)
         for _ in range(2):
             lat = refine(lat, pts, w, fixed=fixed)
-        lat, ij_seeds, box = extent(lat, pts[:n_seeds], ev, fr)
-        score = _centred(lat, box, ev, fr)
+        ij_seeds, cells, box, told = extent(lat, pts[:n_seeds], ev, fr, deadline)
+        score = _centred(lat, cells, ev, fr)
         if best is None or score > best[0]:
-            best = (score, lat, sources, fr, ij_seeds, box)
+            best = (score, lat, sources, fr, ij_seeds, cells, box, told)
     assert best is not None  # orders is never empty
-    return best[1:]
+    return best
 
 
-def _centred(lat: _Lattice, box, ev: Evidence, frame: _Frame) -> float:
-    """Cells of the box that sit on a distinct product centre (+1) minus half of those that do not
-    (-0.5); cells on flat evidence abstain. Unlike presence, this tells a lattice with nodes at the
-    ends of long boxes from the right one."""
-    i0, i1, j0, j1 = box
-    cells = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
+def _footprint_box(frame: _Frame, order: tuple[float, float], ppm: float):
+    """(side along e1, side along e2) in pixels and the image angle of e1, for the matched filter."""
+    uv = frame.pixels(np.array([[0.0, 0.0], [0.05, 0.0]]))
+    d = uv[1] - uv[0]
+    return (order[0] * ppm, order[1] * ppm, float(np.arctan2(d[1], d[0])))
+
+
+def _centred(lat: _Lattice, cells: np.ndarray, ev: Evidence, frame: _Frame) -> float:
+    """Cells that sit on a distinct product centre (+1) minus half of those that do not (-0.5);
+    cells on flat evidence abstain. Unlike presence, this tells a lattice with nodes at the ends of
+    long boxes from the right one."""
     uv = frame.pixels(lat.at(cells))
     moved, peak = ev.locate(uv, 0.25)
     pres = ev.presence(uv, radius_frac=0.15)
@@ -599,19 +758,19 @@ def _detections(ev: Evidence, frame: _Frame) -> np.ndarray:
 
 
 def _estimate(
-    xy, w, n_seeds, fp_u, fp_v, ev, frame
+    xy, w, n_seeds, fp_u, fp_v, ev, frame, deadline: Deadline | None = None
 ) -> tuple[_Lattice, tuple[str, str], _Frame, np.ndarray]:
     """Row step, row direction, then the second axis. Returns the lattice, step sources, and the
     frame (turned onto the fitted row direction) with the points in it."""
     in_row = np.abs(xy[:, 1]) < np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
-    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002)
+    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002, deadline)
     frame, xy = _align_to_row(frame, xy, in_row, w, s1, a1)
     in_row = np.abs(xy[:, 1]) < np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
     k = np.round((xy[in_row, 0] - a1) / s1)
     if len(np.unique(k)) >= 2:
         a1, s1 = fit_step(xy[in_row, 0], k, w[in_row])
     gap = max(s1 - fp_u, 0.0)
-    lat, src_v = second_axis(xy, w, s1, a1, fp_v, gap, ev, frame)
+    lat, src_v = second_axis(xy, w, s1, a1, fp_v, gap, ev, frame, deadline)
     return lat, (src_u, src_v), frame, xy
 
 

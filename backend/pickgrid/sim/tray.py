@@ -6,8 +6,13 @@ rays inside its projected bounding box), so a 1280x720 scan takes a fraction of 
 
 Products are vertical cylinders (cans, jars) or boxes. Their top faces carry a visible print so that
 template matching has something to match: a lid with a rim and an asymmetric mark for cylinders, a
-bordered label with an off-centre block for boxes ("label"), or a plain colour ("plain"). The mark
-turns with the product's yaw. The tray floor has a colour of its own and the table around it another.
+bordered label with an off-centre block for boxes ("label"), a photograph-like print over the whole
+lid ("photo", the same picture on every product), or a plain colour ("plain"). The mark turns with the
+product's yaw. With `flavours` every product's print colour is drawn from a palette (mixed flavours in
+one box). The tray floor has a colour of its own and the table around it another. `light_gradient`
+dims one side of the scan against the other, and `depth_mode` gives scans whose depth has no contrast
+("flat": the top faces and everything around them at one depth) or none at all ("none": all zero, an
+RGB-only camera).
 
 Typical use::
 
@@ -29,8 +34,10 @@ logger = logging.getLogger(__name__)
 
 SHAPES = ("cylinder", "box")
 PACKINGS = ("rect", "hex", "oblique")
-TEXTURES = ("label", "plain")
+TEXTURES = ("label", "plain", "photo")
+DEPTH_MODES = ("normal", "flat", "none")
 PROTOCOLS = ("corners", "neighbours_far", "row", "random")
+ALL_PROTOCOLS = (*PROTOCOLS, "all")  # "all": every product clicked
 DEFAULT_GAP = 0.002  # metres between neighbouring products when `pitch` is None
 TRAY_MARGIN = 0.03  # metres of tray floor around the array
 CLICK_YAW_NOISE = 0.03  # radians, standard deviation of a labeller's yaw
@@ -75,6 +82,11 @@ class TraySpec:
     hole_fraction: float = 0.0  # fraction of pixels without depth (clustered blobs)
     texture: str = "label"
     colour: tuple[int, int, int] = (200, 60, 50)  # product print colour, RGB
+    flavours: bool = False  # each product's print colour drawn from a palette around `colour`
+    light_gradient: float = 0.0  # brightness 1 - g at the left edge of the scan, 1 + g at the right
+    depth_mode: str = (
+        "normal"  # "normal", "flat" (no contrast: all at the top faces' depth), "none"
+    )
     image_noise: float = 2.0  # standard deviation of the RGB noise, 8-bit units
     seed: int = 0
 
@@ -91,6 +103,10 @@ class TraySpec:
             raise ValueError(
                 f"product size must be positive, got {self.width, self.length, self.height}"
             )
+        if self.depth_mode not in DEPTH_MODES:
+            raise ValueError(f"depth_mode: expected one of {DEPTH_MODES}, got {self.depth_mode!r}")
+        if not 0.0 <= self.light_gradient < 1.0:
+            raise ValueError(f"light_gradient: expected [0, 1), got {self.light_gradient}")
         if not 0.0 <= self.hole_fraction < 1.0:
             raise ValueError(f"hole_fraction: expected [0, 1), got {self.hole_fraction}")
 
@@ -261,7 +277,12 @@ def render_scene(
         _cast_product(hits, number, product, spec, camera, origin, dirs, (H, W))
     rgb = _shade(hits, origin, dirs, products, spec).reshape(H, W, 3)
     depth = hits.t  # directions have unit camera-z component, so t is the z-depth
+    if spec.depth_mode == "flat":  # everything at the top faces' depth: a plane z = height
+        with np.errstate(divide="ignore"):
+            depth = np.where(dirs[:, 2] < -1e-9, (spec.height - origin[2]) / dirs[:, 2], np.inf)
     depth_raw = _depth_image(depth.reshape(H, W), spec)
+    if spec.depth_mode == "none":
+        depth_raw[:] = 0
     return rgb, depth_raw
 
 
@@ -386,10 +407,14 @@ def _shade(hits: _Hits, origin, dirs, products, spec: TraySpec) -> np.ndarray:
     p_floor = origin[:2] + np.where(np.isfinite(hits.t), hits.t, 0)[:, None] * dirs[:, :2]
     rgb[floor] = _floor_colour(p_floor[floor], spec)
     on_top = ~floor & hits.top
-    rgb[on_top] = _top_colour(hits.local[on_top], spec)
+    base = _product_colours(spec, len(products))
+    rgb[on_top] = _top_colour(hits.local[on_top], spec, base[hits.product[on_top]])
     side = ~floor & ~hits.top
-    rgb[side] = np.asarray(spec.colour, dtype=float) * 0.8 + 20.0
+    rgb[side] = base[hits.product[side]] * 0.8 + 20.0
     rgb[~floor] *= hits.shade[~floor, None]
+    if spec.light_gradient > 0:
+        u = np.arange(n) % spec.width_px / max(spec.width_px - 1, 1)
+        rgb *= (1.0 + spec.light_gradient * (2.0 * u - 1.0))[:, None]
     rgb += rng.standard_normal(rgb.shape, dtype=np.float32) * spec.image_noise
     return np.clip(rgb, 0, 255).astype(np.uint8)
 
@@ -409,14 +434,57 @@ def _floor_colour(p_xy: np.ndarray, spec: TraySpec) -> np.ndarray:
     return out + ripple[:, None]
 
 
-def _top_colour(q: np.ndarray, spec: TraySpec) -> np.ndarray:
-    """Print on the top face at product-frame points `q` (M, 2) metres; the mark turns with yaw."""
+def _product_colours(spec: TraySpec, n: int) -> np.ndarray:
+    """(max(n, 1), 3) print colour of each product: `colour`, or with `flavours` one of a palette."""
     base = np.asarray(spec.colour, dtype=float)
+    if not spec.flavours:
+        return np.tile(base, (max(n, 1), 1))
+    rng = np.random.default_rng([spec.seed, 41])
+    palette = np.clip(base + rng.uniform(-90.0, 90.0, (5, 3)), 20.0, 235.0)
+    palette[0] = base
+    return palette[rng.integers(0, len(palette), max(n, 1))]
+
+
+def _top_colour(q: np.ndarray, spec: TraySpec, base: np.ndarray) -> np.ndarray:
+    """Print on the top face at product-frame points `q` (M, 2) metres in each point's product colour
+    `base` (M, 3); the mark turns with yaw."""
     if spec.texture == "plain":
-        return np.tile(base, (len(q), 1))
+        return base.copy()
+    if spec.texture == "photo":
+        return _photo_colour(q, spec, base)
     if spec.shape == "cylinder":
         return _lid_colour(q, 0.5 * spec.width)
     return _label_colour(q, spec.width, spec.length, base)
+
+
+_PHOTOS: dict[int, np.ndarray] = {}
+
+
+def _photo(seed: int) -> np.ndarray:
+    """A (64, 64, 3) float picture of soft coloured shapes, the same for every product of a spec."""
+    if seed not in _PHOTOS:
+        rng = np.random.default_rng([seed, 53])
+        y, x = np.mgrid[0:64, 0:64] / 63.0
+        img = np.empty((64, 64, 3))
+        img[:] = rng.uniform(60, 200, 3)
+        img += (x[..., None] - 0.5) * rng.uniform(-80, 80, 3)
+        for _ in range(7):
+            cx, cy, r = rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), rng.uniform(0.06, 0.22)
+            blob = np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * r * r))
+            img += blob[..., None] * (rng.uniform(0, 255, 3) - img)
+        if len(_PHOTOS) > 32:
+            _PHOTOS.clear()
+        _PHOTOS[seed] = np.clip(img, 0, 255)
+    return _PHOTOS[seed]
+
+
+def _photo_colour(q: np.ndarray, spec: TraySpec, base: np.ndarray) -> np.ndarray:
+    """The picture stretched over the whole lid, tinted towards the product's colour."""
+    half = 0.5 * np.asarray(spec.footprint, dtype=float)
+    col = np.clip(np.round((q[:, 0] / half[0] + 1.0) * 31.5), 0, 63).astype(int)
+    row = np.clip(np.round((q[:, 1] / half[1] + 1.0) * 31.5), 0, 63).astype(int)
+    tint = base - np.asarray(spec.colour, dtype=float)
+    return np.clip(_photo(spec.seed)[row, col] + 0.5 * tint, 0, 255)
 
 
 def _lid_colour(q: np.ndarray, radius: float) -> np.ndarray:
@@ -432,15 +500,17 @@ def _lid_colour(q: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _label_colour(q: np.ndarray, width: float, length: float, base: np.ndarray) -> np.ndarray:
-    """A printed box label: a white field inside a coloured border and an off-centre dark block."""
+    """A printed box label: a white field inside a coloured border and an off-centre dark block;
+    base : (3,) or (M, 3) print colour."""
     x, y = 2 * q[:, 0] / width, 2 * q[:, 1] / length
-    out = np.tile(base, (len(q), 1))
+    base = np.broadcast_to(np.asarray(base, dtype=float), (len(q), 3))
+    out = base.copy()
     field_ = (np.abs(x) < 0.8) & (np.abs(y) < 0.8)
     out[field_] = (235.0, 232.0, 220.0)
     block = (x > 0.1) & (x < 0.6) & (y > -0.6) & (y < 0.0)
     out[block] = (30.0, 30.0, 30.0)
     stripe = field_ & (np.abs(y - 0.45) < 0.12) & (x < 0.5)
-    out[stripe] = base * 0.6
+    out[stripe] = base[stripe] * 0.6
     return out
 
 
@@ -477,11 +547,12 @@ def seed_cells(
     """The (i, j) cells a labeller clicks, in click order; the first two share a row.
 
     protocol: "corners" (the four corners), "neighbours_far" (a corner, its two neighbours, then the
-    far corner), "row" (the whole first row), "random" (`n` products, default 5, the first two in a row).
-    Cells whose product is missing are replaced by the nearest present product.
+    far corner), "row" (the whole first row), "random" (`n` products, default 5, the first two in a row),
+    "all" (every product, row by row). Cells whose product is missing are replaced by the nearest
+    present product.
     """
-    if protocol not in PROTOCOLS:
-        raise ValueError(f"protocol: expected one of {PROTOCOLS}, got {protocol!r}")
+    if protocol not in ALL_PROTOCOLS:
+        raise ValueError(f"protocol: expected one of {ALL_PROTOCOLS}, got {protocol!r}")
     present: list[tuple[int, int]] = [(int(p.index[0]), int(p.index[1])) for p in scan.products]
     if len(present) < 2:
         raise ValueError(f"need at least 2 products to click, the scan has {len(present)}")
@@ -492,6 +563,8 @@ def seed_cells(
         wanted = [(0, 0), (0, 1), (1, 0), (R - 1, C - 1)]
     elif protocol == "row":
         wanted = [(0, j) for j in range(C)]
+    elif protocol == "all":
+        wanted = sorted(present)
     else:
         wanted = _random_cells(present, n or 5, rng)
     cells: list[tuple[int, int]] = []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
+import numpy as np
 from fastapi import APIRouter, File, Form, Query, Response, UploadFile
 
 from pickgrid.api import schemas
@@ -33,16 +34,25 @@ def upload_scan(
     session: SessionDep,
     user: Robot,
     rgb: Annotated[UploadFile, File(description="colour image, 8-bit PNG or JPEG, 3 channels")],
-    depth: Annotated[UploadFile, File(description="depth image, 16-bit single-channel PNG")],
     meta: Annotated[str, Form(description="JSON: camera, kind, product_id, cell")],
+    depth: Annotated[
+        UploadFile | None,
+        File(
+            description="depth image, 16-bit single-channel PNG; leave out for an RGB-only camera"
+        ),
+    ] = None,
 ) -> schemas.ScanCreated:
     settings = state.settings
     parsed = parse_meta(meta, schemas.ScanMeta)
     camera = CameraModel.from_dict(parsed.camera.model_dump())
     rgb_bytes = read_upload(rgb, "rgb", settings.max_upload_bytes)
-    depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
     colour = decode_colour(rgb_bytes, "rgb", settings.max_image_pixels)
-    depth_raw = decode_depth(depth_bytes, "depth", settings.max_image_pixels)
+    if depth is None:  # RGB-only: stored as the all-zero depth image it means (see CONTRACT.md)
+        depth_raw = np.zeros(colour.shape[:2], np.uint16)
+        depth_bytes = encode_png(depth_raw)
+    else:
+        depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
+        depth_raw = decode_depth(depth_bytes, "depth", settings.max_image_pixels)
     if colour.shape[:2] != depth_raw.shape:
         raise UploadError(
             422,
