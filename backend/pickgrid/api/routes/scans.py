@@ -48,7 +48,7 @@ def upload_scan(
     rgb_bytes = read_upload(rgb, "rgb", settings.max_upload_bytes)
     colour = decode_colour(rgb_bytes, "rgb", settings.max_image_pixels)
     if depth is None:  # RGB-only: stored as the all-zero depth image it means (see CONTRACT.md)
-        depth_raw = np.zeros(colour.shape[:2], np.uint16)
+        depth_raw = np.zeros((colour.shape[0], colour.shape[1]), np.uint16)
         depth_bytes = encode_png(depth_raw)
     else:
         depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
