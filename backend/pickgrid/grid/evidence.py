@@ -47,6 +47,7 @@ CONTRAST_FOOTPRINTS = 2.5  # window (in footprints) in which depth must show som
 MIN_CONTRAST_SHARE = 0.04  # share of valid pixels off the pick face for depth to tell anything
 APPEARANCE_FLOOR = 1.6  # descriptor distance (feature spreads) that always counts as "alike"
 APPEARANCE_LOO = 1.5  # times the seeds' leave-one-out distance, the other bound of "alike"
+APPEARANCE_PX = 14.0  # product size in pixels at which the appearance map is computed
 APPEARANCE_ABSENT = 0.5  # below this a site's look says "no product" whatever else says
 APPEARANCE_TOO_COMMON = (
     0.8  # share of the scan looking like a product above which looks cannot tell
@@ -133,7 +134,10 @@ class Evidence:
             seen = np.isfinite(av).any(axis=1)
             a[seen] = np.max(np.where(np.isfinite(av[seen]), av[seen], -np.inf), axis=1)
         out = np.fmax(np.fmax(d, c), a)
-        out = np.where(np.isfinite(a) & (a < APPEARANCE_ABSENT), np.fmin(a, out), out)
+        # a look unlike every seed says "absent" unless the first seed's patch matches there (the
+        # same tray cell or print with other contents); depth showing no top face always does
+        unlike = np.isfinite(a) & (a < APPEARANCE_ABSENT) & ~(np.isfinite(c) & (c >= 1.0))
+        out = np.where(unlike, np.fmin(a, out), out)
         out = np.where(np.isfinite(d) & (d < 0.5), d, out)
         out[~centre] = np.nan
         return out
@@ -243,7 +247,11 @@ def build_evidence(
     peaks at a bar's centre instead of anywhere along it. appearance : the map of an earlier call on
     the same scan, footprint and seeds (`Evidence.appearance`), not computed again.
     """
-    f = max(1, int(round(footprint_px / TARGET_PX)))
+    scale_px = footprint_px
+    if footprint_box is not None and max(footprint_box[:2]) > 2.0 * min(footprint_box[:2]):
+        # a bar: its area sets the scale, not its width
+        scale_px = max(footprint_px, 0.6 * float(np.sqrt(footprint_box[0] * footprint_box[1])))
+    f = max(1, int(round(scale_px / TARGET_PX)))
     H, W = depth_m.shape
     h, w = H // f, W // f
     crop = rgb if (h * f, w * f) == (H, W) else np.ascontiguousarray(rgb[: h * f, : w * f])
@@ -348,9 +356,31 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     ).astype(np.float32)
 
 
+def _alike(z: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """(M,) float32 bound / distance from descriptors `z` (M, F) to the nearest of `seeds` (N, F)."""
+    cross = z @ seeds.T  # (M, N): |z - s|^2 = |z|^2 - 2 z.s + |s|^2, one matrix product
+    d2 = (z * z).sum(axis=1)[:, None] - 2.0 * cross + (seeds * seeds).sum(axis=1)[None, :]
+    dist = np.sqrt(np.maximum(d2.min(axis=1), 0.0) / z.shape[1])
+    bound = APPEARANCE_FLOOR
+    if len(seeds) >= 2:
+        gaps = np.sqrt(((seeds[:, None] - seeds[None]) ** 2).sum(axis=2) / z.shape[1])
+        gaps += np.eye(len(seeds)) * 1e9
+        bound = max(bound, APPEARANCE_LOO * float(np.max(gaps.min(axis=1))))
+    return (bound / np.maximum(dist, 1e-6)).astype(np.float32)
+
+
 def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> np.ndarray | None:
     """(h, w) float32: the descriptor distance's bound over the distance to the nearest seed's
-    descriptor (>= 1: looks like a clicked product); None when most of the scan looks alike."""
+    descriptor (>= 1: looks like a clicked product); None when most of the scan looks alike.
+    Computed with products about APPEARANCE_PX across and scaled back up."""
+    k = max(1, int(round(fp / APPEARANCE_PX)))
+    if k > 1:
+        full = small_rgb.shape[:2]
+        coarse = cv2.resize(small_rgb, (full[1] // k, full[0] // k), interpolation=cv2.INTER_AREA)
+        out = appearance_map(coarse, (seeds_small - (k - 1) / 2) / k, fp / k)
+        if out is None:
+            return None
+        return cv2.resize(out, (full[1], full[0]), interpolation=cv2.INTER_LINEAR)
     desc = appearance_maps(small_rgb, fp)
     h, w = desc.shape[:2]
     idx = np.round(seeds_small).astype(int)
@@ -364,15 +394,7 @@ def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) ->
     spread = np.maximum(spread, [0.004, 0.004, 0.004, 0.004, 0.03, 0.02, 0.02])
     seeds = (desc[idx[:, 1], idx[:, 0]] / spread).astype(np.float32)
     z = (flat / spread).astype(np.float32)
-    cross = z @ seeds.T  # (h w, N): |z - s|^2 = |z|^2 - 2 z.s + |s|^2, one matrix product
-    d2 = (z * z).sum(axis=1)[:, None] - 2.0 * cross + (seeds * seeds).sum(axis=1)[None, :]
-    dist = np.sqrt(np.maximum(d2.min(axis=1), 0.0) / desc.shape[2]).reshape(h, w)
-    bound = APPEARANCE_FLOOR
-    if len(seeds) >= 2:
-        gaps = np.sqrt(((seeds[:, None] - seeds[None]) ** 2).sum(axis=2) / desc.shape[2])
-        gaps += np.eye(len(seeds)) * 1e9
-        bound = max(bound, APPEARANCE_LOO * float(np.max(gaps.min(axis=1))))
-    out = (bound / np.maximum(dist, 1e-6)).astype(np.float32)
+    out = _alike(z, seeds).reshape(h, w)
     if float(np.mean(out >= 1.0)) > APPEARANCE_TOO_COMMON:
         return None
     return out
