@@ -142,3 +142,47 @@ def test_missing_clicked_cell_is_replaced_by_the_nearest_present_product():
     scan = render_tray_scan(TraySpec(missing=((0, 0),), **SMALL))
     cells = seed_cells(scan, "corners", None, np.random.default_rng(0))
     assert (0, 0) not in cells and cells[0] in [(0, 1), (1, 0)]
+
+
+def test_flat_depth_puts_everything_at_the_top_faces_depth_and_none_is_all_zero():
+    flat = render_tray_scan(TraySpec(depth_mode="flat", depth_noise=0.0, **SMALL))
+    z = flat.camera.deproject_world(
+        np.array([[50.0, 50.0], [320.0, 180.0]]), flat.depth_m[[50, 180], [50, 320]]
+    )[:, 2]
+    assert_allclose(z, flat.spec.height, atol=0.002)
+    none = render_tray_scan(TraySpec(depth_mode="none", **SMALL))
+    assert not none.depth_raw.any()
+    assert_allclose(none.rgb, render_tray_scan(TraySpec(**SMALL)).rgb, atol=0)
+    with pytest.raises(ValueError, match="depth_mode"):
+        TraySpec(depth_mode="deep")
+
+
+def _top_colour_at(scan, product):
+    u, v = np.round(product.pixel).astype(int)
+    return scan.rgb[v - 2 : v + 3, u - 2 : u + 3].reshape(-1, 3).mean(axis=0)
+
+
+def test_flavours_print_products_in_several_colours_and_photos_cover_the_lid():
+    plain = render_tray_scan(TraySpec(texture="plain", flavours=True, rows=3, cols=4, **SMALL))
+    colours = {tuple(np.round(_top_colour_at(plain, p) / 20)) for p in plain.products}
+    assert len(colours) >= 2
+    photo = render_tray_scan(
+        TraySpec(shape="box", texture="photo", width=0.12, length=0.15, rows=1, cols=2, **SMALL)
+    )
+    u, v = np.round(photo.products[0].pixel).astype(int)
+    lid = photo.rgb[v - 20 : v + 20, u - 20 : u + 20].reshape(-1, 3)
+    assert lid.std(axis=0).max() > 10  # a picture, not a flat colour
+    a, b = (_top_colour_at(photo, p) for p in photo.products)
+    assert_allclose(a, b, atol=12)  # the same picture on every product
+
+
+def test_light_gradient_dims_the_left_of_the_scan_against_the_right():
+    even = render_tray_scan(TraySpec(**SMALL)).rgb.astype(float)
+    lit = render_tray_scan(TraySpec(light_gradient=0.3, **SMALL)).rgb.astype(float)
+    assert lit[:, :40].mean() < 0.8 * even[:, :40].mean()
+    assert lit[:, -40:].mean() > 1.15 * even[:, -40:].mean()
+
+
+def test_the_all_protocol_clicks_every_product_once(cans):
+    cells = seed_cells(cans, "all", None, np.random.default_rng(0))
+    assert sorted(cells) == sorted(p.index for p in cans.products) and len(set(cells)) == 12
