@@ -158,7 +158,7 @@ class Tally:
         self.errors.extend((d[rows, cols][good] * 1000).tolist())
         if clicks is not None:
             gaps = np.linalg.norm(clicks[:, None] - positions[None], axis=2).min(axis=1)
-            self.moved.extend((gaps * 1000).tolist())
+            self.moved.extend((gaps[np.isfinite(gaps)] * 1000).tolist())
 
     @property
     def f1(self) -> float:

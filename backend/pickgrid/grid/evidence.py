@@ -62,7 +62,7 @@ class Evidence:
     valid: np.ndarray  # (h, w) float32 share of valid depth
     depth_match: np.ndarray  # (h, w) float32, NaN where there is (almost) no depth
     ncc: np.ndarray | None  # (h, w) float32 in [-1, 1], or None without texture
-    appearance: np.ndarray | None = None  # (h, w) float32, >= 1 "looks like a clicked product"
+    appearance: Appearance | None = None  # >= 1 "looks like a clicked product", computed on demand
     depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
     nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
     _localisation: np.ndarray | None = None
@@ -130,7 +130,7 @@ class Evidence:
             )
         a = np.full(n, np.nan)
         if self.appearance is not None:
-            av = np.where(inside, self.appearance[rows, cols], np.nan).reshape(n, -1)
+            av = np.where(inside, self.appearance.at(rows, cols), np.nan).reshape(n, -1)
             seen = np.isfinite(av).any(axis=1)
             a[seen] = np.max(np.where(np.isfinite(av[seen]), av[seen], -np.inf), axis=1)
         out = np.fmax(np.fmax(d, c), a)
@@ -207,9 +207,25 @@ class Evidence:
         vals = L[v, u]
         order = np.argsort(-vals)
         uv_small = np.column_stack([u, v]).astype(float)[order]
-        for n, (pu, pv) in enumerate(uv_small.astype(int)):
-            uv_small[n] += [_subpixel(L, pv, pu, 1), _subpixel(L, pv, pu, 0)]
+        uv_small += _subpixels(L, v[order], u[order])
         return self.to_full(uv_small), vals[order]
+
+
+def _subpixels(L: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """(N, 2) offsets (du, dv) in (-0.5, 0.5) of parabolas through peaks (v, u) and their neighbours."""
+    h, w = L.shape
+    out = np.zeros((len(v), 2))
+    for axis, (dv, du) in enumerate(((0, 1), (1, 0))):
+        ok = (u - du >= 0) & (u + du < w) & (v - dv >= 0) & (v + dv < h)
+        a = L[np.clip(v - dv, 0, h - 1), np.clip(u - du, 0, w - 1)].astype(float)
+        b = L[v, u].astype(float)
+        c = L[np.clip(v + dv, 0, h - 1), np.clip(u + du, 0, w - 1)].astype(float)
+        denom = a - 2 * b + c
+        good = ok & np.isfinite(denom) & (denom < -1e-9)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            off = np.where(good, 0.5 * (a - c) / np.where(good, denom, -1.0), 0.0)
+        out[:, axis] = np.clip(off, -0.5, 0.5)
+    return out
 
 
 def _subpixel(L: np.ndarray, v: int, u: int, axis: int) -> float:
@@ -237,7 +253,7 @@ def build_evidence(
     tol: float,
     seeds_uv: np.ndarray | None = None,
     footprint_box: tuple[float, float, float] | None = None,
-    appearance: np.ndarray | None = None,
+    appearance: Appearance | None = None,
 ) -> Evidence:
     """Evidence maps for a scan. footprint_px : the product's smaller side in full-resolution pixels;
     template_uv : (2,) the first seed's pixel; tol : metres from the plane that still count as top face;
@@ -356,48 +372,73 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     ).astype(np.float32)
 
 
-def _alike(z: np.ndarray, seeds: np.ndarray) -> np.ndarray:
-    """(M,) float32 bound / distance from descriptors `z` (M, F) to the nearest of `seeds` (N, F)."""
-    cross = z @ seeds.T  # (M, N): |z - s|^2 = |z|^2 - 2 z.s + |s|^2, one matrix product
-    d2 = (z * z).sum(axis=1)[:, None] - 2.0 * cross + (seeds * seeds).sum(axis=1)[None, :]
-    dist = np.sqrt(np.maximum(d2.min(axis=1), 0.0) / z.shape[1])
-    bound = APPEARANCE_FLOOR
-    if len(seeds) >= 2:
-        gaps = np.sqrt(((seeds[:, None] - seeds[None]) ** 2).sum(axis=2) / z.shape[1])
-        gaps += np.eye(len(seeds)) * 1e9
-        bound = max(bound, APPEARANCE_LOO * float(np.max(gaps.min(axis=1))))
-    return (bound / np.maximum(dist, 1e-6)).astype(np.float32)
+@dataclass
+class Appearance:
+    """How much sites look like the clicked products, computed only where asked (`at`).
+
+    z : (h', w', F) float32 descriptors in units of each feature's spread over the scan, on an image
+    `scale` times coarser than the evidence maps; seeds : (K, F) one descriptor per distinct look among
+    the seeds; bound : the distance within which a site looks like a product.
+    """
+
+    z: np.ndarray
+    seeds: np.ndarray
+    bound: float
+    scale: int = 1
+
+    def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """bound / distance to the nearest seed's look (float32, same shape as `rows`), >= 1 alike."""
+        h, w = self.z.shape[:2]
+        r = np.clip(np.asarray(rows) // self.scale, 0, h - 1)
+        c = np.clip(np.asarray(cols) // self.scale, 0, w - 1)
+        zz = self.z[r.reshape(-1), c.reshape(-1)]
+        d2 = np.full(len(zz), np.inf, dtype=np.float32)
+        for seed in self.seeds:
+            diff = zz - seed
+            np.minimum(d2, np.einsum("ij,ij->i", diff, diff), out=d2)
+        dist = np.sqrt(d2 / self.z.shape[2])
+        return (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(np.shape(rows))
 
 
-def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> np.ndarray | None:
-    """(h, w) float32: the descriptor distance's bound over the distance to the nearest seed's
-    descriptor (>= 1: looks like a clicked product); None when most of the scan looks alike.
-    Computed with products about APPEARANCE_PX across and scaled back up."""
+def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> Appearance | None:
+    """The seeds' look over a downscaled image whose products are `fp` px across (`Appearance`, with
+    products about APPEARANCE_PX across); None when most of the scan looks alike or no seed is on it.
+    The bound is the larger of APPEARANCE_FLOOR and APPEARANCE_LOO x the seeds' largest
+    leave-one-out distance (mixed flavours widen it)."""
     k = max(1, int(round(fp / APPEARANCE_PX)))
+    img = small_rgb
     if k > 1:
-        full = small_rgb.shape[:2]
-        coarse = cv2.resize(small_rgb, (full[1] // k, full[0] // k), interpolation=cv2.INTER_AREA)
-        out = appearance_map(coarse, (seeds_small - (k - 1) / 2) / k, fp / k)
-        if out is None:
-            return None
-        return cv2.resize(out, (full[1], full[0]), interpolation=cv2.INTER_LINEAR)
-    desc = appearance_maps(small_rgb, fp)
+        img = cv2.resize(
+            small_rgb,
+            (small_rgb.shape[1] // k, small_rgb.shape[0] // k),
+            interpolation=cv2.INTER_AREA,
+        )
+        seeds_small = (seeds_small - (k - 1) / 2) / k
+    desc = appearance_maps(img, fp / k)
     h, w = desc.shape[:2]
     idx = np.round(seeds_small).astype(int)
     inside = (idx[:, 0] >= 0) & (idx[:, 0] < w) & (idx[:, 1] >= 0) & (idx[:, 1] < h)
     if not np.any(inside):
         return None
     idx = idx[inside]
-    flat = desc.reshape(-1, desc.shape[2])
-    sample = flat[:: max(1, len(flat) // 4000)]
+    sample = desc[::3, ::3].reshape(-1, desc.shape[2])
     spread = 1.4826 * np.median(np.abs(sample - np.median(sample, axis=0)), axis=0)
     spread = np.maximum(spread, [0.004, 0.004, 0.004, 0.004, 0.03, 0.02, 0.02])
-    seeds = (desc[idx[:, 1], idx[:, 0]] / spread).astype(np.float32)
-    z = (flat / spread).astype(np.float32)
-    out = _alike(z, seeds).reshape(h, w)
-    if float(np.mean(out >= 1.0)) > APPEARANCE_TOO_COMMON:
+    z = (desc / spread).astype(np.float32)
+    seeds = z[idx[:, 1], idx[:, 0]]
+    gaps = np.sqrt(((seeds[:, None] - seeds[None]) ** 2).sum(axis=2) / z.shape[2])
+    bound = APPEARANCE_FLOOR
+    if len(seeds) >= 2:
+        bound = max(
+            bound, APPEARANCE_LOO * float(np.max((gaps + np.eye(len(seeds)) * 1e9).min(axis=1)))
+        )
+    # seeds that look alike give the same distances: one stands for each group
+    keep = [n for n in range(len(seeds)) if not np.any(gaps[n, :n] < 0.25)]
+    look = Appearance(z=z, seeds=seeds[keep], bound=bound, scale=k)
+    rows, cols = np.mgrid[0 : h * k : 3 * k, 0 : w * k : 3 * k]
+    if float(np.mean(look.at(rows, cols) >= 1.0)) > APPEARANCE_TOO_COMMON:
         return None
-    return out
+    return look
 
 
 def _ring(inner: float, outer: float) -> np.ndarray:
