@@ -144,10 +144,11 @@ def test_oversized_upload_gets_413_and_writes_nothing(server: LiveServer, admin)
     assert _counts(server) == before
 
 
-def test_missing_file_is_422(admin) -> None:
+def test_missing_colour_file_is_422(admin) -> None:
+    """The colour image is required; the depth image may be left out (RGB-only, see test_grid_api)."""
     response = admin.post(
         "/api/scans",
-        files={"rgb": ("a.png", sf.png(sf.colour()), "image/png")},
+        files={"depth": ("d.png", sf.png(sf.depth()), "image/png")},
         data={"meta": json.dumps(sf.meta())},
     )
     assert response.status_code == 422
