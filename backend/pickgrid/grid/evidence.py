@@ -128,6 +128,7 @@ class Evidence:
                 np.max(np.where(inside, self.ncc[rows, cols], -1.0).reshape(n, -1), axis=1)
                 / NCC_PRESENT
             )
+            c[c < 1.0] = np.nan  # a weak match is no evidence of absence: prints and contents vary
         a = np.full(n, np.nan)
         if self.appearance is not None:
             av = np.where(inside, self.appearance.at(rows, cols), np.nan).reshape(n, -1)
