@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from fastapi import UploadFile
 from sqlalchemy.orm import Session
 
@@ -9,7 +10,7 @@ from pickgrid.api import schemas
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import UploadError
 from pickgrid.api.forms import check_same_size
-from pickgrid.api.uploads import decode_colour, decode_depth, parse_meta, read_upload
+from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
 from pickgrid.geometry import CameraModel
 from pickgrid.services import notify
 from pickgrid.store import scans
@@ -26,16 +27,29 @@ def _product_id(raw: int | str | None) -> int | None:
 
 
 def upload(
-    state: AppState, session: Session, user: User, rgb: UploadFile, depth: UploadFile, meta: str
+    state: AppState,
+    session: Session,
+    user: User,
+    rgb: UploadFile,
+    depth: UploadFile | None,
+    meta: str,
 ) -> schemas.ScanCreated:
-    """Store a scan (colour PNG/JPEG, 16-bit depth PNG, camera in `meta`); nothing is left on error."""
+    """Store a scan (colour PNG/JPEG, 16-bit depth PNG, camera in `meta`); nothing is left on error.
+
+    A scan without a depth file (an RGB-only camera) is stored with the all-zero depth image it means
+    (CONTRACT.md), so every reader of a scan sees one shape.
+    """
     settings = state.settings
     parsed = parse_meta(meta, schemas.ScanMeta)
     camera = CameraModel.from_dict(parsed.camera.model_dump())
     rgb_bytes = read_upload(rgb, "rgb", settings.max_upload_bytes)
-    depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
     colour = decode_colour(rgb_bytes, "rgb", settings.max_image_pixels)
-    depth_raw = decode_depth(depth_bytes, "depth", settings.max_image_pixels)
+    if depth is None:
+        depth_raw = np.zeros(colour.shape[:2], np.uint16)
+        depth_bytes = encode_png(depth_raw)
+    else:
+        depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
+        depth_raw = decode_depth(depth_bytes, "depth", settings.max_image_pixels)
     check_same_size(colour, depth_raw)
     writer = BlobWriter(state.blobs, session)
     try:

@@ -23,8 +23,13 @@ def upload_scan(
     session: SessionDep,
     user: Robot,
     rgb: Annotated[UploadFile, File(description="colour image, 8-bit PNG or JPEG, 3 channels")],
-    depth: Annotated[UploadFile, File(description="depth image, 16-bit single-channel PNG")],
     meta: Annotated[str, Form(description="JSON: camera, kind, product_id, cell")],
+    depth: Annotated[
+        UploadFile | None,
+        File(
+            description="depth image, 16-bit single-channel PNG; leave out for an RGB-only camera"
+        ),
+    ] = None,
 ) -> schemas.ScanCreated:
     return service.upload(state, session, user, rgb, depth, meta)
 
