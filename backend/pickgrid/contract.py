@@ -214,6 +214,10 @@ class GridSuggestOut(GridRenderOut):
     axis_support: dict[str, Any] = {}
     warnings: list[str] = []
     method: str = "ours"
+    # one line for the labeller on what the suggestions rest on ("no depth: suggestions from the
+    # image alone"), and which cues the scan had (depth share, appearance used, extent from the scan)
+    notice: str | None = None
+    evidence: dict[str, Any] = {}
 
 
 class GridApplyOut(GridSuggestOut):

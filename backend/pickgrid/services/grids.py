@@ -61,6 +61,8 @@ def suggest_out(result: GridResult) -> contract.GridSuggestOut:
         axis_support=result.axis_support,
         warnings=list(result.warnings),
         method=result.method,
+        notice=result.notice,
+        evidence=dict(result.evidence),
     )
 
 
