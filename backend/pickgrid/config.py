@@ -27,9 +27,13 @@ class Settings(BaseSettings):
     log_level: str = "INFO"
 
     max_upload_bytes: int = 32 * 1024 * 1024  # bytes per uploaded file
-    max_image_pixels: int = 4096 * 4096  # pixels per image
+    max_json_bytes: int = 4 * 1024 * 1024  # bytes of a JSON (or any non-multipart) request body
+    max_form_parts: int = 140  # parts of one multipart body (files and fields)
+    max_image_pixels: int = 4096 * 4096  # pixels per image, read from the header before decoding
     max_views: int = 64  # object-scan views per model upload
     labeller_lease_seconds: float = 600.0  # seconds a labeller holds a scan from the queue
+    max_labeller_lease_seconds: float = 3600.0  # seconds; longer scan leases asked for are refused
+    max_job_lease_seconds: float = 600.0  # seconds; longer robot job leases asked for are refused
     job_max_attempts: int = 3  # claims of one job before it fails for good
     lease_sweep_seconds: float = 2.0  # seconds between sweeps for expired job leases
 

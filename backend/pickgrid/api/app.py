@@ -19,6 +19,7 @@ from fastapi.staticfiles import StaticFiles
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import install_error_handlers
+from pickgrid.api.limits import RequestLimits
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
@@ -66,6 +67,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
         app.include_router(module.router)
+    # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from
+    # the app's own task; it reads no body byte before the token is known.
+    app.add_middleware(RequestLimits)
     app.middleware("http")(_request_id_middleware)
     _mount_frontend(app)
     return app
@@ -92,6 +96,10 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
 def _prepare_database(app: FastAPI) -> None:
     state: AppState = app.state.pickgrid
     upgrade(app.state.engine)
+    with state.sessions() as session:
+        removed = state.blobs.sweep(session)
+    if removed:
+        logger.info("removed %d leftover blob files (partial writes, files without rows)", removed)
     if state.settings.admin_token:
         with state.sessions() as session:
             ensure_admin(session, state.settings.admin_token)

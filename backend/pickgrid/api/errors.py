@@ -1,6 +1,8 @@
 """Every subsystem's errors become HTTP responses here, and only here.
 
     StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409     StoreError.Invalid -> 422
+    StoreError.Forbidden -> 403    BlobError.StorageFull -> 507 (the disk is full; nothing was kept)
+    RequestValidationError -> 422 with at most MAX_ERRORS entries, none echoing more than a short input
     UploadError -> its own status (413 too large, 415 not an image, 422 wrong content)
     GeometryError, GridError, OrientError (ValueErrors of the numeric core) -> 422
 Responses are JSON ``{"detail": ...}`` as the contract requires.
@@ -9,16 +11,23 @@ Responses are JSON ``{"detail": ...}`` as the contract requires.
 from __future__ import annotations
 
 import logging
+import math
+from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from pickgrid.geometry import GeometryError
 from pickgrid.grid import GridError
 from pickgrid.orient import OrientError
-from pickgrid.store.errors import Conflict, Invalid, NotFound, StoreError
+from pickgrid.store.errors import Conflict, Forbidden, Invalid, NotFound, StorageFull, StoreError
 
 logger = logging.getLogger(__name__)
+
+MAX_ERRORS = 10  # validation errors reported per response
+MAX_INPUT_CHARS = 80  # an offending input longer than this is not echoed
+MAX_LOC_PARTS = 12  # path elements of an error's location
 
 
 class UploadError(Exception):
@@ -49,6 +58,11 @@ def install_error_handlers(app: FastAPI) -> None:
             return _json(409, str(exc))
         if isinstance(exc, Invalid):
             return _json(422, str(exc))
+        if isinstance(exc, Forbidden):
+            return _json(403, str(exc))
+        if isinstance(exc, StorageFull):
+            logger.error("storage full: %s", exc)
+            return _json(507, str(exc))
         logger.exception("storage failure")
         return _json(500, "storage failure")
 
@@ -57,3 +71,43 @@ def install_error_handlers(app: FastAPI) -> None:
         @app.exception_handler(error_type)
         async def core_error(_request: Request, exc: Exception) -> JSONResponse:
             return _json(422, str(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": brief_errors(exc.errors())})
+
+
+def brief_errors(errors: Any) -> list[dict[str, Any]]:
+    """Validation errors that say what was wrong, briefly: no long inputs, a bounded count.
+
+    A short scalar input is kept (as text when it is not finite JSON), anything else is dropped; the
+    last entry says how many more errors there were.
+    """
+    errors = list(errors)
+    out = []
+    for error in errors[:MAX_ERRORS]:
+        loc = [part if isinstance(part, int | str) else str(part) for part in error.get("loc", ())]
+        if len(loc) > MAX_LOC_PARTS:
+            loc = [*loc[:MAX_LOC_PARTS], "..."]
+        item: dict[str, Any] = {"type": error.get("type"), "loc": loc, "msg": str(error.get("msg"))}
+        brief = _brief_input(error.get("input"))
+        if brief is not None:
+            item["input"] = brief
+        out.append(item)
+    if len(errors) > MAX_ERRORS:
+        out.append(
+            {"type": "too_many_errors", "loc": [], "msg": f"{len(errors) - MAX_ERRORS} more errors"}
+        )
+    return out
+
+
+def _brief_input(value: Any) -> Any:
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, int):
+        return value if abs(value) < 10**15 else None
+    if isinstance(value, float):
+        return value if math.isfinite(value) else str(value)
+    if isinstance(value, str):
+        return value if len(value) <= MAX_INPUT_CHARS else None
+    return None

@@ -14,6 +14,7 @@ import numpy as np
 from fastapi import UploadFile
 from pydantic import BaseModel, ValidationError
 
+from pickgrid.api import jsonsafe
 from pickgrid.api.errors import UploadError
 
 M = TypeVar("M", bound=BaseModel)
@@ -81,7 +82,9 @@ def parse_meta(raw: str | None, model: type[M]) -> M:
     if not isinstance(raw, str):
         raise UploadError(422, "meta: expected a JSON string form field")
     try:
-        data = json.loads(raw)
+        data = jsonsafe.loads(raw)
+    except jsonsafe.UnsafeJSON as exc:
+        raise UploadError(422, f"meta: {exc}") from exc
     except json.JSONDecodeError as exc:
         raise UploadError(422, f"meta: not valid JSON ({exc.msg} at position {exc.pos})") from exc
     try:

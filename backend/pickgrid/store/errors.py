@@ -5,7 +5,9 @@ StoreError
 ├── Conflict        a state that forbids the change: already submitted, nothing to submit (409)
 │   └── LeaseLost   the caller no longer holds the job's or scan's lease (409)
 ├── Invalid         input that passed the schema but not the data rules (422)
+├── Forbidden       a caller acting for someone else: another worker's lease (403)
 └── BlobError       a blob that cannot be written or read (500-class, never user input)
+    └── StorageFull the disk (or quota) is full; the write was undone (507)
 """
 
 
@@ -29,5 +31,13 @@ class Invalid(StoreError):
     """Input that is well-formed but breaks a data rule."""
 
 
+class Forbidden(StoreError):
+    """The caller may not act on this row (another worker's lease, another token's name)."""
+
+
 class BlobError(StoreError):
     """A blob could not be written or read."""
+
+
+class StorageFull(BlobError):
+    """No space left for a blob; nothing of it was kept."""

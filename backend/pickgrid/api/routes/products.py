@@ -7,7 +7,7 @@ import time
 from functools import lru_cache
 from typing import Any
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, HTTPException, Request, Response
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
@@ -82,9 +82,16 @@ def get_product(session: SessionDep, _user: AnyRole, product_id: IdPath) -> sche
     return product_out(products.get_product(session, product_id))
 
 
+def _require_product(state: StateDep, product_id: int) -> None:
+    with state.sessions() as session:
+        products.get_product(session, product_id)
+
+
 async def _form(request: Request) -> Any:
     try:
         return await request.form(max_files=MAX_FORM_FILES, max_fields=16)
+    except HTTPException:  # the request limits' 413
+        raise
     except Exception as exc:  # starlette raises its own MultiPartException for malformed bodies
         raise UploadError(422, f"cannot read the multipart form: {exc}") from exc
 
@@ -127,6 +134,7 @@ async def upload_model(
     request: Request, state: StateDep, _user: Robot, product_id: IdPath
 ) -> dict[str, Any]:
     """Build the product's object model from an object scan (views while the wrist turns)."""
+    await run_in_threadpool(_require_product, state, product_id)  # before reading the upload
     form = await _form(request)
     meta = parse_meta(
         form.get("meta") if isinstance(form.get("meta"), str) else None, schemas.ModelMeta
@@ -180,7 +188,7 @@ def _build_and_store(
             product.model_summary = model.summary()
             product.model_status = ModelStatus.ready.value
             product.ring_marker = _ring_marker(state.blobs, product)
-            session.commit()
+            writer.commit()
         except BaseException:
             session.rollback()
             writer.rollback_files()

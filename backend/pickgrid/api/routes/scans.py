@@ -22,7 +22,7 @@ router = APIRouter(prefix="/api", tags=["scans"])
 def _product_id(raw: int | str | None) -> int | None:
     if raw is None or isinstance(raw, int):
         return raw
-    if raw.isdigit():
+    if raw.isascii() and raw.isdigit():
         return int(raw)
     raise UploadError(422, f"meta.product_id: expected a product id, got {raw!r}")
 
@@ -65,7 +65,7 @@ def upload_scan(
             cell=parsed.cell,
             created_by=user.id,
         )
-        session.commit()
+        writer.commit()
     except BaseException:
         session.rollback()
         writer.rollback_files()
