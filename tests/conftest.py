@@ -81,11 +81,12 @@ class LiveServer:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
         return httpx.Client(base_url=self.url, headers=headers, timeout=60.0)
 
-    def token(self, role: str, name: str | None = None) -> str:
+    def token(self, role: str, name: str | None = None, worker: str | None = None) -> str:
+        body = {"name": name or f"{role}-{uuid.uuid4().hex[:6]}", "role": role}
+        if worker is not None:
+            body["worker"] = worker
         with self.client() as admin:
-            response = admin.post(
-                "/api/tokens", json={"name": name or f"{role}-{uuid.uuid4().hex[:6]}", "role": role}
-            )
+            response = admin.post("/api/tokens", json=body)
             response.raise_for_status()
             return response.json()["token"]
 
@@ -95,11 +96,13 @@ def run_server(kind: str, tmp: Path, **overrides: object) -> Iterator[LiveServer
     given = overrides.pop("database_url", None)
     with contextlib.nullcontext(given) if given else database_url(kind, tmp) as url:
         settings = Settings(
-            data_dir=tmp / "data",
-            database_url=url,
-            admin_token=ADMIN_TOKEN,
-            lease_sweep_seconds=0.2,
-            **overrides,
+            **{
+                "data_dir": tmp / "data",
+                "database_url": url,
+                "admin_token": ADMIN_TOKEN,
+                "lease_sweep_seconds": 0.2,
+                **overrides,
+            }
         )
         app = create_app(settings)
         port = free_port()

@@ -72,7 +72,7 @@ def _token_create(args: argparse.Namespace, settings: Settings) -> int:
     upgrade(engine)
     with make_session_factory(engine)() as session:
         try:
-            user, token = create_user(session, args.name, args.role)
+            user, token = create_user(session, args.name, args.role, worker=args.worker)
         except StoreError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -161,6 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
     create = token_sub.add_parser("create", help="create a user and print its token")
     create.add_argument("--role", required=True, choices=["admin", "labeller", "robot"])
     create.add_argument("--name", required=True)
+    create.add_argument(
+        "--worker", help="robot tokens: the cell/worker name the token acts as, and only that"
+    )
     create.set_defaults(run=_token_create)
 
     worker = sub.add_parser("worker", help="run a robot worker against a pickgrid server")

@@ -20,7 +20,19 @@ from pickgrid.api.broadcast import Hub
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import install_error_handlers
 from pickgrid.api.limits import RequestLimits
-from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
+from pickgrid.api.routes import (
+    apm,
+    grid,
+    health,
+    jobs,
+    labels,
+    metrics,
+    products,
+    scans,
+    users,
+    workers,
+    ws,
+)
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
 from pickgrid.store import jobs as job_queue
@@ -65,7 +77,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         images=ScanImages(blobs),
     )
     install_error_handlers(app)
-    for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
+    for module in (health, scans, labels, grid, products, jobs, users, workers, ws, metrics, apm):
         app.include_router(module.router)
     # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from
     # the app's own task; it reads no body byte before the token is known.

@@ -291,13 +291,17 @@ class PickResultIn(BaseModel):
 
 class CompleteIn(BaseModel):
     worker: Annotated[str, Field(min_length=1, max_length=120)]
-    results: list[PickResultIn]
+    results: Annotated[list[PickResultIn], Field(max_length=5000)]
 
 
 class FailIn(BaseModel):
     worker: Annotated[str, Field(min_length=1, max_length=120)]
     error: Annotated[str, Field(max_length=10000)]
     retry: bool = False
+    halt: bool = Field(
+        default=False,
+        description="claim nothing more until an admin clears it (e.g. a product is still held)",
+    )
 
 
 # -- users -----------------------------------------------------------------------------------------
@@ -317,6 +321,14 @@ class KeymapIn(Strict):
 class TokenIn(Strict):
     name: Annotated[str, Field(min_length=1, max_length=120)]
     role: Literal["admin", "labeller", "robot"]
+    worker: Annotated[
+        str | None,
+        Field(
+            min_length=1,
+            max_length=120,
+            description="robot tokens: the cell/worker name this token acts as, and only that",
+        ),
+    ] = None
 
 
 class TokenOut(BaseModel):
@@ -324,3 +336,11 @@ class TokenOut(BaseModel):
     name: str
     role: str
     token: str
+    worker: str | None = None
+
+
+class WorkerOut(BaseModel):
+    id: int
+    name: str
+    worker: str | None
+    halted: str | None

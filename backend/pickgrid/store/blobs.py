@@ -143,11 +143,14 @@ class BlobWriter:
     def __init__(self, store: BlobStore, session: Session) -> None:
         self.store = store
         self.session = session
-        self.written: dict[str, bytes] = {}
+        self.written: dict[str, bytes] = {}  # every blob this request stored, by hash
+        self.created: set[str] = set()  # those whose file this request wrote
 
     def put(self, data: bytes, content_type: str) -> str:
-        sha, _created = self.store.write(data)
+        sha, created = self.store.write(data)
         self.written[sha] = data
+        if created:
+            self.created.add(sha)
         dialect = self.session.get_bind().dialect.name
         insert = postgresql.insert if dialect == "postgresql" else sqlite.insert
         self.session.execute(
@@ -166,15 +169,17 @@ class BlobWriter:
                     logger.warning("blob %s was removed by a failed request; rewriting it", sha)
                     self.store.write(data)
         self.written.clear()
+        self.created.clear()
 
     def rollback_files(self) -> None:
         """After the rollback: remove the files this request wrote that no committed row names."""
-        for sha in self.written:
+        for sha in self.created:
             with self.store.locked(sha):
                 if self.session.get(Blob, sha) is None:
                     self.store.discard(sha)
         self.session.rollback()  # end the read transaction the check opened
         self.written.clear()
+        self.created.clear()
 
     def __enter__(self) -> BlobWriter:
         return self

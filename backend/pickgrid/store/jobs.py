@@ -5,21 +5,35 @@ RETURNING id``: on PostgreSQL concurrent claimers skip each other's locked rows;
 statement runs under the database write lock. A worker "holds the lease" while the job is running under
 its name; an expired lease is swept back to the queue (attempts count claims) until `max_attempts`,
 then the job fails.
+
+Who holds a lease is the worker name *and* the token it was claimed with (`claimed_by`): a robot
+token bound to a worker name (`users.worker`) may only act under that name (else Forbidden, 403);
+a token without one (admin tokens, tokens made before names existed) acts under the name in the
+request body, and another token never acts on its leases. Heartbeat, complete and fail each check
+and write in one statement, ``UPDATE jobs ... WHERE id = :id AND worker = :w AND claimed_by = :u AND
+status = 'running' AND lease_expires_at > :now``: a completion that outlives its lease is refused
+(LeaseLost, 409) even if nobody else has claimed the job yet. An admin frees any lease (`release`).
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import case, func, select, update
+from sqlalchemy import ColumnElement, case, func, select, update
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from pickgrid.store.errors import Conflict, LeaseLost, NotFound
-from pickgrid.store.models import Job, JobStatus, PickResult, Scan, ScanStatus, utcnow
+from pickgrid.store.errors import Conflict, Invalid, LeaseLost, NotFound
+from pickgrid.store.models import Job, JobStatus, PickResult, Scan, ScanStatus, User, utcnow
+from pickgrid.store.users import acting_worker, check_not_halted
 
-MAX_LEASE_SECONDS = 3600.0  # seconds; longer leases are clamped
+MAX_LEASE_SECONDS = 600.0  # seconds; longer leases are clamped (Settings.max_job_lease_seconds)
+MAX_RESULT_EXTRA_FIELDS = 16  # fields of one pick result beyond the contract's
+MAX_RESULT_BYTES = 4096  # bytes of one pick result as JSON
+RESULT_FIELDS = ("label_id", "success", "measured_yaw", "place_yaw", "error")
 
 
 @dataclass(frozen=True)
@@ -44,18 +58,27 @@ def job_for_scan(session: Session, scan_id: int) -> Job | None:
 
 def submit(session: Session, scan: Scan, payload: dict[str, Any], max_attempts: int) -> Job:
     """Turn a scan's accepted picks (already in `payload`) into one queued job."""
-    if scan.status != ScanStatus.new.value or job_for_scan(session, scan.id) is not None:
-        raise Conflict(f"scan {scan.id} was already submitted")
     if not payload.get("picks"):
         raise Conflict(f"scan {scan.id} has no accepted pick labels to submit")
+    # check-and-set in one statement: of concurrent submits of one scan, one wins, the rest are 409
+    won = session.scalar(
+        update(Scan)
+        .where(Scan.id == scan.id, Scan.status == ScanStatus.new.value)
+        .values(status=ScanStatus.submitted.value, leased_to=None, lease_expires_at=None)
+        .returning(Scan.id)
+        .execution_options(synchronize_session=False)
+    )
+    if won is None or job_for_scan(session, scan.id) is not None:
+        raise Conflict(f"scan {scan.id} was already submitted")
+    session.expire(scan)
     job = Job(
         scan_id=scan.id, payload=payload, max_attempts=max_attempts, status=JobStatus.queued.value
     )
-    scan.status = ScanStatus.submitted.value
-    scan.leased_to = None
-    scan.lease_expires_at = None
     session.add(job)
-    session.flush()
+    try:
+        session.flush()
+    except IntegrityError as exc:  # pragma: no cover - the UPDATE above already serialises
+        raise Conflict(f"scan {scan.id} was already submitted") from exc
     return job
 
 
@@ -71,6 +94,7 @@ def sweep_expired(session: Session, now: datetime | None = None) -> list[JobChan
             error=case((exhausted, "lease expired on the last attempt"), else_=Job.error),
             finished_at=case((exhausted, now), else_=None),
             worker=None,
+            claimed_by=None,
             lease_expires_at=None,
         )
         .returning(Job.id, Job.scan_id, Job.status)
@@ -79,11 +103,19 @@ def sweep_expired(session: Session, now: datetime | None = None) -> list[JobChan
 
 
 def claim(
-    session: Session, worker: str, lease_seconds: float, now: datetime | None = None
+    session: Session,
+    worker: str,
+    lease_seconds: float,
+    now: datetime | None = None,
+    by: User | None = None,
+    max_lease_seconds: float = MAX_LEASE_SECONDS,
 ) -> Job | None:
-    """Lease the oldest queued job to `worker`; None when the queue is empty."""
+    """Lease the oldest queued job to `worker` (claimed with `by`'s token); None when none waits."""
+    worker = acting_worker(session, by, worker)
+    if by is not None:
+        check_not_halted(by)
     now = now or utcnow()
-    lease = timedelta(seconds=min(lease_seconds, MAX_LEASE_SECONDS))
+    lease = timedelta(seconds=min(lease_seconds, max_lease_seconds))
     candidate = (
         select(Job.id)
         .where(Job.status == JobStatus.queued.value)
@@ -98,6 +130,7 @@ def claim(
         .values(
             status=JobStatus.running.value,
             worker=worker,
+            claimed_by=by.id if by is not None else None,
             lease_expires_at=now + lease,
             attempts=Job.attempts + 1,
             claimed_at=now,
@@ -110,46 +143,98 @@ def claim(
     return get_job(session, job_id)
 
 
-def _held(session: Session, job_id: int, worker: str) -> Job:
-    job = get_job(session, job_id)
-    if job.status != JobStatus.running.value or job.worker != worker:
-        raise LeaseLost(f"worker {worker!r} does not hold the lease on job {job_id}")
-    return job
+def _holds(job_id: int, worker: str, by: User | None, now: datetime) -> list[ColumnElement[bool]]:
+    """The WHERE clause of "`worker` (with `by`'s token) holds a live lease on `job_id`"."""
+    clause = [
+        Job.id == job_id,
+        Job.status == JobStatus.running.value,
+        Job.worker == worker,
+        Job.lease_expires_at > now,
+    ]
+    if by is not None:
+        clause.append(Job.claimed_by == by.id)
+    return clause
+
+
+def _lost(session: Session, job_id: int, worker: str) -> LeaseLost:
+    get_job(session, job_id)  # NotFound first
+    return LeaseLost(f"worker {worker!r} does not hold a live lease on job {job_id}")
 
 
 def heartbeat(
-    session: Session, job_id: int, worker: str, lease_seconds: float, now: datetime | None = None
+    session: Session,
+    job_id: int,
+    worker: str,
+    lease_seconds: float,
+    now: datetime | None = None,
+    by: User | None = None,
+    max_lease_seconds: float = MAX_LEASE_SECONDS,
 ) -> Job:
-    """Extend the lease of the holder; LeaseLost for anyone else."""
+    """Extend the lease of the holder; LeaseLost for anyone else or once the lease ran out."""
+    worker = acting_worker(session, by, worker)
     now = now or utcnow()
-    lease = timedelta(seconds=min(lease_seconds, MAX_LEASE_SECONDS))
+    lease = timedelta(seconds=min(lease_seconds, max_lease_seconds))
     updated = session.scalar(
         update(Job)
-        .where(Job.id == job_id, Job.worker == worker, Job.status == JobStatus.running.value)
+        .where(*_holds(job_id, worker, by, now))
         .values(lease_expires_at=now + lease)
         .returning(Job.id)
     )
     if updated is None:
-        get_job(session, job_id)
-        raise LeaseLost(f"worker {worker!r} does not hold the lease on job {job_id}")
+        raise _lost(session, job_id, worker)
     session.expire_all()
     return get_job(session, job_id)
 
 
-def complete(session: Session, job_id: int, worker: str, results: list[dict[str, Any]]) -> Job:
-    """Store per-label results and mark the job done; only the lease holder may."""
-    job = _held(session, job_id, worker)
+def check_results(job: Job, results: list[dict[str, Any]]) -> None:
+    """Invalid unless `results` are at most one per pick of `job`, with bounded extra fields."""
     known = {pick["label_id"] for pick in job.payload.get("picks", [])}
+    seen: set[int] = set()
+    for k, result in enumerate(results):
+        label_id = result["label_id"]
+        if label_id not in known:
+            raise Invalid(f"results[{k}]: label {label_id} is not a pick of job {job.id}")
+        if label_id in seen:
+            raise Invalid(f"results[{k}]: label {label_id} is reported twice")
+        seen.add(label_id)
+        extra = [key for key in result if key not in RESULT_FIELDS]
+        if len(extra) > MAX_RESULT_EXTRA_FIELDS:
+            raise Invalid(
+                f"results[{k}]: {len(extra)} extra fields; at most {MAX_RESULT_EXTRA_FIELDS}"
+            )
+        size = len(json.dumps(result, default=str))
+        if size > MAX_RESULT_BYTES:
+            raise Invalid(f"results[{k}]: {size} bytes as JSON; at most {MAX_RESULT_BYTES}")
+
+
+def complete(
+    session: Session,
+    job_id: int,
+    worker: str,
+    results: list[dict[str, Any]],
+    now: datetime | None = None,
+    by: User | None = None,
+) -> Job:
+    """Store per-label results and mark the job done; only the holder of a live lease may."""
+    worker = acting_worker(session, by, worker)
+    check_results(get_job(session, job_id), results)
+    now = now or utcnow()
+    finished = session.scalar(
+        update(Job)
+        .where(*_holds(job_id, worker, by, now))
+        .values(status=JobStatus.done.value, finished_at=now, lease_expires_at=None)
+        .returning(Job.id)
+    )
+    if finished is None:
+        raise _lost(session, job_id, worker)
+    session.expire_all()
+    job = get_job(session, job_id)
     for result in results:
-        extra = {
-            k: v
-            for k, v in result.items()
-            if k not in ("label_id", "success", "measured_yaw", "place_yaw", "error")
-        }
+        extra = {k: v for k, v in result.items() if k not in RESULT_FIELDS}
         session.add(
             PickResult(
                 job_id=job.id,
-                label_id=result["label_id"] if result["label_id"] in known else None,
+                label_id=result["label_id"],
                 success=bool(result["success"]),
                 measured_yaw=result.get("measured_yaw"),
                 place_yaw=result.get("place_yaw"),
@@ -157,9 +242,6 @@ def complete(session: Session, job_id: int, worker: str, results: list[dict[str,
                 extra={**extra, "reported_label_id": result["label_id"]},
             )
         )
-    job.status = JobStatus.done.value
-    job.finished_at = utcnow()
-    job.lease_expires_at = None
     scan = session.get(Scan, job.scan_id)
     if scan is not None:
         scan.status = ScanStatus.done.value
@@ -167,19 +249,61 @@ def complete(session: Session, job_id: int, worker: str, results: list[dict[str,
     return job
 
 
-def fail(session: Session, job_id: int, worker: str, error: str, retry: bool) -> Job:
+def fail(
+    session: Session,
+    job_id: int,
+    worker: str,
+    error: str,
+    retry: bool,
+    now: datetime | None = None,
+    by: User | None = None,
+) -> Job:
     """The holder gives the job up: back to the queue when `retry` and attempts remain, else failed."""
-    job = _held(session, job_id, worker)
-    job.error = error
-    job.worker = None
-    job.lease_expires_at = None
-    if retry and job.attempts < job.max_attempts:
-        job.status = JobStatus.queued.value
-    else:
-        job.status = JobStatus.failed.value
-        job.finished_at = utcnow()
-    session.flush()
-    return job
+    worker = acting_worker(session, by, worker)
+    now = now or utcnow()
+    requeue = Job.attempts < Job.max_attempts if retry else None
+    status: Any = JobStatus.failed.value
+    finished: Any = now
+    if requeue is not None:
+        status = case((requeue, JobStatus.queued.value), else_=JobStatus.failed.value)
+        finished = case((requeue, None), else_=now)
+    updated = session.scalar(
+        update(Job)
+        .where(*_holds(job_id, worker, by, now))
+        .values(
+            status=status,
+            error=error,
+            finished_at=finished,
+            worker=None,
+            claimed_by=None,
+            lease_expires_at=None,
+        )
+        .returning(Job.id)
+    )
+    if updated is None:
+        raise _lost(session, job_id, worker)
+    session.expire_all()
+    return get_job(session, job_id)
+
+
+def release(session: Session, job_id: int) -> Job:
+    """Free a running job's lease (an admin's hand): back to the queue with its attempts kept."""
+    released = session.scalar(
+        update(Job)
+        .where(Job.id == job_id, Job.status == JobStatus.running.value)
+        .values(
+            status=JobStatus.queued.value,
+            worker=None,
+            claimed_by=None,
+            lease_expires_at=None,
+        )
+        .returning(Job.id)
+    )
+    if released is None:
+        job = get_job(session, job_id)
+        raise Conflict(f"job {job_id} is {job.status}, not leased")
+    session.expire_all()
+    return get_job(session, job_id)
 
 
 def results_for(session: Session, job_id: int) -> list[PickResult]:

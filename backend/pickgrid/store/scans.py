@@ -136,9 +136,15 @@ def lease_scan(
     return scan
 
 
-def release_scan(session: Session, scan_id: int, user_id: int) -> Scan:
+def bounded_lease(requested: float | None, default: float, maximum: float) -> float:
+    """The lease length to grant (seconds): `requested` or `default`, at most `maximum`."""
+    return min(requested or default, maximum)
+
+
+def release_scan(session: Session, scan_id: int, user_id: int, force: bool = False) -> Scan:
+    """Give up the caller's lease on a scan; with `force` (an admin) anybody's."""
     scan = get_scan(session, scan_id)
-    if scan.leased_to not in (None, user_id):
+    if not force and scan.leased_to not in (None, user_id):
         raise LeaseLost(f"scan {scan_id} is leased to another labeller")
     scan.leased_to = None
     scan.lease_expires_at = None

@@ -1,4 +1,10 @@
-"""Users and their bearer tokens (stored as SHA-256, never in clear)."""
+"""Users and their bearer tokens (stored as SHA-256, never in clear), robot tokens' worker names.
+
+A robot token may belong to one cell or worker name (`User.worker`, unique): it then acts under that
+name only. A token without one (admin tokens, robot tokens made before names existed) acts under
+the name given in each request; its leases are still its own (store/jobs checks the token too).
+A worker can be halted (`User.halted`: why) - it claims nothing until an admin clears it.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,7 @@ import secrets
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from pickgrid.store.errors import Conflict, Invalid
+from pickgrid.store.errors import Conflict, Forbidden, Invalid, NotFound
 from pickgrid.store.models import Role, User
 
 ADMIN_NAME = "admin"
@@ -24,15 +30,19 @@ def new_token() -> str:
 
 
 def create_user(
-    session: Session, name: str, role: str, token: str | None = None
+    session: Session, name: str, role: str, token: str | None = None, worker: str | None = None
 ) -> tuple[User, str]:
-    """Create a user with `role`; return it with its clear token (shown once)."""
+    """Create a user with `role` (a robot: optionally bound to `worker`); return it with its token."""
     if role not in Role.__members__:
         raise Invalid(f"role must be one of {sorted(Role.__members__)}, got {role!r}")
+    if worker is not None and role != Role.robot.value:
+        raise Invalid(f"only robot tokens belong to a worker name, not {role!r} tokens")
     if session.scalar(select(User).where(User.name == name)) is not None:
         raise Conflict(f"a user named {name!r} already exists")
+    if worker is not None and session.scalar(select(User).where(User.worker == worker)):
+        raise Conflict(f"worker {worker!r} already has a token")
     token = token or new_token()
-    user = User(name=name, role=role, token_hash=hash_token(token))
+    user = User(name=name, role=role, token_hash=hash_token(token), worker=worker)
     session.add(user)
     session.flush()
     return user, token
@@ -56,3 +66,48 @@ def ensure_admin(session: Session, token: str) -> User:
         user.token_hash = hash_token(token)
         user.role = Role.admin.value
     return user
+
+
+def acting_worker(session: Session, user: User | None, claimed: str) -> str:
+    """The worker name `user`'s token acts under: its own, or (without one) the one it `claimed`.
+
+    Forbidden when the token belongs to another name, or when it names a worker another token
+    belongs to.
+    """
+    if user is None:
+        return claimed
+    if user.worker is not None:
+        if claimed != user.worker:
+            raise Forbidden(f"this token belongs to worker {user.worker!r}, not {claimed!r}")
+        return claimed
+    owner = session.scalar(select(User.id).where(User.worker == claimed))
+    if owner is not None and owner != user.id:
+        raise Forbidden(f"worker name {claimed!r} belongs to another token")
+    return claimed
+
+
+def worker_user(session: Session, worker: str) -> User:
+    """The robot token bound to `worker`, else the user of that name."""
+    user = session.scalar(select(User).where(User.worker == worker))
+    user = user or session.scalar(select(User).where(User.name == worker))
+    if user is None:
+        raise NotFound(f"no worker or token named {worker!r}")
+    return user
+
+
+def halt(user: User, reason: str) -> None:
+    """Stop `user` from claiming jobs until `clear_halt` (an operator has seen to the cell)."""
+    user.halted = reason
+
+
+def clear_halt(user: User) -> None:
+    user.halted = None
+
+
+def check_not_halted(user: User) -> None:
+    if user.halted:
+        name = user.worker or user.name
+        raise Conflict(
+            f"worker {name!r} is halted: {user.halted}; an admin clears it with "
+            f"POST /api/workers/{name}/clear"
+        )

@@ -7,9 +7,9 @@ from typing import Any
 from fastapi import APIRouter, Response
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, IdPath, Robot, SessionDep, StateDep
+from pickgrid.api.deps import Admin, AnyRole, IdPath, Robot, SessionDep, StateDep
 from pickgrid.api.metrics import JOB_LATENCY, JOBS_FINISHED
-from pickgrid.store import jobs
+from pickgrid.store import jobs, users
 from pickgrid.store.models import utcnow
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
@@ -23,10 +23,16 @@ def _publish_sweep(state: StateDep, changes: list[jobs.JobChange]) -> None:
 
 
 @router.post("/claim", responses={204: {"description": "the queue is empty"}})
-def claim(state: StateDep, session: SessionDep, _robot: Robot, body: schemas.ClaimIn) -> Any:
-    """Hand the oldest queued job to this worker under a lease of `lease_seconds`."""
+def claim(state: StateDep, session: SessionDep, robot: Robot, body: schemas.ClaimIn) -> Any:
+    """Hand the oldest queued job to this worker under a lease of `lease_seconds` (clamped)."""
     swept = jobs.sweep_expired(session)
-    job = jobs.claim(session, body.worker, body.lease_seconds)
+    job = jobs.claim(
+        session,
+        body.worker,
+        body.lease_seconds,
+        by=robot,
+        max_lease_seconds=state.settings.max_job_lease_seconds,
+    )
     session.commit()
     _publish_sweep(state, swept)
     if job is None:
@@ -57,10 +63,17 @@ def get_job(session: SessionDep, _user: AnyRole, job_id: IdPath) -> dict[str, An
 
 @router.post("/{job_id}/heartbeat")
 def heartbeat(
-    session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.WorkerIn
+    state: StateDep, session: SessionDep, robot: Robot, job_id: IdPath, body: schemas.WorkerIn
 ) -> dict[str, Any]:
     """Extend the lease; 409 when this worker no longer holds it."""
-    job = jobs.heartbeat(session, job_id, body.worker, body.lease_seconds)
+    job = jobs.heartbeat(
+        session,
+        job_id,
+        body.worker,
+        body.lease_seconds,
+        by=robot,
+        max_lease_seconds=state.settings.max_job_lease_seconds,
+    )
     session.commit()
     return {
         "id": job.id,
@@ -70,9 +83,11 @@ def heartbeat(
 
 @router.post("/{job_id}/complete")
 def complete(
-    state: StateDep, session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.CompleteIn
+    state: StateDep, session: SessionDep, robot: Robot, job_id: IdPath, body: schemas.CompleteIn
 ) -> dict[str, Any]:
-    job = jobs.complete(session, job_id, body.worker, [r.model_dump() for r in body.results])
+    """Store the results (at most one per pick) and finish the job; 409 once the lease is gone."""
+    results = [r.model_dump() for r in body.results]
+    job = jobs.complete(session, job_id, body.worker, results, by=robot)
     session.commit()
     _observe_finish(job)
     state.hub.publish(
@@ -80,21 +95,33 @@ def complete(
         job_id=job.id,
         scan_id=job.scan_id,
         status=job.status,
-        results=[r.model_dump() for r in body.results],
+        results=results,
     )
     return jobs.to_dict(job)
 
 
 @router.post("/{job_id}/fail")
 def fail(
-    state: StateDep, session: SessionDep, _robot: Robot, job_id: IdPath, body: schemas.FailIn
+    state: StateDep, session: SessionDep, robot: Robot, job_id: IdPath, body: schemas.FailIn
 ) -> dict[str, Any]:
-    job = jobs.fail(session, job_id, body.worker, body.error, body.retry)
+    """Give the job up; with `halt` the worker claims nothing more until an admin clears it."""
+    job = jobs.fail(session, job_id, body.worker, body.error, body.retry, by=robot)
+    if body.halt:
+        users.halt(robot, body.error)
     session.commit()
     _observe_finish(job)
     state.hub.publish(
         "job.updated", job_id=job.id, scan_id=job.scan_id, status=job.status, error=job.error
     )
+    return jobs.to_dict(job)
+
+
+@router.post("/{job_id}/release")
+def release(state: StateDep, session: SessionDep, _admin: Admin, job_id: IdPath) -> dict[str, Any]:
+    """Free a running job's lease (admin): it goes back to the queue; 409 when it is not leased."""
+    job = jobs.release(session, job_id)
+    session.commit()
+    state.hub.publish("job.updated", job_id=job.id, scan_id=job.scan_id, status=job.status)
     return jobs.to_dict(job)
 
 

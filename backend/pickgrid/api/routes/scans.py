@@ -134,9 +134,11 @@ def next_scan(
     state: StateDep, session: SessionDep, user: Labeller, body: schemas.LeaseIn | None = None
 ) -> schemas.ScanOut | Response:
     """Lease the next unlabelled scan to the caller; two labellers never hold one scan."""
-    lease = (
-        body.lease_seconds if body and body.lease_seconds else None
-    ) or state.settings.labeller_lease_seconds
+    lease = scans.bounded_lease(
+        body.lease_seconds if body else None,
+        state.settings.labeller_lease_seconds,
+        state.settings.max_labeller_lease_seconds,
+    )
     scan = scans.lease_next_scan(session, user.id, lease, skip=body.skip if body else ())
     if scan is None:
         session.commit()
@@ -155,9 +157,11 @@ def lease_scan(
     body: schemas.LeaseIn | None = None,
 ) -> schemas.ScanOut:
     """Lease this scan to the caller (reopening it by id); 409 while another labeller holds it."""
-    lease = (
-        body.lease_seconds if body and body.lease_seconds else None
-    ) or state.settings.labeller_lease_seconds
+    lease = scans.bounded_lease(
+        body.lease_seconds if body else None,
+        state.settings.labeller_lease_seconds,
+        state.settings.max_labeller_lease_seconds,
+    )
     scan = scans.lease_scan(session, scan_id, user.id, lease)
     session.commit()
     return scan_out(session, scan)
@@ -165,7 +169,8 @@ def lease_scan(
 
 @router.post("/scans/{scan_id}/release", response_model=schemas.ScanOut)
 def release_scan(session: SessionDep, user: Labeller, scan_id: IdPath) -> schemas.ScanOut:
-    scan = scans.release_scan(session, scan_id, user.id)
+    """Give up the caller's lease; an admin releases anybody's."""
+    scan = scans.release_scan(session, scan_id, user.id, force=user.role == "admin")
     session.commit()
     return scan_out(session, scan)
 

@@ -39,6 +39,8 @@ def put_keymap(session: SessionDep, user: CurrentUser, body: schemas.KeymapIn) -
 @router.post("/tokens", status_code=201, response_model=schemas.TokenOut)
 def create_token(session: SessionDep, _admin: Admin, body: schemas.TokenIn) -> schemas.TokenOut:
     """Create a user with a role and return its token (shown only once)."""
-    user, token = users.create_user(session, body.name, body.role)
+    user, token = users.create_user(session, body.name, body.role, worker=body.worker)
     session.commit()
-    return schemas.TokenOut(id=user.id, name=user.name, role=user.role, token=token)
+    return schemas.TokenOut(
+        id=user.id, name=user.name, role=user.role, token=token, worker=user.worker
+    )
