@@ -2,11 +2,14 @@
 
 Colour: 8-bit PNG or JPEG with 3 channels. Depth: 16-bit single-channel PNG. Anything else is refused
 with a clear 4xx (413 too large, 415 not such an image, 422 the wrong kind of image) before any write.
+The pixel count is read from the PNG or JPEG header and checked against the limit *before* decoding,
+so a small file that decodes to gigabytes (a decompression bomb) costs nothing.
 """
 
 from __future__ import annotations
 
 import json
+import struct
 from typing import Any, TypeVar
 
 import cv2
@@ -36,9 +39,52 @@ def read_upload(upload: UploadFile | Any, name: str, max_bytes: int) -> bytes:
     return data
 
 
+# JPEG start-of-frame markers (baseline, progressive, lossless...; not DHT C4, JPG C8, DAC CC)
+JPEG_SOF = frozenset({0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF})
+JPEG_MAX_SEGMENTS = 1000  # markers scanned before the frame header; more is not a camera image
+
+
+def image_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG's IHDR or a JPEG's start-of-frame header; None if not found."""
+    if data.startswith(PNG_MAGIC):
+        if len(data) < 24 or data[12:16] != b"IHDR":
+            return None
+        width, height = struct.unpack(">II", data[16:24])
+        return width, height
+    if not data.startswith(JPEG_MAGIC):
+        return None
+    position = 2
+    for _ in range(JPEG_MAX_SEGMENTS):
+        while position < len(data) and data[position] == 0xFF:
+            position += 1  # fill bytes before a marker
+        if position + 3 > len(data):
+            return None
+        marker = data[position]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:  # no length field
+            position += 1
+            continue
+        (length,) = struct.unpack(">H", data[position + 1 : position + 3])
+        if marker in JPEG_SOF:
+            if position + 8 > len(data):
+                return None
+            height, width = struct.unpack(">HH", data[position + 4 : position + 8])
+            return width, height
+        if marker == 0xDA or length < 2:  # scan data before any frame header: malformed
+            return None
+        position += 1 + length
+    return None
+
+
 def _decode(data: bytes, name: str, max_pixels: int) -> np.ndarray:
     if not (data.startswith(PNG_MAGIC) or data.startswith(JPEG_MAGIC)):
         raise UploadError(415, f"{name}: not a PNG or JPEG image")
+    size = image_size(data)
+    if size is None:
+        raise UploadError(415, f"{name}: the image header cannot be read")
+    if size[0] * size[1] > max_pixels:
+        raise UploadError(
+            413, f"{name}: {size[0]}x{size[1]} is more than {max_pixels} pixels (from its header)"
+        )
     header = np.frombuffer(data, np.uint8)
     image = cv2.imdecode(header, cv2.IMREAD_UNCHANGED)
     if image is None:
