@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import re
 import secrets
 import sys
 from collections.abc import Sequence
@@ -12,11 +13,37 @@ from pickgrid.config import Settings, get_settings
 
 logger = logging.getLogger("pickgrid")
 
+# `token=...` in a query string (uvicorn's access log, WebSocket connects) and bearer credentials
+SECRET_PATTERNS = (
+    re.compile(r"(?i)([?&]token=)[^&\s\"']+"),
+    re.compile(r"(?i)(\bbearer\s+)[^\s\"',]+"),
+)
+MASK = "***"
+
+
+def mask_secrets(text: str) -> str:
+    """`text` with query tokens and bearer tokens replaced by ***."""
+    for pattern in SECRET_PATTERNS:
+        text = pattern.sub(rf"\g<1>{MASK}", text)
+    return text
+
+
+class SecretMaskFilter(logging.Filter):
+    """Masks tokens in every record that reaches the handler (ours, uvicorn's, httpx's)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        masked = mask_secrets(message)
+        if masked != message:
+            record.msg, record.args = masked, None
+        return True
+
 
 def _configure_logging(level: str) -> None:
     from pickgrid.api.app import RequestIdFilter
 
     handler = logging.StreamHandler()
+    handler.addFilter(SecretMaskFilter())
     handler.addFilter(RequestIdFilter())
     handler.setFormatter(
         logging.Formatter("%(asctime)s %(levelname)-7s %(name)s [%(request_id)s] %(message)s")
@@ -32,14 +59,16 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
     from pickgrid.api.app import create_app
 
-    if not settings.admin_token:
+    url = f"http://{args.host}:{args.port}"
+    if settings.admin_token:  # the operator's own secret: never printed
+        print(f"pickgrid serving {url}/  (admin token: from PICKGRID_ADMIN_TOKEN)", flush=True)
+    else:  # generated for this run: shown once, or nobody could sign in
         settings = settings.model_copy(
             update={"admin_token": "pg_admin_" + secrets.token_urlsafe(16)}
         )
         logger.warning("no PICKGRID_ADMIN_TOKEN set; generated one for this run")
-    url = f"http://{args.host}:{args.port}"
-    print(f"pickgrid serving {url}/  (admin token: {settings.admin_token})", flush=True)
-    print(f"  sign in: {url}/?token={settings.admin_token}", flush=True)
+        print(f"pickgrid serving {url}/  (admin token: {settings.admin_token})", flush=True)
+        print(f"  sign in: {url}/?token={settings.admin_token}", flush=True)
     uvicorn.run(
         create_app(settings),
         host=args.host,

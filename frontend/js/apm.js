@@ -1,11 +1,13 @@
 // The annotations-per-minute page: fetches /api/metrics/apm and plots one line per labeller and condition.
+import { takeUrlToken } from "./urltoken.js";
+
 const TOKEN_KEY = "pickgrid.token";
 const COLOURS = ["#2563eb", "#dc2626", "#16a34a", "#9333ea", "#ea580c", "#0891b2", "#be185d", "#4d7c0f"];
 
+const signedIn = takeUrlToken(TOKEN_KEY); // at load: the address bar keeps no token
+
 function token() {
-  const fromUrl = new URLSearchParams(location.search).get("token");
-  if (fromUrl) localStorage.setItem(TOKEN_KEY, fromUrl);
-  return localStorage.getItem(TOKEN_KEY);
+  return localStorage.getItem(TOKEN_KEY) ?? signedIn;
 }
 
 async function load(bucket) {

@@ -23,7 +23,9 @@ def png_bomb(width: int, height: int, rows: int | None = None) -> bytes:
     row = b"\0" * (1 + 3 * width)  # filter byte + RGB
     parts = [packer.compress(row) for _ in range(height if rows is None else rows)]
     idat = b"".join(parts) + packer.flush()
-    return b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", idat) + _chunk(b"IEND", b"")
+    return (
+        b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", idat) + _chunk(b"IEND", b"")
+    )
 
 
 def jpeg_claiming(width: int, height: int) -> bytes:
