@@ -39,6 +39,7 @@ class FakeJobServer:
         self.requests: list[tuple[str, str]] = []
         self.fail_claims = 0  # the next n claims answer 503
         self.fail_completes = 0  # the next n completes answer 503
+        self.halted: str | None = None  # set by a fail with halt; claims are 409 until cleared
         self._ids = itertools.count(1)
 
     @property
@@ -89,6 +90,8 @@ class FakeJobServer:
             return self._upload_scan(request)
         if parts[:2] == ["api", "products"]:
             return self._products(method, parts[2:], request)
+        if path == "/api/workers/me" and method == "GET":
+            return httpx.Response(200, json={"id": 1, "name": "robot", "halted": self.halted})
         return httpx.Response(404, json={"detail": f"no route {method} {path}"})
 
     def _jobs(self, method: str, rest: list[str], request: httpx.Request) -> httpx.Response:
@@ -113,6 +116,8 @@ class FakeJobServer:
                 self.status[job_id] = "done"
             elif action == "fail":
                 self.failures[job_id] = body
+                if body.get("halt"):
+                    self.halted = body["error"]
                 self.status[job_id] = "queued" if body["retry"] else "failed"
                 if body["retry"]:
                     self.queue.append(self.jobs[job_id])
@@ -124,6 +129,8 @@ class FakeJobServer:
             if self.fail_claims > 0:
                 self.fail_claims -= 1
                 return httpx.Response(503, json={"detail": "database unavailable"})
+            if self.halted:
+                return httpx.Response(409, json={"detail": f"worker is halted: {self.halted}"})
             if not self.queue:
                 return httpx.Response(204)
             job = self.queue.pop(0)

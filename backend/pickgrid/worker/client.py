@@ -112,14 +112,19 @@ class JobClient:
         )
         return response.json()
 
-    def fail(self, job_id: Any, worker: str, error: str, retry: bool) -> dict[str, Any]:
-        response = self._request(
-            "POST",
-            f"/api/jobs/{job_id}/fail",
-            lease=True,
-            json={"worker": worker, "error": error[:10000], "retry": retry},
-        )
+    def fail(
+        self, job_id: Any, worker: str, error: str, retry: bool, halt: bool = False
+    ) -> dict[str, Any]:
+        """Give the job up; with `halt` the server lets this worker claim nothing until cleared."""
+        body: dict[str, Any] = {"worker": worker, "error": error[:10000], "retry": retry}
+        if halt:
+            body["halt"] = True
+        response = self._request("POST", f"/api/jobs/{job_id}/fail", lease=True, json=body)
         return response.json()
+
+    def worker_state(self) -> dict[str, Any]:
+        """This token's worker as the server sees it: `{"halted": reason or None, ...}`."""
+        return self._request("GET", "/api/workers/me").json()
 
     def get_job(self, job_id: Any) -> dict[str, Any]:
         return self._request("GET", f"/api/jobs/{job_id}").json()

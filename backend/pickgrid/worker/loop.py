@@ -9,6 +9,13 @@ and the job is completed with those per-label results. The controller error is t
 when it is one of `RECOVERABLE_ERRORS` (collisions, limits - the arm is stopped and intact); any other
 error leaves the arm alone and the worker claims no more jobs until someone clears it.
 
+An arm error while a product is in the gripper: a product is never dropped. If the arm may move again
+(no controller error, or a recoverable one, cleared), the product is put back where it was picked
+and the label reported with ``label_state: "returned"``. Otherwise the vacuum stays on, the job is
+failed (no retry) with the label and its state (``held``) in the error, and the server halts this
+worker: it claims nothing until an operator has taken the product and cleared the halt through the
+API (`POST /api/workers/{name}/clear`); then the worker switches the vacuum off and carries on.
+
 A lost lease (409 on heartbeat) stops the job after the current pick without reporting: another
 worker may own it now.
 """
@@ -74,6 +81,7 @@ class Worker:
         self.runner = PickRunner(robot, client)
         self.jobs_done = 0
         self.arm_blocked = False  # an arm error that software must not clear
+        self.halted: str | None = None  # a product held after an arm error; cleared by an operator
 
     # -- the loop ----------------------------------------------------------------------------------
 
@@ -94,6 +102,8 @@ class Worker:
 
     def run_once(self) -> bool:
         """Claim and work one job; False when there was none (or the arm or server is unavailable)."""
+        if self.halted and not self._halt_cleared():
+            return False
         if self.arm_blocked and not self._arm_recovered():
             return False
         try:
@@ -142,6 +152,10 @@ class Worker:
             if beat.lost.is_set():
                 logger.error("job abandoned: lease lost", extra=log)
                 return None
+            held = next((r for r in results if r.get("label_state") == "held"), None)
+            if held is not None:
+                self._report_held(job, results, held, log)
+                return None
             reported = self._report(job, picks, results, halted, log)
         if arm_error is not None:
             self._settle_arm(arm_error)
@@ -163,7 +177,10 @@ class Worker:
             logger.error(
                 "arm error: %s", exc, extra={**label, "controller_error": exc.controller_error}
             )
-            return {**_arm_error_result(pick, exc), "failure": exc}
+            result = {**_arm_error_result(pick, exc), "failure": exc}
+            if self.runner.holding:
+                result.update(self._secure_held_product(pick, exc, label))
+            return result
         except Exception as exc:  # a bug must not kill the worker with the job unreported
             logger.exception("unexpected error during a pick", extra=label)
             result = _arm_error_result(pick, ArmError(f"worker error: {exc!r}"))
@@ -218,6 +235,73 @@ class Worker:
         return None
 
     # -- arm errors ------------------------------------------------------------------------------------
+
+    def _secure_held_product(
+        self, pick: dict[str, Any], error: ArmError, log: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Put a held product back at its pick point if the arm may move, else keep holding it."""
+        if self._may_move_after(error):
+            try:
+                self.runner.put_back(pick)
+                logger.warning("held product put back at its pick point", extra=log)
+                return {
+                    "label_state": "returned",
+                    "error": f"arm error: {error}; the product was put back at its pick point",
+                }
+            except ArmError as again:
+                logger.error("put back failed: %s", again, extra=log)
+        logger.error("arm error with a product in the gripper: holding it", extra=log)
+        return {
+            "label_state": "held",
+            "error": f"arm error: {error}; the product is held in the gripper (vacuum on)",
+        }
+
+    def _may_move_after(self, error: ArmError) -> bool:
+        try:
+            status = self.robot.arm.status()
+            if status.ok:
+                return True
+            if status.error in RECOVERABLE_ERRORS and self.config.auto_clear:
+                self.robot.arm.clear_error()
+                return self.robot.arm.status().ok
+        except ArmError as exc:
+            logger.error("arm status unavailable after %s: %s", error, exc)
+        return False
+
+    def _report_held(self, job, results, held, log) -> None:
+        """Fail the job (no retry) naming the held label, and halt this worker on the server."""
+        done = [r["label_id"] for r in results if r.get("success")]
+        reason = f"label {held['label_id']}: {held['error']}; placed before it: {done}"
+        self.halted = reason
+        self._send(
+            lambda: self.client.fail(job["id"], self.config.worker_name, reason, False, halt=True),
+            log,
+        )
+        logger.error(
+            "halted: %s; clear it with POST /api/workers/%s/clear once the product is taken",
+            reason,
+            self.config.worker_name,
+            extra=log,
+        )
+
+    def _halt_cleared(self) -> bool:
+        """True once an operator cleared the halt on the server; the vacuum is then switched off."""
+        try:
+            if self.client.worker_state().get("halted"):
+                return False
+        except ServerError as exc:
+            logger.warning("worker state unavailable: %s", exc)
+            return False
+        try:
+            self.robot.arm.vacuum(False)  # the operator has the product
+        except ArmError as exc:
+            logger.error("vacuum would not switch off: %s", exc)
+            return False
+        self.runner.holding = False
+        logger.info("halt cleared by an operator; the vacuum is off", extra={"halted": self.halted})
+        self.halted = None
+        self._settle_arm()
+        return True
 
     def _settle_arm(self, error: ArmError | None = None) -> None:
         """After an arm error (or at start): clear a recoverable controller error, else block claims."""

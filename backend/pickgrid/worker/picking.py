@@ -55,6 +55,7 @@ class PickRunner:
     def __init__(self, robot: Robot, client: JobClient) -> None:
         self.robot = robot
         self.client = client
+        self.holding = False  # a product is in the gripper (sealed, not yet released)
 
     def run(
         self, job: dict[str, Any], pick: dict[str, Any], place: dict[str, Any]
@@ -105,10 +106,24 @@ class PickRunner:
         arm.move_to(pose_down(above, yaw))
         arm.move_to(pose_down(position, yaw), speed=DESCEND_SPEED)
         sealed = arm.vacuum(True)
+        self.holding = sealed
         if not sealed:
             arm.vacuum(False)
         arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
         return sealed
+
+    def put_back(self, pick: dict[str, Any]) -> None:
+        """Return the held product to where it was picked (after an arm error); ArmError propagates."""
+        position = _point(pick.get("position"), "pick position")
+        yaw = _angle(pick.get("yaw"), "pick yaw")
+        above = position + [0.0, 0.0, APPROACH_HEIGHT]
+        arm = self.robot.arm
+        logger.info("put back", extra={"label_id": pick.get("label_id"), "step": "put_back"})
+        arm.move_to(pose_down(above, yaw))
+        arm.move_to(pose_down(position, yaw), speed=DESCEND_SPEED)
+        arm.vacuum(False)
+        self.holding = False
+        arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
 
     def _orient(self, product: dict[str, Any], log: dict[str, Any]) -> dict[str, Any]:
         """{"measured_yaw", "orient_confidence", "orient_error"?}; measured_yaw None when unknown."""
@@ -150,6 +165,7 @@ class PickRunner:
         arm.move_to(pose_down(above, yaw))
         arm.move_to(pose_down(release, yaw), speed=DESCEND_SPEED)
         arm.vacuum(False)
+        self.holding = False
         arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
 
 
