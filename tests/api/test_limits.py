@@ -171,3 +171,28 @@ def test_ids_take_ascii_digits_only(admin) -> None:
     assert sf.upload(admin, meta_obj=sf.meta(product_id=arabic)).status_code == 422
     assert admin.get(f"/api/products/{arabic}").status_code == 422
     assert sf.upload(admin, meta_obj=sf.meta(product_id=str(product["id"]))).status_code == 201
+
+
+def test_a_browser_boundary_with_capitals_meters_each_part_alone(server: LiveServer, admin) -> None:
+    """Two files that together exceed the per-file cap are fine: the cap is per part."""
+    pad = b"\0" * (server.settings.max_upload_bytes * 6 // 10)  # each file 0.6 of the cap
+    boundary = "----WebKitFormBoundaryAbCdEf0123"
+    parts = []
+    for name, data in [("rgb", sf.png(sf.colour()) + pad), ("depth", sf.png(sf.depth()) + pad)]:
+        parts.append(
+            f'--{boundary}\r\nContent-Disposition: form-data; name="{name}"; filename="{name}.png"'
+            f"\r\nContent-Type: image/png\r\n\r\n".encode()
+            + data
+            + b"\r\n"
+        )
+    parts.append(
+        f'--{boundary}\r\nContent-Disposition: form-data; name="meta"\r\n\r\n'.encode()
+        + json.dumps(sf.meta()).encode()
+        + f"\r\n--{boundary}--\r\n".encode()
+    )
+    response = admin.post(
+        "/api/scans",
+        content=b"".join(parts),
+        headers={"Content-Type": f"multipart/form-data; boundary={boundary}"},
+    )
+    assert response.status_code == 201, response.text

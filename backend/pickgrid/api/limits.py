@@ -143,10 +143,11 @@ class RequestLimits:
 
     async def _metered(self, scope: Scope, receive: Receive, send: Send) -> None:
         settings = scope["app"].state.pickgrid.settings
-        content_type = (_header(scope, b"content-type") or "").lower()
+        raw_type = _header(scope, b"content-type") or ""
+        content_type = raw_type.lower()
         length = _header(scope, b"content-length")
         if content_type.startswith("multipart/form-data"):
-            boundary = _boundary(content_type)
+            boundary = _boundary(raw_type)  # case matters: it is matched byte for byte
             part_limit = settings.max_upload_bytes + PART_HEADER_ALLOWANCE
             total = (settings.max_form_parts + 1) * part_limit
             if length is not None and length.isdigit() and int(length) > total:
@@ -185,7 +186,7 @@ class RequestLimits:
 def _boundary(content_type: str) -> bytes | None:
     for param in content_type.split(";")[1:]:
         key, _, value = param.strip().partition("=")
-        if key == "boundary" and value:
+        if key.lower() == "boundary" and value:
             return value.strip('"').encode("latin-1")
     return None
 
