@@ -196,3 +196,10 @@ def test_a_browser_boundary_with_capitals_meters_each_part_alone(server: LiveSer
         headers={"Content-Type": f"multipart/form-data; boundary={boundary}"},
     )
     assert response.status_code == 201, response.text
+
+
+def test_a_forged_request_id_does_not_reach_the_log(admin) -> None:
+    forged = admin.get("/api/me", headers={"X-Request-Id": "x" * 500})
+    assert len(forged.headers["x-request-id"]) <= 64
+    kept = admin.get("/api/me", headers={"X-Request-Id": "robot-7.claim_42"})
+    assert kept.headers["x-request-id"] == "robot-7.claim_42"

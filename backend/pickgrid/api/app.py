@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import re
 import time
 import uuid
 from collections.abc import AsyncIterator
@@ -44,6 +45,7 @@ from pickgrid.store.users import ensure_admin
 logger = logging.getLogger(__name__)
 
 SLOW_REQUEST_MS = 500.0  # milliseconds; slower requests are logged at INFO
+REQUEST_ID = re.compile(r"[A-Za-z0-9._-]{1,64}")  # a client's x-request-id is kept only like this
 FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
 request_id: ContextVar[str] = ContextVar("request_id", default="-")
 
@@ -150,7 +152,8 @@ def _sweep_once(state: AppState) -> list[job_queue.JobChange]:
 
 
 async def _request_id_middleware(request: Request, call_next) -> Response:  # type: ignore[no-untyped-def]
-    rid = request.headers.get("x-request-id") or uuid.uuid4().hex[:12]
+    given = request.headers.get("x-request-id", "")
+    rid = given if REQUEST_ID.fullmatch(given) else uuid.uuid4().hex[:12]  # nothing forged in logs
     token = request_id.set(rid)
     started = time.perf_counter()
     try:

@@ -145,12 +145,12 @@ class RequestLimits:
         settings = scope["app"].state.pickgrid.settings
         raw_type = _header(scope, b"content-type") or ""
         content_type = raw_type.lower()
-        length = _header(scope, b"content-length")
+        length = _content_length(scope)
         if content_type.startswith("multipart/form-data"):
             boundary = _boundary(raw_type)  # case matters: it is matched byte for byte
             part_limit = settings.max_upload_bytes + PART_HEADER_ALLOWANCE
             total = (settings.max_form_parts + 1) * part_limit
-            if length is not None and length.isdigit() and int(length) > total:
+            if length is not None and length > total:
                 await _reply(413, f"the form is larger than {total} bytes")(scope, receive, send)
                 return
             if boundary is None:
@@ -160,7 +160,7 @@ class RequestLimits:
             await self.app(scope, _multipart_receive(receive, meter), send)
             return
         limit = settings.max_json_bytes
-        if length is not None and length.isdigit() and int(length) > limit:
+        if length is not None and length > limit:
             await _reply(413, f"the request body is larger than {limit} bytes")(
                 scope, receive, send
             )
@@ -181,6 +181,13 @@ class RequestLimits:
             except ValueError:  # malformed JSON: FastAPI answers it with its own 422
                 pass
         await self.app(scope, _replay(body, receive), send)
+
+
+def _content_length(scope: Scope) -> int | None:
+    value = _header(scope, b"content-length")
+    if value is None or not (value.isascii() and value.isdigit()):
+        return None  # absent or malformed: the body is counted as it streams anyway
+    return int(value)
 
 
 def _boundary(content_type: str) -> bytes | None:
