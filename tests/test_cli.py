@@ -70,3 +70,28 @@ def test_worker_command_takes_the_contract_flags() -> None:
         "xarm",
         "realsense",
     )
+
+
+def test_a_robot_token_can_belong_to_a_worker_name(tmp_path: Path) -> None:
+    backend = str(Path(__file__).resolve().parents[1] / "backend")
+    env = {"PICKGRID_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin", "PYTHONPATH": backend}
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        command = [sys.executable, "-m", "pickgrid.cli", "token", "create", *args]
+        return subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+
+    created = run("--role", "robot", "--name", "cell-a-token", "--worker", "cell-A")
+    assert created.returncode == 0 and created.stdout.strip().startswith("pg_")
+    taken = run("--role", "robot", "--name", "other", "--worker", "cell-A")
+    assert taken.returncode == 2 and "already has a token" in taken.stderr
+    labeller = run("--role", "labeller", "--name", "ana", "--worker", "cell-B")
+    assert labeller.returncode == 2 and "only robot tokens" in labeller.stderr
+
+
+def test_secrets_are_masked_in_log_lines() -> None:
+    from pickgrid.cli import mask_secrets
+
+    line = '127.0.0.1:5 - "GET /api/ws?token=pg_abc&x=1 HTTP/1.1" 101; Authorization: Bearer pg_def'
+    assert mask_secrets(line) == (
+        '127.0.0.1:5 - "GET /api/ws?token=***&x=1 HTTP/1.1" 101; Authorization: Bearer ***'
+    )
