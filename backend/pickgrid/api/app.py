@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import re
 import time
 import uuid
 from collections.abc import AsyncIterator
@@ -21,7 +22,20 @@ from pickgrid.api.broadcast import Hub
 from pickgrid.api.caches import ObjectModels
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
-from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
+from pickgrid.api.limits import RequestLimits
+from pickgrid.api.routes import (
+    apm,
+    grid,
+    health,
+    jobs,
+    labels,
+    metrics,
+    products,
+    scans,
+    users,
+    workers,
+    ws,
+)
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
 from pickgrid.contract import Event
@@ -36,6 +50,7 @@ from pickgrid.store.users import ensure_admin
 logger = logging.getLogger(__name__)
 
 SLOW_REQUEST_MS = 500.0  # milliseconds; slower requests are logged at INFO
+REQUEST_ID = re.compile(r"[A-Za-z0-9._-]{1,64}")  # a client's x-request-id is kept only like this
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -61,8 +76,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         models=ObjectModels(blobs),
     )
     install_error_handlers(app)
-    for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
+    for module in (health, scans, labels, grid, products, jobs, users, workers, ws, metrics, apm):
         app.include_router(module.router)
+    # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from
+    # the app's own task; it reads no body byte before the token is known.
+    app.add_middleware(RequestLimits)
     app.middleware("http")(_request_id_middleware)
     _mount_frontend(app, settings.frontend_dir)
     _document_events(app)
@@ -110,6 +128,10 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
 def _prepare_database(app: FastAPI) -> None:
     state: AppState = app.state.pickgrid
     upgrade(app.state.engine)
+    with state.sessions() as session:
+        removed = state.blobs.sweep(session)
+    if removed:
+        logger.info("removed %d leftover blob files (partial writes, files without rows)", removed)
     if state.settings.admin_token:
         with state.sessions() as session:
             ensure_admin(session, state.settings.admin_token)
@@ -146,7 +168,8 @@ def _sweep_once(state: AppState) -> list[job_queue.JobChange]:
 
 
 async def _request_id_middleware(request: Request, call_next) -> Response:  # type: ignore[no-untyped-def]
-    rid = request.headers.get("x-request-id") or uuid.uuid4().hex[:12]
+    given = request.headers.get("x-request-id", "")
+    rid = given if REQUEST_ID.fullmatch(given) else uuid.uuid4().hex[:12]  # nothing forged in logs
     token = request_id.set(rid)
     started = time.perf_counter()
     try:

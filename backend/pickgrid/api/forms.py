@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import TypeVar
 
 import numpy as np
-from fastapi import Request
+from fastapi import HTTPException, Request
 from pydantic import BaseModel
 from starlette.datastructures import FormData, UploadFile
 
@@ -22,6 +22,8 @@ MAX_FORM_FILES = 2 * 64 + 4  # files in one multipart form (64 object-scan views
 async def read_form(request: Request) -> FormData:
     try:
         return await request.form(max_files=MAX_FORM_FILES, max_fields=16)
+    except HTTPException:  # the request limits' 413 (api/limits.py), as it is
+        raise
     except Exception as exc:  # starlette raises its own MultiPartException for malformed bodies
         raise UploadError(422, f"cannot read the multipart form: {exc}") from exc
 

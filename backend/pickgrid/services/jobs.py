@@ -14,7 +14,7 @@ from pickgrid.api.scan_data import ScanImages, camera_of, lift_pixel
 from pickgrid.api.views import job_out, job_with_results, product_out
 from pickgrid.geometry import wrap_angle
 from pickgrid.services import notify
-from pickgrid.store import events, jobs, labels, scans
+from pickgrid.store import events, jobs, labels, scans, users
 from pickgrid.store.models import Job, Label, LabelStatus, Scan, User, utcnow
 
 
@@ -70,11 +70,17 @@ def submit(state: AppState, session: Session, user: User, scan_id: int) -> int:
 
 
 def claim(
-    state: AppState, session: Session, worker: str, lease_seconds: float
+    state: AppState, session: Session, robot: User, worker: str, lease_seconds: float
 ) -> contract.Job | None:
-    """The oldest queued job under a fresh lease (expired leases swept first); None: queue empty."""
+    """The oldest queued job under a fresh lease (clamped; expired leases swept first); None: empty."""
     swept = jobs.sweep_expired(session)
-    job = jobs.claim(session, worker, lease_seconds)
+    job = jobs.claim(
+        session,
+        worker,
+        lease_seconds,
+        by=robot,
+        max_lease_seconds=state.settings.max_job_lease_seconds,
+    )
     session.commit()
     notify.jobs_swept(state.hub, swept)
     if job is None:
@@ -88,10 +94,22 @@ def get(session: Session, job_id: int) -> contract.JobWithResults:
 
 
 def heartbeat(
-    session: Session, job_id: int, worker: str, lease_seconds: float
+    state: AppState,
+    session: Session,
+    robot: User,
+    job_id: int,
+    worker: str,
+    lease_seconds: float,
 ) -> contract.JobLease:
-    """Extend the lease; LeaseLost when this worker no longer holds it."""
-    job = jobs.heartbeat(session, job_id, worker, lease_seconds)
+    """Extend the lease (clamped); LeaseLost when this worker and token no longer hold it."""
+    job = jobs.heartbeat(
+        session,
+        job_id,
+        worker,
+        lease_seconds,
+        by=robot,
+        max_lease_seconds=state.settings.max_job_lease_seconds,
+    )
     session.commit()
     return contract.JobLease(id=job.id, lease_expires_at=job.lease_expires_at)
 
@@ -99,11 +117,13 @@ def heartbeat(
 def complete(
     state: AppState,
     session: Session,
+    robot: User,
     job_id: int,
     worker: str,
     results: list[contract.PickResult],
 ) -> contract.Job:
-    job = jobs.complete(session, job_id, worker, [r.model_dump() for r in results])
+    """Store the results (at most one per pick) and finish the job; LeaseLost once the lease is gone."""
+    job = jobs.complete(session, job_id, worker, [r.model_dump() for r in results], by=robot)
     session.commit()
     _observe_finish(job)
     notify.job_updated(state.hub, job, results=results)
@@ -111,12 +131,31 @@ def complete(
 
 
 def fail(
-    state: AppState, session: Session, job_id: int, worker: str, error: str, retry: bool
+    state: AppState,
+    session: Session,
+    robot: User,
+    job_id: int,
+    worker: str,
+    error: str,
+    *,
+    retry: bool,
+    halt: bool,
 ) -> contract.Job:
-    job = jobs.fail(session, job_id, worker, error, retry)
+    """Give the job up; with `halt` the worker claims nothing more until an admin clears it."""
+    job = jobs.fail(session, job_id, worker, error, retry, by=robot)
+    if halt:
+        users.halt(robot, error)
     session.commit()
     _observe_finish(job)
     notify.job_updated(state.hub, job, error=job.error)
+    return job_out(job)
+
+
+def release(state: AppState, session: Session, job_id: int) -> contract.Job:
+    """Free a running job's lease (admin): it goes back to the queue; Conflict when not leased."""
+    job = jobs.release(session, job_id)
+    session.commit()
+    notify.job_updated(state.hub, job)
     return job_out(job)
 
 

@@ -39,6 +39,12 @@ def ring_marker(state: AppState, product: Product) -> list[float] | None:
     return [round(float(x), 1), round(float(y), 1)]
 
 
+def require_product(state: AppState, product_id: int) -> None:
+    """NotFound unless the product exists: checked before an upload for it is read."""
+    with state.sessions() as session:
+        products.get_product(session, product_id)
+
+
 def model_of(state: AppState, product_id: int) -> str:
     """The product's object-model blob (NotFound: no product; Conflict: no model yet)."""
     with state.sessions() as session:
@@ -83,7 +89,7 @@ def build_model(state: AppState, product_id: int, form: FormData) -> contract.Mo
             product.model_summary = model.summary()
             product.model_status = ModelStatus.ready.value
             product.ring_marker = ring_marker(state, product)
-            session.commit()
+            writer.commit()
         except BaseException:
             session.rollback()
             writer.rollback_files()

@@ -21,7 +21,7 @@ from pickgrid.store.models import User
 def _product_id(raw: int | str | None) -> int | None:
     if raw is None or isinstance(raw, int):
         return raw
-    if raw.isdigit():
+    if raw.isascii() and raw.isdigit():  # ASCII digits only: '١٢' is no id
         return int(raw)
     raise UploadError(422, f"meta.product_id: expected a product id, got {raw!r}")
 
@@ -67,7 +67,7 @@ def upload(
             cell=parsed.cell,
             created_by=user.id,
         )
-        session.commit()
+        writer.commit()
     except BaseException:
         session.rollback()
         writer.rollback_files()

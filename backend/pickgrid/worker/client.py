@@ -128,14 +128,19 @@ class JobClient:
         )
         return _parse(response, contract.Job)
 
-    def fail(self, job_id: Any, worker: str, error: str, retry: bool) -> contract.Job:
-        response = self._request(
-            "POST",
-            f"/api/jobs/{job_id}/fail",
-            lease=True,
-            json={"worker": worker, "error": error[:10000], "retry": retry},
-        )
+    def fail(
+        self, job_id: Any, worker: str, error: str, retry: bool, halt: bool = False
+    ) -> contract.Job:
+        """Give the job up; with `halt` the server lets this worker claim nothing until cleared."""
+        body: dict[str, Any] = {"worker": worker, "error": error[:10000], "retry": retry}
+        if halt:
+            body["halt"] = True
+        response = self._request("POST", f"/api/jobs/{job_id}/fail", lease=True, json=body)
         return _parse(response, contract.Job)
+
+    def worker_state(self) -> dict[str, Any]:
+        """This token's worker as the server sees it: `{"halted": reason or None, ...}`."""
+        return self._request("GET", "/api/workers/me").json()
 
     def get_job(self, job_id: Any) -> contract.JobWithResults:
         return _parse(self._request("GET", f"/api/jobs/{job_id}"), contract.JobWithResults)

@@ -57,6 +57,7 @@ class PickRunner:
     def __init__(self, robot: Robot, client: JobClient) -> None:
         self.robot = robot
         self.client = client
+        self.holding = False  # a product is in the gripper (sealed, not yet released)
 
     def run(self, job: Job, pick: contract.JobTarget, place: Place) -> dict[str, Any]:
         """Pick `pick` and put it at `place`; returns the contract's result item (with extras)."""
@@ -105,10 +106,24 @@ class PickRunner:
         arm.move_to(pose_down(above, yaw))
         arm.move_to(pose_down(position, yaw), speed=DESCEND_SPEED)
         sealed = arm.vacuum(True)
+        self.holding = sealed
         if not sealed:
             arm.vacuum(False)
         arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
         return sealed
+
+    def put_back(self, pick: contract.JobTarget) -> None:
+        """Return the held product to where it was picked (after an arm error); ArmError propagates."""
+        position = _point(pick.position, "pick position")
+        yaw = _angle(pick.yaw, "pick yaw")
+        above = position + [0.0, 0.0, APPROACH_HEIGHT]
+        arm = self.robot.arm
+        logger.info("put back", extra={"label_id": pick.label_id, "step": "put_back"})
+        arm.move_to(pose_down(above, yaw))
+        arm.move_to(pose_down(position, yaw), speed=DESCEND_SPEED)
+        arm.vacuum(False)
+        self.holding = False
+        arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
 
     def _orient(self, product: contract.ProductOut | None, log: dict[str, Any]) -> dict[str, Any]:
         """{"measured_yaw", "orient_confidence", "orient_error"?}; measured_yaw None when unknown."""
@@ -150,6 +165,7 @@ class PickRunner:
         arm.move_to(pose_down(above, yaw))
         arm.move_to(pose_down(release, yaw), speed=DESCEND_SPEED)
         arm.vacuum(False)
+        self.holding = False
         arm.move_to(pose_down(above, yaw), speed=DESCEND_SPEED)
 
 

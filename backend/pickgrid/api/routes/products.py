@@ -42,6 +42,7 @@ async def upload_model(
     request: Request, state: StateDep, _user: Robot, product_id: IdPath
 ) -> schemas.ModelBuilt:
     """Build the product's object model from an object scan (views while the wrist turns)."""
+    await run_in_threadpool(service.require_product, state, product_id)  # before reading the upload
     form = await read_form(request)
     return await run_in_threadpool(service.build_model, state, product_id, form)
 
