@@ -1,7 +1,7 @@
 """scans.grid_version: counts the writes of grid_state, so a write based on an older grid gets 409
 
 Revision ID: 0006
-Revises: 0003
+Revises: 0004
 Create Date: 2026-12-15 05:50:00
 """
 
@@ -11,7 +11,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0006"
-down_revision: str | None = "0003"
+down_revision: str | None = "0004"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
