@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "backend" / "pickgrid"
-CORE = ("geometry", "grid", "orient", "sim")
+CORE = ("geometry", "grid", "orient", "repeat", "sim")
 FORBIDDEN_IN_CORE = (
     "pickgrid.api",
     "pickgrid.store",
