@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     token = sub.add_parser("token", help="manage tokens")
     token_sub = token.add_subparsers(dest="token_command", required=True)
     create = token_sub.add_parser("create", help="create a user and print its token")
-    create.add_argument("--role", required=True, choices=["admin", "labeller", "robot"])
+    create.add_argument("--role", required=True, choices=["admin", "labeller", "robot", "model"])
     create.add_argument("--name", required=True)
     create.set_defaults(run=_token_create)
 

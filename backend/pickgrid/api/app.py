@@ -19,7 +19,9 @@ from fastapi.staticfiles import StaticFiles
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import install_error_handlers
+from pickgrid.api.repeat_runner import RepeatRunner
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
+from pickgrid.api.routes import suggestions as suggestions_routes
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
 from pickgrid.store import jobs as job_queue
@@ -63,9 +65,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         hub=Hub(),
         images=ScanImages(blobs),
     )
+    state = app.state.pickgrid
+    state.repeat = RepeatRunner(state.sessions, state.images, state.hub)
     install_error_handlers(app)
     for module in (health, scans, labels, grid, products, jobs, users, ws, metrics, apm):
         app.include_router(module.router)
+    app.include_router(suggestions_routes.router)
     app.middleware("http")(_request_id_middleware)
     _mount_frontend(app)
     return app
@@ -76,6 +81,8 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     state: AppState = app.state.pickgrid
     await asyncio.to_thread(_prepare_database, app)
     state.hub.bind(asyncio.get_running_loop())
+    if state.repeat is not None:
+        state.repeat.start()
     stopping = asyncio.Event()
     sweeper = asyncio.create_task(_sweep_leases(state, stopping))
     logger.info(
@@ -86,6 +93,8 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     finally:
         stopping.set()
         await sweeper  # a sweep running in its thread finishes before the pool goes
+        if state.repeat is not None:
+            await asyncio.to_thread(state.repeat.stop)
         app.state.engine.dispose()
 
 

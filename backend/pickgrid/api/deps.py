@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, WebSocket
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -16,6 +16,9 @@ from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.models import Role, User
 from pickgrid.store.users import user_for_token
+
+if TYPE_CHECKING:
+    from pickgrid.api.repeat_runner import RepeatRunner
 
 IdPath = Annotated[int, Path(ge=1, le=2**31 - 1, description="a row id")]
 
@@ -31,6 +34,7 @@ class AppState:
     blobs: BlobStore
     hub: Hub
     images: ScanImages
+    repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
 
 
 def get_state(request: Request) -> AppState:

@@ -316,7 +316,7 @@ class KeymapIn(Strict):
 
 class TokenIn(Strict):
     name: Annotated[str, Field(min_length=1, max_length=120)]
-    role: Literal["admin", "labeller", "robot"]
+    role: Literal["admin", "labeller", "robot", "model"]
 
 
 class TokenOut(BaseModel):

@@ -20,6 +20,7 @@ from sqlalchemy import (
     String,
     Text,
     TypeDecorator,
+    UniqueConstraint,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -53,6 +54,7 @@ class Role(enum.StrEnum):
     admin = "admin"
     labeller = "labeller"
     robot = "robot"
+    model = "model"  # an external model: may post predictions and nothing else
 
 
 class ScanStatus(enum.StrEnum):
@@ -77,6 +79,12 @@ class JobStatus(enum.StrEnum):
     running = "running"
     done = "done"
     failed = "failed"
+
+
+class SuggestionStatus(enum.StrEnum):
+    pending = "pending"
+    ready = "ready"
+    none = "none"
 
 
 class ModelStatus(enum.StrEnum):
@@ -251,3 +259,27 @@ class Event(Base):
     type: Mapped[str] = mapped_column(String(40))
     payload: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
+
+
+class ScanSuggestions(Base):
+    """Suggestions offered on a scan before any click, one row per source: "repeat" (computed in
+    the background from the product's earlier accepted labels) or "model:<version>" (posted).
+
+    suggestions : [{"u", "v", "yaw", "score", "position"?}], pixels, radians, 0..1, world metres.
+    """
+
+    __tablename__ = "scan_suggestions"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    scan_id: Mapped[int] = mapped_column(ForeignKey("scans.id", ondelete="CASCADE"), index=True)
+    source: Mapped[str] = mapped_column(String(120))
+    status: Mapped[str] = mapped_column(String(16), default=SuggestionStatus.pending.value)
+    reason: Mapped[str | None] = mapped_column(Text, nullable=True)
+    suggestions: Mapped[list[Any]] = mapped_column(JSON, default=list)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    __table_args__ = (
+        UniqueConstraint("scan_id", "source", name="uq_scan_suggestions_source"),
+        Index("ix_scan_suggestions_status_updated", "status", "updated_at"),
+    )

@@ -13,7 +13,7 @@ from pickgrid.api.scan_data import colourised_depth
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
 from pickgrid.api.views import scan_out
 from pickgrid.geometry import CameraModel
-from pickgrid.store import events, scans
+from pickgrid.store import events, scans, suggestions
 from pickgrid.store.blobs import BlobWriter
 
 router = APIRouter(prefix="/api", tags=["scans"])
@@ -65,12 +65,15 @@ def upload_scan(
             cell=parsed.cell,
             created_by=user.id,
         )
+        compute_suggestions = suggestions.prepare_repeat(session, scan)
         session.commit()
     except BaseException:
         session.rollback()
         writer.rollback_files()
         raise
     state.hub.publish("scan.created", scan_id=scan.id, cell=parsed.cell, product_id=scan.product_id)
+    if compute_suggestions and state.repeat is not None:
+        state.repeat.submit(scan.id)  # in the background: the upload does not wait for it
     return schemas.ScanCreated(id=scan.id, width=scan.width, height=scan.height)
 
 

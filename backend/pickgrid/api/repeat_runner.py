@@ -1,0 +1,158 @@
+"""Repeat suggestions computed in the background, after the upload that asked for them committed.
+
+`RepeatRunner.submit(scan_id)` queues the computation on a small thread pool and returns at once.
+The computation loads the product's earlier labelled scans, learns its look, finds it on the new
+scan (`pickgrid.repeat`), stores ready or none, and publishes `suggestions.ready` over the hub. It
+never leaves a row pending: any error stores none with the reason, and a sweeper thread takes up
+rows left pending by a crash or a restart (older than STALE_SECONDS), giving up after MAX_ATTEMPTS.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from datetime import timedelta
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session, sessionmaker
+
+from pickgrid.api.broadcast import Hub
+from pickgrid.api.scan_data import ScanImages, camera_of
+from pickgrid.geometry import wrap_angle
+from pickgrid.repeat import Exemplar, RepeatError, detect_repeats, learn_appearance
+from pickgrid.store import suggestions as store
+from pickgrid.store.models import Product, Scan, SuggestionStatus
+
+logger = logging.getLogger(__name__)
+
+WORKERS = 1  # computations at once per server process (each is a few hundred ms of one core)
+STALE_SECONDS = 120.0  # seconds a row may stay pending before the sweeper takes it up again
+SWEEP_SECONDS = 30.0  # seconds between sweeps for stale pending rows
+
+
+class RepeatRunner:
+    """Computes scans' repeat suggestions off the request threads (one per server process)."""
+
+    def __init__(
+        self,
+        sessions: sessionmaker[Session],
+        images: ScanImages,
+        hub: Hub,
+        stale_seconds: float = STALE_SECONDS,
+        sweep_seconds: float = SWEEP_SECONDS,
+    ) -> None:
+        self._sessions = sessions
+        self._images = images
+        self._hub = hub
+        self._stale = timedelta(seconds=stale_seconds)
+        self._sweep_seconds = sweep_seconds
+        self._pool: ThreadPoolExecutor | None = None
+        self._stop = threading.Event()
+        self._sweeper: threading.Thread | None = None
+
+    def start(self) -> None:
+        """Start the pool and the sweeper (whose first sweep takes up rows a restart left pending)."""
+        self._pool = ThreadPoolExecutor(WORKERS, thread_name_prefix="repeat")
+        self._stop.clear()
+        self._sweeper = threading.Thread(target=self._sweep_loop, name="repeat-sweep", daemon=True)
+        self._sweeper.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._sweeper is not None:
+            self._sweeper.join(timeout=10)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def submit(self, scan_id: int) -> None:
+        """Queue the computation of `scan_id`'s repeat suggestions; returns at once."""
+        if (
+            self._pool is None
+        ):  # not started (no lifespan): the sweeper of a running server takes it
+            logger.warning("repeat runner not started; scan %s waits for a sweep", scan_id)
+            return
+        self._pool.submit(self.run, scan_id)
+
+    def run(self, scan_id: int) -> None:
+        """Compute and store one scan's repeat suggestions; every failure ends as none."""
+        with self._sessions() as session:
+            go = store.start_attempt(session, scan_id)
+            session.commit()
+        if not go:
+            self._hub.publish("suggestions.ready", scan_id=scan_id, status="none")
+            return
+        try:
+            status, reason, items = self.compute(scan_id)
+        except RepeatError as exc:
+            status, reason, items = SuggestionStatus.none.value, str(exc), []
+        except Exception as exc:  # a bug or a broken blob must not leave the row pending
+            logger.exception("repeat suggestions for scan %s failed", scan_id)
+            status, reason, items = (
+                SuggestionStatus.none.value,
+                f"the suggestions could not be computed ({type(exc).__name__})",
+                [],
+            )
+        with self._sessions() as session:
+            store.finish_repeat(session, scan_id, status, reason, items)
+            session.commit()
+        logger.info(
+            "scan %s repeat suggestions: %s (%d)", scan_id, status, len(items),
+            extra={"scan_id": scan_id, "status": status},
+        )  # fmt: skip
+        self._hub.publish("suggestions.ready", scan_id=scan_id, status=status)
+
+    def compute(self, scan_id: int) -> tuple[str, str | None, list[dict[str, Any]]]:
+        """(status, reason, suggestions) of one scan, from its product's earlier accepted picks."""
+        with self._sessions() as session:
+            scan = session.get_one(Scan, scan_id)
+            if scan.product_id is None:
+                return SuggestionStatus.none.value, store.NO_PRODUCT, []
+            product = session.get_one(Product, scan.product_id)
+            size = (product.width, product.length, product.height)
+            exemplars = [
+                Exemplar(
+                    self._images.rgb(earlier),
+                    self._images.depth_m(earlier),
+                    camera_of(earlier),
+                    np.array([[label.u, label.v, label.yaw] for label in labels], dtype=float),
+                )
+                for earlier, labels in store.earlier_picks(session, scan)
+            ]
+            rgb, depth, camera = self._images.rgb(scan), self._images.depth_m(scan), camera_of(scan)
+        if not exemplars:
+            return SuggestionStatus.none.value, "no accepted labels on earlier scans", []
+        result = detect_repeats(learn_appearance(exemplars, size), rgb, depth, camera)
+        H, W = rgb.shape[:2]
+        items = [
+            {
+                "u": s.u,
+                "v": s.v,
+                "yaw": float(wrap_angle(s.yaw)),
+                "score": round(s.score, 4),
+                "position": [float(x) for x in s.position],
+            }
+            for s in result.suggestions
+            if -0.5 <= s.u <= W - 0.5 and -0.5 <= s.v <= H - 0.5
+        ]
+        return result.status, result.reason, items
+
+    def sweep_once(self) -> list[int]:
+        """Queue the scans whose repeat row a crash or a restart left pending; their ids."""
+        with self._sessions() as session:
+            scan_ids = store.stale_pending(session, self._stale)
+            session.commit()
+        for scan_id in scan_ids:
+            logger.info("scan %s: repeat suggestions left pending, computing again", scan_id)
+            self.submit(scan_id)
+        return scan_ids
+
+    def _sweep_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.sweep_once()
+            except Exception:
+                logger.exception("repeat sweep failed")
+            self._stop.wait(self._sweep_seconds)
