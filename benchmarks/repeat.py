@@ -4,20 +4,23 @@ For each product (cans, soap bars, boxes) the look is learned from `--earlier` r
 (every product picked at its top-face centre and yaw, as a labeller accepts them), then found on
 `--trays` new trays of it in random poses: turned anywhere, shifted, camera height and tilt varied,
 a few products missing, position and yaw jitter, depth holes; the last tray of each product is
-hex-packed. A suggestion is correct when it lies within 2 cm (3D) of a true top-face centre not
+hex-packed. Products whose top-face centre falls outside the image are not counted (nobody can
+label them from this scan). A suggestion is correct when it lies within 2 cm (3D) of a true top-face centre not
 already taken by another suggestion. Only high-confidence suggestions (score >= HIGH_CONFIDENCE,
 the ones offered with zero clicks) are judged:
 
 - precision = correct / high-confidence suggestions, recall = products with a correct one / products;
 - zero-click trays = trays whose high-confidence suggestions are all correct, cover every product and
   have their yaw within 10 degrees: the tray takes review, `a`, Enter;
-- wrong product: the product's look on trays of the two other products; any high-confidence
-  suggestion there is a failure (the scan must say "none");
+- wrong product: the product's look on trays of the two other products (the first two of each,
+  with and without their depth); any high-confidence suggestion there is a failure (the scan must
+  say "none");
 - CPU ms: process time of finding the product on one 1280x720 scan (learning is listed apart),
   with BLAS and OpenMP held to one thread.
 
     .venv/bin/python benchmarks/repeat.py                 # about a minute on one core
     .venv/bin/python benchmarks/repeat.py --trays 3 --earlier 1
+    .venv/bin/python benchmarks/repeat.py --hard         # tilt, holes, jitter, noise
 """
 
 from __future__ import annotations
@@ -76,7 +79,10 @@ def size_of(spec: TraySpec) -> tuple[float, float, float]:
     return (spec.width, spec.width if spec.shape == "cylinder" else spec.length, spec.height)
 
 
-def random_pose(spec: TraySpec, rng: np.random.Generator, seed: int, hex_: bool) -> TraySpec:
+def random_pose(
+    spec: TraySpec, rng: np.random.Generator, seed: int, hex_: bool, hard: bool = False
+) -> TraySpec:
+    """A random pose of the tray; `hard`: more tilt, depth holes, jitter and image noise."""
     cells = [(i, j) for i in range(spec.rows) for j in range(spec.cols)]
     k = int(rng.integers(0, 4))
     missing = tuple(cells[m] for m in rng.choice(len(cells), k, replace=False))
@@ -88,11 +94,12 @@ def random_pose(spec: TraySpec, rng: np.random.Generator, seed: int, hex_: bool)
         yaw=float(rng.uniform(-np.pi, np.pi)),
         offset=(float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.03, 0.03))),
         missing=missing,
-        camera_height=float(rng.uniform(0.7, 0.85)),
-        camera_tilt=float(rng.uniform(0.0, 0.1)),
-        jitter=0.002,
-        yaw_jitter=0.05,
-        hole_fraction=float(rng.choice([0.0, 0.1, 0.2])),
+        camera_height=float(rng.uniform(0.65, 1.0) if hard else rng.uniform(0.7, 0.85)),
+        camera_tilt=float(rng.uniform(0.1, 0.3) if hard else rng.uniform(0.0, 0.1)),
+        jitter=0.005 if hard else 0.002,
+        yaw_jitter=0.3 if hard else 0.05,
+        hole_fraction=float(rng.choice([0.2, 0.3, 0.4] if hard else [0.0, 0.1, 0.2])),
+        image_noise=8.0 if hard else 2.0,
     )
 
 
@@ -102,8 +109,10 @@ def exemplar(scan: TrayScan) -> Exemplar:
 
 
 def judge(result: RepeatResult, scan: TrayScan, row: Row) -> None:
-    truth = np.array([p.centre_world for p in scan.products])
-    yaws = np.array([p.yaw for p in scan.products])
+    H, W = scan.rgb.shape[:2]
+    seen = [p for p in scan.products if 0 <= p.pixel[0] <= W - 1 and 0 <= p.pixel[1] <= H - 1]
+    truth = np.array([p.centre_world for p in seen])
+    yaws = np.array([p.yaw for p in seen])
     confident = result.confident
     row.trays += 1
     row.products += len(truth)
@@ -124,7 +133,7 @@ def judge(result: RepeatResult, scan: TrayScan, row: Row) -> None:
     row.zero_click += int(all_right and bool(np.all(yaw_err < YAW_TOLERANCE)))
 
 
-def run(trays: int, earlier: int, seed: int) -> dict[str, Row]:
+def run(trays: int, earlier: int, seed: int, hard: bool = False) -> dict[str, Row]:
     rng = np.random.default_rng(seed)
     looks = {}
     rows = {name: Row() for name in PRODUCTS}
@@ -138,7 +147,7 @@ def run(trays: int, earlier: int, seed: int) -> dict[str, Row]:
         rows[name].learn_ms.append(1000 * (time.process_time() - started))
     for name, spec in PRODUCTS.items():
         for k in range(trays):
-            scan = render_tray_scan(random_pose(spec, rng, 2000 + k, hex_=k == trays - 1))
+            scan = render_tray_scan(random_pose(spec, rng, 2000 + k, k == trays - 1, hard))
             started = time.process_time()
             result = detect_repeats(looks[name], scan.rgb, scan.depth_m, scan.camera)
             rows[name].cpu_ms.append(1000 * (time.process_time() - started))
@@ -146,9 +155,10 @@ def run(trays: int, earlier: int, seed: int) -> dict[str, Row]:
             for other in PRODUCTS:
                 if other == name or k >= 2:
                     continue
-                wrong = detect_repeats(looks[other], scan.rgb, scan.depth_m, scan.camera)
-                rows[other].wrong_trays += 1
-                rows[other].wrong_confident += len(wrong.confident)
+                for depth in (scan.depth_m, np.full(scan.depth_m.shape, np.nan)):
+                    wrong = detect_repeats(looks[other], scan.rgb, depth, scan.camera)
+                    rows[other].wrong_trays += 1
+                    rows[other].wrong_confident += len(wrong.confident)
     return rows
 
 
@@ -189,13 +199,20 @@ def main() -> None:
     parser.add_argument("--trays", type=int, default=8, help="new trays per product (last: hex)")
     parser.add_argument("--earlier", type=int, default=2, help="earlier labelled trays per product")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--hard",
+        action="store_true",
+        help="tilt 0.1-0.3 rad, 20-40%% depth holes, 5 mm and "
+        "0.3 rad jitter, image noise 8, camera 0.65-1.0 m (earlier trays stay easy)",
+    )
     args = parser.parse_args()
     started = time.perf_counter()
-    rows = run(args.trays, args.earlier, args.seed)
+    rows = run(args.trays, args.earlier, args.seed, args.hard)
     print(table(rows))
     print(
         f"\nHIGH_CONFIDENCE = {HIGH_CONFIDENCE}; 1280x720 scans; {args.earlier} earlier trays per "
-        f"product; wall {time.perf_counter() - started:.0f} s, load average {os.getloadavg()[0]:.1f}"
+        f"product{'; hard poses' if args.hard else ''}; wall {time.perf_counter() - started:.0f} s, "
+        f"load average {os.getloadavg()[0]:.1f}"
     )
 
 

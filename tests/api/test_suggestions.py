@@ -371,3 +371,17 @@ def test_malformed_json_nan_unknown_scan_and_wrong_roles(
     assert suggestions(admin, scan_id)["suggestions"] == []
     labeller.close()
     model.close()
+
+
+def test_the_model_role_may_not_listen_to_events(server: LiveServer) -> None:
+    token = server.token("model")
+
+    async def connect() -> None:
+        async with websockets.connect(
+            server.url.replace("http", "ws") + f"/api/ws?token={token}"
+        ) as ws:
+            await asyncio.wait_for(ws.recv(), 5)
+
+    with pytest.raises(websockets.ConnectionClosed) as info:
+        run_async(connect())
+    assert info.value.rcvd is not None and info.value.rcvd.code == 4403

@@ -103,11 +103,14 @@ def test_a_can_tray_under_the_soap_product_gets_none() -> None:
     assert result.suggestions == []
 
 
-def test_a_can_tray_under_the_soap_product_gets_none_without_depth() -> None:
+@pytest.mark.parametrize("other", ["cans", "boxes"])
+def test_another_products_tray_under_the_soap_product_gets_none_without_depth(other: str) -> None:
+    """Boxes carry a print much like the soap's: only the tray as a whole tells them apart."""
     look = learn_appearance(earlier(SOAP, 1), size_of(SOAP))
-    cans = render_tray_scan(replace(CAN, seed=9))
-    no_depth = np.full(cans.rgb.shape[:2], np.nan)
-    assert detect_repeats(look, cans.rgb, no_depth, cans.camera).status == "none"
+    tray = render_tray_scan(replace(PRODUCTS[other], seed=9, yaw=0.4))
+    no_depth = np.full(tray.rgb.shape[:2], np.nan)
+    result = detect_repeats(look, tray.rgb, no_depth, tray.camera)
+    assert (result.status, result.reason, result.suggestions) == ("none", NONE_REASON, [])
 
 
 def test_an_rgb_only_scan_is_found_from_the_look_alone() -> None:

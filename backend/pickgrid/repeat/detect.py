@@ -18,7 +18,9 @@
 7. Yaw: the best angle's, refined; where the print looks alike at several angles (a plain can, a
    plain box turned by half a turn) the one nearest the labelled yaws of earlier trays.
 
-No site at HIGH_CONFIDENCE or above means the scan does not show this product: status "none".
+No site at HIGH_CONFIDENCE or above means the scan does not show this product: status "none"; so
+does a tray whose confident instances, taken together, match the template clearly worse than the
+earlier picks did, or stand at another height (`looks_like_the_product`).
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ from pickgrid.repeat.topview import TopView, render_top_view, scene_top_height
 logger = logging.getLogger(__name__)
 
 ROTATIONS = 24  # template angles over a full turn (15 degrees apart)
-NCC_FLOOR = 0.2  # correlation that counts as no resemblance at all
+NCC_FLOOR = 0.3  # correlation that counts as no resemblance at all
+TRAY_GAP = 0.2  # a tray whose instances' median correlation is this far below self NCC: not ours
 MIN_STD = (
     3.0 / 255.0
 )  # grey standard deviation (0..1) under the mask below which NCC is not trusted
@@ -95,6 +98,7 @@ class _Maps:
     evidence: np.ndarray  # (h, w) float32, 0..1
     rotation: np.ndarray  # (R, h, w) float32 correlation per template angle
     angles: np.ndarray  # (R,) radians
+    share: np.ndarray  # (h, w) float32 depth share of the face core, NaN without depth
 
 
 def _check_scene(rgb: object, depth_m: object) -> tuple[np.ndarray, np.ndarray]:
@@ -130,7 +134,27 @@ def detect_repeats(
     if best < HIGH_CONFIDENCE:
         reason = PLAIN_REASON if reliability(app) < 1.0 else NONE_REASON
         return RepeatResult("none", reason, [], top_z, lattice)
+    if not looks_like_the_product(view, maps, app, suggestions):
+        return RepeatResult("none", NONE_REASON, [], top_z, lattice)
     return RepeatResult("ready", None, suggestions, top_z, lattice)
+
+
+def looks_like_the_product(
+    view: TopView, maps: _Maps, app: Appearance, suggestions: list[RepeatSuggestion]
+) -> bool:
+    """The tray as a whole: its confident instances must match the template about as well as the
+    earlier picks did (median correlation within TRAY_GAP of self NCC), and where there is depth,
+    most of them must stand at the product's height. One product's look on a tray of another with
+    a similar print can pass single sites; it does not pass both."""
+    cr = view.to_view(np.array([s.position for s in suggestions if s.score >= HIGH_CONFIDENCE]))
+    rows = np.clip(np.round(cr[:, 1]).astype(int), 0, view.shape[0] - 1)
+    cols = np.clip(np.round(cr[:, 0]).astype(int), 0, view.shape[1] - 1)
+    ncc = maps.rotation[:, rows, cols].max(axis=0)
+    if float(np.median(ncc)) < app.self_ncc - TRAY_GAP:
+        return False
+    share = maps.share[rows, cols]
+    known = share[np.isfinite(share)]
+    return not (known.size >= 0.5 * len(share) and float(np.median(known)) < 0.5)
 
 
 def evidence_maps(app: Appearance, view: TopView) -> _Maps:
@@ -157,11 +181,35 @@ def evidence_maps(app: Appearance, view: TopView) -> _Maps:
     which = np.arange(ROTATIONS) % n_masks
     rotation = np.where(bad[which], -1.0, num / sd[which]).astype(np.float32)
     best = rotation.max(axis=0)
-    top_ncc = max(app.self_ncc, NCC_FLOOR + 0.2)
-    look = np.clip((best - NCC_FLOOR) / (top_ncc - NCC_FLOOR), 0.0, 1.0) * reliability(app)
     share = depth_share(view, app.footprint)
-    evidence = np.where(np.isfinite(share), look * (DEPTH_FLOOR + (1 - DEPTH_FLOOR) * share), look)
-    return _Maps(np.nan_to_num(evidence, nan=0.0).astype(np.float32), rotation, angles)
+    evidence = combine(app, best, share)
+    return _Maps(np.nan_to_num(evidence, nan=0.0).astype(np.float32), rotation, angles, share)
+
+
+def combine(app: Appearance, ncc: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """Evidence 0..1 from correlations `ncc` and depth shares `share` (NaN: no depth), same shapes."""
+    top_ncc = max(app.self_ncc, NCC_FLOOR + 0.2)
+    look = np.clip((ncc - NCC_FLOOR) / (top_ncc - NCC_FLOOR), 0.0, 1.0) * reliability(app)
+    return np.where(np.isfinite(share), look * (DEPTH_FLOOR + (1 - DEPTH_FLOOR) * share), look)
+
+
+def verify(view: TopView, maps: _Maps, app: Appearance, cr: np.ndarray) -> float:
+    """Evidence at view pixel `cr` with the template turned to the refined pick yaw there rather
+    than the nearest of the ROTATIONS angles (a product turned between two of them)."""
+    t, m = app.rotated(pick_yaw(maps, cr, app))
+    n = t.shape[0]
+    patch = cv2.getRectSubPix(view.grey, (n, n), (float(cr[0]), float(cr[1])))
+    seen = cv2.getRectSubPix(view.seen.astype(np.float32), (n, n), (float(cr[0]), float(cr[1])))
+    sel = m > 0.5
+    if float(np.mean(seen[sel] < 0.5)) > UNSEEN_MAX:
+        return 0.0
+    a = patch[sel] / 255.0 - float(patch[sel].mean()) / 255.0
+    b = t[sel] - float(t[sel].mean())
+    denom = float(np.sqrt((a * a).sum() * (b * b).sum()))
+    if denom < 1e-9 or float(a.std()) < MIN_STD:
+        return 0.0
+    share = np.array([_sample(maps.share, cr)])
+    return float(combine(app, np.array([(a * b).sum() / denom]), share)[0])
 
 
 def reliability(app: Appearance) -> float:
@@ -371,6 +419,8 @@ def lattice_sites(
             at, value = peaks[k], values[k]
         else:
             at, value = _local_peak(ev, site, radius)
+        if value >= CANDIDATE - 0.1:
+            value = max(value, verify(view, maps, app, at))
         if value < SITE_MIN:
             continue
         off = float(np.linalg.norm(at - site)) / max(radius, 1e-9)

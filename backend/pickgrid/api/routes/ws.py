@@ -8,6 +8,7 @@ import contextlib
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from pickgrid.api.deps import websocket_user
+from pickgrid.store.models import Role
 
 router = APIRouter(tags=["events"])
 
@@ -20,6 +21,9 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
     await websocket.accept()
     if user is None:  # accepted first so that browsers can read the close code
         await websocket.close(code=4401, reason="missing or unknown token")
+        return
+    if user.role == Role.model.value:  # an external model may post predictions and nothing else
+        await websocket.close(code=4403, reason="role 'model' may not listen to events")
         return
     hub = websocket.app.state.pickgrid.hub
     queue = hub.subscribe()
