@@ -178,6 +178,28 @@ def test_a_can_tray_uploaded_under_the_soap_product_gets_none(admin: httpx.Clien
     }
 
 
+def test_a_batch_uploaded_before_any_label_is_suggested_once_the_first_tray_is_submitted(
+    server: LiveServer, admin: httpx.Client
+) -> None:
+    product = new_product(admin, SOAP)
+    first = render_tray_scan(replace(SOAP, seed=14))
+    later = render_tray_scan(replace(SOAP, seed=15, yaw=-0.4, offset=(0.02, 0.01)))
+    first_id = upload_tray(admin, first, product)
+    later_id = upload_tray(admin, later, product)
+    assert suggestions(admin, later_id)["status"] == "none"
+    label_all(admin, first_id, first)
+    assert admin.post(f"/api/scans/{first_id}/submit").status_code == 201
+    body = wait_settled(admin, later_id, seconds=5.0)
+    deadline = time.monotonic() + 60
+    while body["status"] == "none" and time.monotonic() < deadline:  # woken in the background
+        time.sleep(0.1)
+        body = wait_settled(admin, later_id)
+    assert body["status"] == "ready"
+    confident = [s for s in body["suggestions"] if s["score"] >= HIGH]
+    assert len(confident) == len(later.products)
+    assert np.all(within({"suggestions": confident}, later) < TOLERANCE)
+
+
 def test_a_crash_in_the_computation_stores_none_never_pending(
     server: LiveServer, admin: httpx.Client, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -76,6 +76,20 @@ class RepeatRunner:
             return
         self._pool.submit(self.run, scan_id)
 
+    def wake(self, scan_id: int) -> None:
+        """`scan_id` now has accepted labels: compute the later scans of its product that were
+        waiting for some (in the background)."""
+        if self._pool is not None:
+            self._pool.submit(self._wake, scan_id)
+
+    def _wake(self, scan_id: int) -> None:
+        with self._sessions() as session:
+            scan = session.get(Scan, scan_id)
+            waiting = store.wake_waiting(session, scan) if scan is not None else []
+            session.commit()
+        for later in waiting:
+            self.run(later)
+
     def run(self, scan_id: int) -> None:
         """Compute and store one scan's repeat suggestions; every failure ends as none."""
         with self._sessions() as session:

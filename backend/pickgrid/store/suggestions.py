@@ -20,6 +20,7 @@ from pickgrid.store.models import (
     LabelStatus,
     Product,
     Scan,
+    ScanStatus,
     ScanSuggestions,
     SuggestionStatus,
     utcnow,
@@ -29,6 +30,7 @@ REPEAT = "repeat"
 EARLIER_SCANS = 3  # earlier labelled scans a product's look is learned from
 MAX_ATTEMPTS = 3  # computations of one scan's repeat suggestions before it is given up
 NO_PRODUCT = "the scan names no product"
+NO_EARLIER = "has no accepted labels on earlier scans"  # the end of the reason, after the product
 GAVE_UP = "the suggestions could not be computed ({attempts} attempts)"
 
 
@@ -104,14 +106,37 @@ def prepare_repeat(session: Session, scan: Scan) -> bool:
             scan_id=scan.id,
             source=REPEAT,
             status=(SuggestionStatus.pending if pending else SuggestionStatus.none).value,
-            reason=None
-            if pending
-            else f"product {product.name!r} has no accepted labels on earlier scans",
+            reason=None if pending else f"product {product.name!r} {NO_EARLIER}",
             suggestions=[],
         )
     )
     session.flush()
     return pending
+
+
+def wake_waiting(session: Session, scan: Scan) -> list[int]:
+    """Later unsubmitted scans of `scan`'s product that got none for want of earlier labels, set
+    pending again now that `scan`'s labels exist (a batch uploaded before anyone labelled); ids."""
+    if scan.product_id is None:
+        return []
+    rows = session.scalars(
+        select(ScanSuggestions)
+        .join(Scan, Scan.id == ScanSuggestions.scan_id)
+        .where(
+            Scan.product_id == scan.product_id,
+            Scan.id != scan.id,
+            Scan.created_at >= scan.created_at,
+            Scan.status == ScanStatus.new.value,
+            ScanSuggestions.source == REPEAT,
+            ScanSuggestions.status == SuggestionStatus.none.value,
+            ScanSuggestions.reason.like(f"%{NO_EARLIER}"),
+        )
+    ).all()
+    for row in rows:
+        row.status, row.reason, row.attempts = SuggestionStatus.pending.value, None, 0
+        row.updated_at = utcnow()
+    session.flush()
+    return [row.scan_id for row in rows]
 
 
 def start_attempt(session: Session, scan_id: int) -> bool:

@@ -178,4 +178,6 @@ def submit_scan(
     )
     session.commit()
     state.hub.publish("job.updated", job_id=job.id, scan_id=scan.id, status=job.status)
+    if state.repeat is not None:
+        state.repeat.wake(scan.id)  # later scans of the product waiting for earlier labels
     return schemas.SubmitOut(job_id=job.id)
