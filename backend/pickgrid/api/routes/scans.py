@@ -17,6 +17,7 @@ from pickgrid.store import events, scans, suggestions
 from pickgrid.store.blobs import BlobWriter
 
 router = APIRouter(prefix="/api", tags=["scans"])
+NO_NUL = r"^[^\x00]*$"  # PostgreSQL text cannot hold NUL: such a filter is a 422, not a 500
 
 
 def _product_id(raw: int | str | None) -> int | None:
@@ -81,8 +82,8 @@ def upload_scan(
 def list_scans(
     session: SessionDep,
     _user: AnyRole,
-    status: str | None = None,
-    cell: str | None = None,
+    status: Annotated[str, Query(max_length=16, pattern=NO_NUL)] | None = None,
+    cell: Annotated[str, Query(max_length=120, pattern=NO_NUL)] | None = None,
     product_id: Annotated[int, Query(ge=1, le=2**31 - 1)] | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
