@@ -31,6 +31,7 @@ PX_PER_SHORT_SIDE = 16.0  # template pixels across the product's shorter side
 RES_RANGE = (0.0015, 0.006)  # metres per template pixel
 MARGIN = 0.15  # of the shorter side: the band around the top face the template also looks at
 MAX_VIEWS = 80  # patches averaged at most
+FLAT = 0.15  # template standard deviation on the face (1 under the whole mask) below which it has no print
 SYMMETRIC = 0.8  # self-correlation of the template turned, above which two yaws look alike
 ROUND_TOLERANCE = 0.05  # a footprint whose sides differ by less than this share is round (a can)
 
@@ -185,13 +186,18 @@ def _standardised(patch: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def footprint_mask(
-    n: int, res: float, size: tuple[float, float, float], round_: bool, width_angle: float
+    n: int,
+    res: float,
+    size: tuple[float, float, float],
+    round_: bool,
+    width_angle: float,
+    grow: float = MARGIN,
 ) -> np.ndarray:
-    """(n, n) float32 0/1: the top face grown by the MARGIN band, label frame."""
+    """(n, n) float32 0/1: the top face grown by `grow` of its shorter side (MARGIN), label frame."""
     c0 = n // 2
     cols, rows = np.meshgrid(np.arange(n) - c0, np.arange(n) - c0)
     x, y = cols * res, -rows * res
-    m = MARGIN * min(size[:2])
+    m = grow * min(size[:2])
     if round_:
         inside = np.hypot(x, y) <= 0.5 * size[0] + m
     else:
@@ -307,13 +313,27 @@ def learn_appearance(
 
 
 def symmetry(look: Appearance, turns: int = 24) -> str:
-    """ "full", "half" or "none": whether the template correlates with itself (>= SYMMETRIC) turned
-    by every angle, by half a turn, or neither."""
-    t0, m0 = look.rotated(0.0)
+    """ "full", "half" or "none": whether the template's top face (without the band around it, which
+    shows the neighbours) correlates with itself (>= SYMMETRIC) turned by every angle, by half a
+    turn, or neither."""
+    n = look.template.shape[0]
+    face = footprint_mask(n, look.res, look.size, look.round, look.width_angle, grow=-0.1)
+    t0 = look.template
+    if float(t0[face > 0.5].std()) < FLAT:  # no print on the face: only its outline is seen
+        return "full" if look.round else "half"
+
+    def turned(theta: float) -> tuple[np.ndarray, np.ndarray]:
+        t, _ = look.rotated(theta)
+        c0 = n // 2
+        c, s = np.cos(theta), np.sin(theta)
+        M = np.array([[c, -s, c0 - c * c0 + s * c0], [s, c, c0 - s * c0 - c * c0]])
+        m = cv2.warpAffine(face, M, (n, n), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP)
+        return t, m
+
     scores = []
     for k in range(1, turns):
-        t, m = look.rotated(2 * np.pi * k / turns)
-        sel = (m0 > 0.5) & (m > 0.5)
+        t, m = turned(2 * np.pi * k / turns)
+        sel = (face > 0.5) & (m > 0.5)
         a, b = t0[sel] - t0[sel].mean(), t[sel] - t[sel].mean()
         scores.append(float((a * b).sum() / max(np.sqrt((a * a).sum() * (b * b).sum()), 1e-9)))
     if min(scores) >= SYMMETRIC:

@@ -20,7 +20,7 @@ import numpy as np
 from pickgrid.geometry import CameraModel
 from pickgrid.repeat.errors import SceneError
 
-MAX_VIEW_PX = 1200  # pixels per side of a view at most
+MAX_VIEW_PX = 1200  # pixels per side of a view at most (a wider view is cropped about its centre)
 MAX_EXTENT = 4.0  # metres per side of the plane a view covers at most
 BORDER_SAMPLES = 24  # pixels per image side whose rays bound the view
 
@@ -110,7 +110,8 @@ def render_top_view(
     """
     H, W = depth_m.shape
     lo, hi = bounds if bounds is not None else plane_footprint(camera, (H, W), top_z)
-    res = max(res, float(np.max(hi - lo)) / MAX_VIEW_PX)
+    centre, half = 0.5 * (lo + hi), 0.5 * MAX_VIEW_PX * res  # keep the scale: crop, not shrink
+    lo, hi = np.maximum(lo, centre - half), np.minimum(hi, centre + half)
     w = max(int(np.ceil((hi[0] - lo[0]) / res)), 1)
     h = max(int(np.ceil((hi[1] - lo[1]) / res)), 1)
     origin = np.array([lo[0], hi[1]])
