@@ -43,9 +43,7 @@ logger = logging.getLogger(__name__)
 ROTATIONS = 24  # template angles over a full turn (15 degrees apart)
 NCC_FLOOR = 0.3  # correlation that counts as no resemblance at all
 TRAY_GAP = 0.2  # a tray whose instances' median correlation is this far below self NCC: not ours
-MIN_STD = (
-    3.0 / 255.0
-)  # grey standard deviation (0..1) under the mask below which NCC is not trusted
+MIN_STD = 3.0 / 255.0  # grey std (0..1) under the mask below which NCC is not trusted
 UNSEEN_MAX = 0.1  # share of the mask outside the camera's view above which no match is made
 DEPTH_FLOOR = 0.3  # evidence kept by a perfect look whose depth shows no top face
 DEPTH_CORE = 0.35  # of the shorter side: radius of the core whose depth is checked
@@ -80,7 +78,11 @@ class RepeatSuggestion:
 
 @dataclass
 class RepeatResult:
-    """status "ready" (suggestions offered) or "none" (with `reason`); suggestions best first."""
+    """status "ready" (suggestions offered) or "none" (with `reason`); suggestions best first.
+
+    top_z : world z (metres) of the top-face plane used.  lattice : {"step_1", "step_2"} metres, the
+    lengths of the two lattice vectors through the detections (empty without a lattice).
+    """
 
     status: str
     reason: str | None
@@ -429,7 +431,7 @@ def lattice_sites(
         if all(np.linalg.norm(peaks[n] - p) > 0.5 * app.footprint / view.res for p, _, _ in out):
             out.append((peaks[n], OFF_LATTICE * values[n], None))
     steps = {"step_1": float(np.linalg.norm(lat.A1)), "step_2": float(np.linalg.norm(lat.A2))}
-    return out, {**steps, "stagger": lat.stagger}
+    return out, steps
 
 
 def _sample(img: np.ndarray, cr: np.ndarray) -> float:
