@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import timedelta
 from typing import Any
 
@@ -74,13 +74,13 @@ class RepeatRunner:
         ):  # not started (no lifespan): the sweeper of a running server takes it
             logger.warning("repeat runner not started; scan %s waits for a sweep", scan_id)
             return
-        self._pool.submit(self.run, scan_id)
+        self._pool.submit(self.run, scan_id).add_done_callback(_log_failure)
 
     def wake(self, scan_id: int) -> None:
         """`scan_id` now has accepted labels: compute the later scans of its product that were
         waiting for some (in the background)."""
         if self._pool is not None:
-            self._pool.submit(self._wake, scan_id)
+            self._pool.submit(self._wake, scan_id).add_done_callback(_log_failure)
 
     def _wake(self, scan_id: int) -> None:
         with self._sessions() as session:
@@ -170,3 +170,11 @@ class RepeatRunner:
             except Exception:
                 logger.exception("repeat sweep failed")
             self._stop.wait(self._sweep_seconds)
+
+
+def _log_failure(future: Future[None]) -> None:
+    """A pool task that raised (the database gone, say): logged, not lost in its future. Its row
+    stays pending, and the sweeper takes it up again."""
+    exc = future.exception() if not future.cancelled() else None
+    if exc is not None:
+        logger.error("repeat task failed: %s", exc, exc_info=exc)
