@@ -34,6 +34,7 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, field, replace  # noqa: E402
 
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import linear_sum_assignment  # noqa: E402
 
@@ -162,6 +163,41 @@ def run(trays: int, earlier: int, seed: int, hard: bool = False) -> dict[str, Ro
     return rows
 
 
+def server_path_ms(spec: TraySpec, earlier: int, runs: int = 3) -> float:
+    """Median CPU ms of what the server does per upload with cold caches: decode the PNGs of the
+    `earlier` scans and of the new one, learn the look, find it."""
+
+    def png(scan: TrayScan) -> tuple[bytes, bytes]:
+        bgr = cv2.cvtColor(scan.rgb, cv2.COLOR_RGB2BGR)
+        return cv2.imencode(".png", bgr)[1].tobytes(), cv2.imencode(".png", scan.depth_raw)[
+            1
+        ].tobytes()
+
+    def decode(blobs: tuple[bytes, bytes], scan: TrayScan) -> tuple[np.ndarray, np.ndarray]:
+        rgb = cv2.cvtColor(
+            cv2.imdecode(np.frombuffer(blobs[0], np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB
+        )
+        raw = cv2.imdecode(np.frombuffer(blobs[1], np.uint8), cv2.IMREAD_UNCHANGED)
+        return rgb, scan.camera.depth_metres(raw)
+
+    scans = [
+        render_tray_scan(replace(spec, seed=3000 + k, yaw=0.3 * k)) for k in range(earlier + 1)
+    ]
+    blobs = [png(scan) for scan in scans]
+    times = []
+    for _ in range(runs):
+        started = time.process_time()
+        shown = []
+        for scan, blob in zip(scans[:-1], blobs[:-1], strict=True):
+            rgb, depth = decode(blob, scan)
+            picks = np.array([[*p.pixel, p.yaw] for p in scan.products])
+            shown.append(Exemplar(rgb, depth, scan.camera, picks))
+        rgb, depth = decode(blobs[-1], scans[-1])
+        detect_repeats(learn_appearance(shown, size_of(spec)), rgb, depth, scans[-1].camera)
+        times.append(1000 * (time.process_time() - started))
+    return float(np.median(times))
+
+
 def table(rows: dict[str, Row]) -> str:
     head = (
         "| product | trays | products | high-conf | precision | recall | zero-click trays | "
@@ -209,6 +245,11 @@ def main() -> None:
     started = time.perf_counter()
     rows = run(args.trays, args.earlier, args.seed, args.hard)
     print(table(rows))
+    server = {name: server_path_ms(spec, args.earlier) for name, spec in PRODUCTS.items()}
+    print(
+        "\nServer path per upload (decode the PNGs of the earlier scans and the new one, learn, "
+        "find), CPU ms median: " + ", ".join(f"{name} {ms:.0f}" for name, ms in server.items())
+    )
     print(
         f"\nHIGH_CONFIDENCE = {HIGH_CONFIDENCE}; 1280x720 scans; {args.earlier} earlier trays per "
         f"product{'; hard poses' if args.hard else ''}; wall {time.perf_counter() - started:.0f} s, "
