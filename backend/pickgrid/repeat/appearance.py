@@ -23,7 +23,7 @@ from scipy.ndimage import map_coordinates
 
 from pickgrid.geometry import CameraModel, wrap_angle
 from pickgrid.repeat.errors import ExemplarError, ProductSizeError
-from pickgrid.repeat.topview import _downscaled, top_height
+from pickgrid.repeat.topview import downscaled, top_height
 
 logger = logging.getLogger(__name__)
 
@@ -166,7 +166,7 @@ def sample_patches(
     uv[~np.isfinite(uv)] = -1e4
     shape = (len(picks) * n, n)
     grey_full = cv2.cvtColor(np.ascontiguousarray(ex.rgb), cv2.COLOR_RGB2GRAY)
-    grey, uv_small = _downscaled(grey_full, uv.reshape(*shape, 2), cam, top_z, res)
+    grey, uv_small = downscaled(grey_full, uv.reshape(*shape, 2), cam, top_z, res)
     patches = cv2.remap(
         grey.astype(np.float32), uv_small[..., 0], uv_small[..., 1], cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REFLECT,

@@ -55,6 +55,7 @@ HIGH_CONFIDENCE = 0.6  # score of a suggestion offered with zero clicks
 OFF_LATTICE = 0.6  # score factor of a detection no lattice site explains
 YAW_TIE = 0.04  # rotation scores this close to the best are alike: the labelled yaw decides
 NEIGHBOURS = 6  # neighbour vectors per detection that vote for the lattice vectors
+SUPPORT_SHARE = 0.35  # of the best-supported: a shorter neighbour vector this supported is the step
 PLANE_WINDOW = 0.02  # metres: the top-face height may differ this much from the earlier scans'
 UNRELIABLE, RELIABLE = 0.3, 0.8  # self NCC of a look that cannot be trusted at all / fully
 NONE_REASON = "the scan does not show this product"
@@ -360,12 +361,12 @@ def estimate_lattice(xy: np.ndarray, w: np.ndarray, footprint: float) -> _Lattic
 
 def _dominant(V: np.ndarray, tol: float) -> np.ndarray:
     """The mean of the shortest cluster of vectors `V` (N, 2) (v and -v alike, `tol` metres) among
-    those supported by at least 60% as many vectors as the best supported."""
+    those supported by at least SUPPORT_SHARE as many vectors as the best supported."""
     d_pos = np.linalg.norm(V[:, None] - V[None], axis=2)
     d_neg = np.linalg.norm(V[:, None] + V[None], axis=2)
     close = (d_pos < tol) | (d_neg < tol)
     support = close.sum(axis=1)
-    ok = np.nonzero(support >= 0.6 * support.max())[0]
+    ok = np.nonzero(support >= SUPPORT_SHARE * support.max())[0]
     k = int(ok[np.argmin(np.linalg.norm(V[ok], axis=1))])
     sign = np.where(d_pos[k] < tol, 1.0, -1.0)
     return (V[close[k]] * sign[close[k], None]).mean(axis=0)

@@ -125,7 +125,7 @@ def render_top_view(
     uv = camera.project_world(world).reshape(h, w, 2).astype(np.float32)
     uv[~np.isfinite(uv)] = -1e4
     grey_full = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
-    grey, uv_small = _downscaled(grey_full, uv, camera, top_z, res)
+    grey, uv_small = downscaled(grey_full, uv, camera, top_z, res)
     view.grey = cv2.remap(
         grey.astype(np.float32), uv_small[..., 0], uv_small[..., 1], cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT, borderValue=0.0,
@@ -141,7 +141,7 @@ def render_top_view(
     return view
 
 
-def _downscaled(
+def downscaled(
     grey: np.ndarray, uv: np.ndarray, camera: CameraModel, top_z: float, res: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """The grey image shrunk (area average) to about the view's scale, and the map for it."""
