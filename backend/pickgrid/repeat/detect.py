@@ -55,7 +55,8 @@ HIGH_CONFIDENCE = 0.6  # score of a suggestion offered with zero clicks
 OFF_LATTICE = 0.6  # score factor of a detection no lattice site explains
 YAW_TIE = 0.04  # rotation scores this close to the best are alike: the labelled yaw decides
 NEIGHBOURS = 6  # neighbour vectors per detection that vote for the lattice vectors
-SUPPORT_SHARE = 0.35  # of the best-supported: a shorter neighbour vector this supported is the step
+SUPPORT_SHARE = 0.35  # of the best support: a shorter neighbour vector this supported is the step
+SECOND_SHARE = 0.6  # the same for the second vector (spurious short slanted vectors are commoner)
 PLANE_WINDOW = 0.02  # metres: the top-face height may differ this much from the earlier scans'
 UNRELIABLE, RELIABLE = 0.3, 0.8  # self NCC of a look that cannot be trusted at all / fully
 NONE_REASON = "the scan does not show this product"
@@ -345,12 +346,12 @@ def estimate_lattice(xy: np.ndarray, w: np.ndarray, footprint: float) -> _Lattic
     V = V[np.linalg.norm(V, axis=1) > 0.5 * footprint]
     if len(V) < 2:
         return None
-    A1 = _dominant(V, 0.25 * footprint)
+    A1 = _dominant(V, 0.25 * footprint, SUPPORT_SHARE)
     d1 = A1 / np.linalg.norm(A1)
     sin = np.abs(V[:, 0] * d1[1] - V[:, 1] * d1[0]) / np.linalg.norm(V, axis=1)
     off = V[sin > np.sin(np.deg2rad(25))]
     if len(off) >= 2:
-        A2 = _dominant(off, 0.25 * footprint)
+        A2 = _dominant(off, 0.25 * footprint, SECOND_SHARE)
         if A1[0] * A2[1] - A1[1] * A2[0] < 0:
             A2 = -A2
     else:  # one row: the second vector only bounds the sites across it
@@ -359,14 +360,14 @@ def estimate_lattice(xy: np.ndarray, w: np.ndarray, footprint: float) -> _Lattic
     return _Lattice(xy[best].copy(), A1, A2)
 
 
-def _dominant(V: np.ndarray, tol: float) -> np.ndarray:
+def _dominant(V: np.ndarray, tol: float, share: float) -> np.ndarray:
     """The mean of the shortest cluster of vectors `V` (N, 2) (v and -v alike, `tol` metres) among
-    those supported by at least SUPPORT_SHARE as many vectors as the best supported."""
+    those supported by at least `share` as many vectors as the best supported."""
     d_pos = np.linalg.norm(V[:, None] - V[None], axis=2)
     d_neg = np.linalg.norm(V[:, None] + V[None], axis=2)
     close = (d_pos < tol) | (d_neg < tol)
     support = close.sum(axis=1)
-    ok = np.nonzero(support >= SUPPORT_SHARE * support.max())[0]
+    ok = np.nonzero(support >= share * support.max())[0]
     k = int(ok[np.argmin(np.linalg.norm(V[ok], axis=1))])
     sign = np.where(d_pos[k] < tol, 1.0, -1.0)
     return (V[close[k]] * sign[close[k], None]).mean(axis=0)
