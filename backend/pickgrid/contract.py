@@ -276,6 +276,14 @@ class ProductUpdatedEvent(BaseModel):
     requested_rotation: float
 
 
+class SuggestionsReadyEvent(BaseModel):
+    """Suggestions on arrival for a scan were computed: `ready` (GET .../suggestions) or `none`."""
+
+    type: Literal["suggestions.ready"] = "suggestions.ready"
+    scan_id: int
+    status: Literal["ready", "none"]
+
+
 Event = Annotated[
     HelloEvent
     | PingEvent
@@ -283,6 +291,7 @@ Event = Annotated[
     | LabelsChangedEvent
     | JobUpdatedEvent
     | ModelProgressEvent
-    | ProductUpdatedEvent,
+    | ProductUpdatedEvent
+    | SuggestionsReadyEvent,
     Field(discriminator="type"),
 ]

@@ -23,6 +23,7 @@ from pickgrid.api.caches import ObjectModels
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
 from pickgrid.api.limits import RequestLimits
+from pickgrid.api.repeat_runner import RepeatRunner
 from pickgrid.api.routes import (
     apm,
     grid,
@@ -32,6 +33,7 @@ from pickgrid.api.routes import (
     metrics,
     products,
     scans,
+    suggestions,
     users,
     workers,
     ws,
@@ -75,8 +77,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         images=ScanImages(blobs),
         models=ObjectModels(blobs),
     )
+    state = app.state.pickgrid
+    state.repeat = RepeatRunner(state.sessions, state.images, state.hub)
     install_error_handlers(app)
-    for module in (health, scans, labels, grid, products, jobs, users, workers, ws, metrics, apm):
+    for module in (
+        health,
+        scans,
+        labels,
+        suggestions,
+        grid,
+        products,
+        jobs,
+        users,
+        workers,
+        ws,
+        metrics,
+        apm,
+    ):
         app.include_router(module.router)
     # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from
     # the app's own task; it reads no body byte before the token is known.
@@ -112,6 +129,8 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     state: AppState = app.state.pickgrid
     await asyncio.to_thread(_prepare_database, app)
     state.hub.bind(asyncio.get_running_loop())
+    if state.repeat is not None:
+        state.repeat.start()
     stopping = asyncio.Event()
     sweeper = asyncio.create_task(_sweep_leases(state, stopping))
     logger.info(
@@ -122,6 +141,8 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     finally:
         stopping.set()
         await sweeper  # a sweep running in its thread finishes before the pool goes
+        if state.repeat is not None:
+            await asyncio.to_thread(state.repeat.stop)
         app.state.engine.dispose()
 
 

@@ -66,6 +66,8 @@ def submit(state: AppState, session: Session, user: User, scan_id: int) -> int:
     )
     session.commit()
     notify.job_updated(state.hub, job)
+    if state.repeat is not None:
+        state.repeat.wake(scan.id)  # later scans of the product waiting for earlier labels
     return job.id
 
 

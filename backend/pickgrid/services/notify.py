@@ -87,3 +87,8 @@ def product_updated(hub: Hub, product_id: int, requested_rotation: float) -> Non
         product_id=product_id, requested_rotation=requested_rotation
     )
     _publish(hub, event)
+
+
+def suggestions_ready(hub: Hub, scan_id: int, status: str) -> None:
+    event = contract.SuggestionsReadyEvent(scan_id=scan_id, status=status)  # type: ignore[arg-type]
+    _publish(hub, event)

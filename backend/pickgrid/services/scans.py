@@ -13,7 +13,7 @@ from pickgrid.api.forms import check_same_size
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
 from pickgrid.geometry import CameraModel
 from pickgrid.services import notify
-from pickgrid.store import scans
+from pickgrid.store import scans, suggestions
 from pickgrid.store.blobs import BlobWriter
 from pickgrid.store.models import User
 
@@ -67,10 +67,13 @@ def upload(
             cell=parsed.cell,
             created_by=user.id,
         )
+        compute_suggestions = suggestions.prepare_repeat(session, scan)
         writer.commit()
     except BaseException:
         session.rollback()
         writer.rollback_files()
         raise
     notify.scan_created(state.hub, scan.id, parsed.cell, scan.product_id)
+    if compute_suggestions and state.repeat is not None:
+        state.repeat.submit(scan.id)  # in the background: the upload does not wait for it
     return schemas.ScanCreated(id=scan.id, width=scan.width, height=scan.height)
