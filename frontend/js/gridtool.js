@@ -34,6 +34,7 @@ export class GridTool extends EventTarget {
     this.suggestions = [];
     this.yawOffset = 0;
     this.warnings = [];
+    this.notice = null; // what the suggestions rest on, e.g. "no depth: suggestions from the image alone"
     this.version = scan.grid_version ?? 0; // the scan's grid_version this tool's grid is
     this._adopt(scan.grid_state);
     try {
@@ -156,6 +157,7 @@ export class GridTool extends EventTarget {
     this.yawOffset = yawOffset;
     this.suggestions = res.suggestions ?? [];
     this.warnings = res.warnings ?? [];
+    this.notice = res.notice ?? null;
     const kept = this.store.list().filter((l) => l.status !== "suggested");
     const radius = Math.max(4, 0.45 * Math.min(minSpacing(this.suggestions), 200));
     const fresh = freshSuggestions(this.suggestions, kept, radius);
@@ -175,7 +177,13 @@ export class GridTool extends EventTarget {
 
   /** Everything of the tool an undo must put back: the grid, its suggestions, the yaw turned onto them. */
   state() {
-    return { grid: this.grid, suggestions: this.suggestions, yawOffset: this.yawOffset, warnings: this.warnings };
+    return {
+      grid: this.grid,
+      suggestions: this.suggestions,
+      yawOffset: this.yawOffset,
+      warnings: this.warnings,
+      notice: this.notice,
+    };
   }
 
   /**
@@ -190,6 +198,7 @@ export class GridTool extends EventTarget {
     this.suggestions = state?.suggestions ?? [];
     this.yawOffset = yawOffset;
     this.warnings = state?.warnings ?? [];
+    this.notice = state?.notice ?? null;
     this._emit();
     return true;
   }
@@ -228,6 +237,7 @@ export class GridTool extends EventTarget {
     this.grid = saved?.grid ?? null;
     this.yawOffset = saved?.yaw_offset ?? 0;
     this.warnings = [];
+    this.notice = null;
     this.suggestions = this.suggested().map((l) => ({ u: l.u, v: l.v, yaw: l.yaw, index: l.grid_index }));
   }
 

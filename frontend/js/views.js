@@ -101,6 +101,7 @@ export class Views {
     const more = warnings.length > 1 ? ` (+${warnings.length - 1} more)` : "";
     $("#grid-warnings").textContent = warnings.length ? `⚠ ${warnings[0]}${more}` : "";
     $("#grid-warnings").title = warnings.join("\n");
+    $("#grid-notice").textContent = g && grid.notice ? grid.notice : "";
   }
 
   _canvas() {

@@ -52,9 +52,14 @@ def modelled_product(server) -> int:
 
 
 def upload_tray(
-    server, spec: TraySpec | None = None, cell: str = "cell-A", product_id: int | None = None
+    server,
+    spec: TraySpec | None = None,
+    cell: str = "cell-A",
+    product_id: int | None = None,
+    with_depth: bool = True,
 ) -> UploadedTray:
-    """Render a simulated tray, create its product (unless given) and upload the scan as admin."""
+    """Render a simulated tray, create its product (unless given) and upload the scan as admin
+    (without its depth image, as an RGB-only camera would, when `with_depth` is False)."""
     tray = render_tray_scan(spec or TraySpec(rows=3, cols=4, seed=1))
     s = tray.spec
     if product_id is None:
@@ -68,10 +73,10 @@ def upload_tray(
         assert r.status_code == 201, r.text
         product_id = r.json()["id"]
     meta = {"camera": tray.camera.to_dict(), "kind": "pick", "product_id": product_id, "cell": cell}
-    files = {
-        "rgb": ("rgb.png", io.BytesIO(png(tray.rgb)), "image/png"),
-        "depth": ("depth.png", io.BytesIO(png(tray.depth_raw.astype(np.uint16))), "image/png"),
-    }
+    files = {"rgb": ("rgb.png", io.BytesIO(png(tray.rgb)), "image/png")}
+    if with_depth:
+        depth = png(tray.depth_raw.astype(np.uint16))
+        files["depth"] = ("depth.png", io.BytesIO(depth), "image/png")
     r = server.admin.post("/api/scans", files=files, data={"meta": json.dumps(meta)})
     assert r.status_code == 201, r.text
     return UploadedTray(scan_id=r.json()["id"], product_id=product_id, truth=tray)
