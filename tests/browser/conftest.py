@@ -33,7 +33,7 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 ADMIN_TOKEN = "browser-test-admin"
-START_TIMEOUT = 30.0  # seconds for the server to answer /api/health
+START_TIMEOUT = 90.0  # seconds for the server to answer /api/health (a loaded 2-core CI box is slow)
 
 
 def _free_port() -> int:
