@@ -1,0 +1,772 @@
+"""Load benchmark: simulated labellers and robot workers against real `pickgrid serve` processes.
+
+    .venv/bin/python benchmarks/load.py            # the full run, about five minutes
+    .venv/bin/python benchmarks/load.py --quick    # a short run for development
+    .venv/bin/python benchmarks/load.py --only micro,closed --quick
+
+Deployments: 1 API process on SQLite, 1 and 2 API processes on one fresh PostgreSQL database (each
+a `.venv/bin/pickgrid serve` subprocess with a temporary data directory). With two processes every
+labeller sends its HTTP requests to one and listens on the WebSocket of the other, so every event it
+checks for crossed processes.
+
+Modes:
+- closed: 16 labellers without think time creating, moving and deleting labels (capacity);
+- paced: 64 labellers, one action every 3 s each (the study's pace), the full mix (open the next
+  scan, list its labels, grid suggest with 3-6 seeds, accept the suggestions, move, delete, add one,
+  submit) and 4 robot workers claiming and completing the jobs and uploading the next tray;
+- micro: server CPU per request (label create, patch, delete, a 300-label list), one client.
+
+Afterwards it checks that every label is where the labeller left it (none lost or doubled), that every
+submitted job holds the accepted picks and was completed exactly once, and that every labeller's
+browser received every `labels.changed` / `job.updated` event of the scans it had open.
+Latency is measured by the load generator (it shares the two cores); CPU seconds are read from
+/proc for the server processes and from getrusage for the generator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import os
+import random
+import resource
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+import zlib
+from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import httpx
+import numpy as np
+import websockets
+from sqlalchemy import create_engine, text
+
+ROOT = Path(__file__).resolve().parents[1]
+PICKGRID = ROOT / ".venv" / "bin" / "pickgrid"
+ADMIN = "load-admin-token"
+POSTGRES_ADMIN_URL = os.environ.get(
+    "PICKGRID_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
+)
+TICK = os.sysconf("SC_CLK_TCK")
+PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode
+EVENT_GRACE_SECONDS = 5.0  # seconds the check waits for the last WebSocket events
+
+
+# -- servers --------------------------------------------------------------------------------------
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@contextlib.contextmanager
+def postgres_database() -> Iterator[str]:
+    name = f"pickgrid_load_{uuid.uuid4().hex[:8]}"
+    admin = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        yield f"{POSTGRES_ADMIN_URL.rsplit('/', 1)[0]}/{name}"
+    finally:
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+
+@dataclass
+class Deployment:
+    name: str
+    urls: list[str]
+    procs: list[subprocess.Popen]
+
+    def cpu_seconds(self) -> float:
+        total = 0.0
+        for proc in self.procs:
+            fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / TICK  # utime, stime
+        return total
+
+
+@contextlib.contextmanager
+def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deployment]:
+    """`processes` serve processes sharing one database and data directory (migrated once first)."""
+    with contextlib.ExitStack() as stack:
+        url = (
+            stack.enter_context(postgres_database())
+            if database == "postgresql"
+            else f"sqlite:///{workdir / 'data' / 'pickgrid.db'}"
+        )
+        env = {
+            **os.environ,
+            "PICKGRID_DATA_DIR": str(workdir / "data"),
+            "PICKGRID_DATABASE_URL": url,
+            "PICKGRID_ADMIN_TOKEN": ADMIN,
+            "PICKGRID_LOG_LEVEL": "WARNING",
+        }
+        subprocess.run([str(PICKGRID), "migrate"], env=env, check=True)
+        procs, urls = [], []
+        for i in range(processes):
+            port = free_port()
+            log = stack.enter_context(open(workdir / f"server-{i}.log", "w"))
+            args = [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port)]
+            procs.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT))
+            urls.append(f"http://127.0.0.1:{port}")
+        try:
+            for url_, proc in zip(urls, procs, strict=True):
+                _wait_healthy(url_, proc)
+            yield Deployment(f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs)
+        finally:
+            for proc in procs:
+                proc.terminate()
+            for proc in procs:
+                try:
+                    proc.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
+def _wait_healthy(url: str, proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"server {url} exited with {proc.returncode}")
+        with contextlib.suppress(httpx.HTTPError):
+            if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
+                return
+        time.sleep(0.1)
+    raise RuntimeError(f"server {url} did not start in {timeout} s")
+
+
+# -- scans ----------------------------------------------------------------------------------------
+
+
+@dataclass
+class Tray:
+    """A rendered tray as the robot uploads it, and the pixels of its products (the labeller's eye)."""
+
+    rgb_png: bytes
+    depth_png: bytes
+    meta: str
+    pixels: np.ndarray  # (N, 2) u, v
+    yaws: np.ndarray  # (N,) radians
+    width: int
+    height: int
+
+
+def render_trays(count: int) -> list[Tray]:
+    from pickgrid.sim.tray import TraySpec, render_tray_scan
+
+    trays = []
+    for seed in range(count):
+        spec = TraySpec(rows=3 + seed % 2, cols=4, packing="rect", seed=seed, yaw=0.05 * seed)
+        scan = render_tray_scan(spec)
+        ok_rgb, rgb = cv2.imencode(".png", cv2.cvtColor(scan.rgb, cv2.COLOR_RGB2BGR))
+        ok_depth, depth = cv2.imencode(".png", scan.depth_raw)
+        assert ok_rgb and ok_depth
+        trays.append(
+            Tray(
+                rgb.tobytes(),
+                depth.tobytes(),
+                json.dumps({"camera": scan.camera.to_dict(), "kind": "pick", "cell": "load"}),
+                np.array([p.pixel for p in scan.products], dtype=float),
+                np.array([p.yaw for p in scan.products], dtype=float),
+                scan.rgb.shape[1],
+                scan.rgb.shape[0],
+            )
+        )
+    return trays
+
+
+def _tagged(png: bytes) -> bytes:
+    """The PNG with a unique text chunk: every upload is a new scan with blobs of its own."""
+    body = b"tEXt" + b"pickgrid-load\0" + uuid.uuid4().hex.encode()
+    chunk = struct.pack(">I", len(body) - 4) + body + struct.pack(">I", zlib.crc32(body))
+    return png[:-12] + chunk + png[-12:]  # before IEND
+
+
+async def upload(client: httpx.AsyncClient, tray: Tray) -> int:
+    files = {
+        "rgb": ("rgb.png", _tagged(tray.rgb_png), "image/png"),
+        "depth": ("depth.png", _tagged(tray.depth_png), "image/png"),
+    }
+    response = await client.post("/api/scans", files=files, data={"meta": tray.meta})
+    response.raise_for_status()
+    return int(response.json()["id"])
+
+
+# -- measurements ---------------------------------------------------------------------------------
+
+
+@dataclass
+class Stats:
+    latency: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    errors: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    error_samples: list[str] = field(default_factory=list)
+
+    async def call(
+        self, kind: str, client: httpx.AsyncClient, method: str, url: str, ok: tuple[int, ...] = (), **kw: Any
+    ) -> httpx.Response | None:
+        started = time.perf_counter()
+        try:
+            response = await client.request(method, url, **kw)
+        except httpx.HTTPError as exc:
+            self.errors[kind] += 1
+            self.error_samples.append(f"{kind}: {exc!r}")
+            return None
+        self.latency[kind].append(time.perf_counter() - started)
+        if response.status_code >= 400 and response.status_code not in ok:
+            self.errors[kind] += 1
+            self.error_samples.append(f"{kind}: {response.status_code} {response.text[:200]}")
+            return None
+        return response
+
+
+@dataclass
+class ScanRecord:
+    scan_id: int
+    tray: Tray
+    labels: dict[int, tuple[float, float, str]] = field(default_factory=dict)  # id -> u, v, status
+    job_id: int | None = None
+    submitted_picks: set[int] = field(default_factory=set)
+
+
+@dataclass
+class Browser:
+    """A labeller's WebSocket: the events it got, and the ones its own changes should produce."""
+
+    got: set[tuple[Any, ...]] = field(default_factory=set)
+    expected: set[tuple[Any, ...]] = field(default_factory=set)
+
+    def on(self, event: dict[str, Any]) -> None:
+        if event.get("type") == "labels.changed":
+            self.got.add(
+                ("labels", event["scan_id"], event["action"], tuple(sorted(event["label_ids"])))
+            )
+        elif event.get("type") == "job.updated":
+            self.got.add(("job", event["job_id"], event["status"]))
+
+
+async def listen(url: str, token: str, browser: Browser, ready: asyncio.Event) -> None:
+    ws_url = url.replace("http", "ws", 1) + f"/api/ws?token={token}"
+    async with websockets.connect(ws_url, max_size=2**24) as ws:
+        hello = json.loads(await ws.recv())
+        assert hello["type"] == "hello", hello
+        ready.set()
+        async for message in ws:
+            browser.on(json.loads(message))
+
+
+# -- the simulated people and robots --------------------------------------------------------------
+
+
+@dataclass
+class Run:
+    stats: Stats
+    trays: dict[int, Tray]  # scan id -> the tray it shows
+    records: dict[int, ScanRecord] = field(default_factory=dict)
+    completed: dict[int, int] = field(default_factory=lambda: defaultdict(int))
+    stop_at: float = 0.0
+    mix: str = "labels"
+    paced: bool = False
+    starved: int = 0
+    rng: random.Random = field(default_factory=lambda: random.Random(0))
+
+    def running(self) -> bool:
+        return time.monotonic() < self.stop_at
+
+
+class Labeller:
+    def __init__(self, run: Run, client: httpx.AsyncClient, browser: Browser, index: int) -> None:
+        self.run, self.http, self.browser = run, client, browser
+        self.rng = random.Random(index)
+        self.next_action = time.monotonic() + (self.rng.random() * PACE_SECONDS if run.paced else 0)
+
+    async def act(self) -> bool:
+        """Wait for this labeller's turn (paced mode); False once the run is over."""
+        if self.run.paced:
+            delay = self.next_action - time.monotonic()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            self.next_action += PACE_SECONDS
+        return self.run.running()
+
+    async def work(self) -> None:
+        while await self.act():
+            response = await self.run.stats.call(
+                "open next scan", self.http, "POST", "/api/queue/next", json={}
+            )
+            if response is None or response.status_code == 204:
+                self.run.starved += response is not None
+                await asyncio.sleep(0.5)
+                continue
+            scan_id = int(response.json()["id"])
+            record = ScanRecord(scan_id, self.run.trays[scan_id])
+            self.run.records[scan_id] = record
+            if self.run.mix == "full":
+                await self.full_session(record)
+            else:
+                await self.label_session(record)
+
+    async def list_labels(self, record: ScanRecord) -> None:
+        if await self.act():
+            await self.run.stats.call(
+                "list labels", self.http, "GET", f"/api/scans/{record.scan_id}/labels"
+            )
+
+    async def create(self, record: ScanRecord, u: float, v: float, yaw: float = 0.0) -> None:
+        response = await self.run.stats.call(
+            "label create",
+            self.http,
+            "POST",
+            f"/api/scans/{record.scan_id}/labels",
+            json={"kind": "pick", "u": u, "v": v, "yaw": yaw},
+        )
+        if response is not None:
+            label = response.json()
+            record.labels[label["id"]] = (label["u"], label["v"], label["status"])
+            self.expect(record, "created", [label["id"]])
+
+    async def move(self, record: ScanRecord) -> None:
+        label_id = self.rng.choice(sorted(record.labels))
+        u, v, status = record.labels[label_id]
+        u = min(max(u + self.rng.uniform(-3, 3), 0.0), record.tray.width - 1.0)
+        v = min(max(v + self.rng.uniform(-3, 3), 0.0), record.tray.height - 1.0)
+        response = await self.run.stats.call(
+            "label move", self.http, "PATCH", f"/api/labels/{label_id}", json={"u": u, "v": v}
+        )
+        if response is not None:
+            record.labels[label_id] = (u, v, status)
+            self.expect(record, "updated", [label_id])
+
+    async def delete(self, record: ScanRecord) -> None:
+        label_id = self.rng.choice(sorted(record.labels))
+        response = await self.run.stats.call(
+            "label delete", self.http, "DELETE", f"/api/labels/{label_id}"
+        )
+        if response is not None:
+            del record.labels[label_id]
+            self.expect(record, "deleted", [label_id])
+
+    def expect(self, record: ScanRecord, action: str, ids: list[int]) -> None:
+        self.browser.expected.add(("labels", record.scan_id, action, tuple(sorted(ids))))
+
+    async def submit(self, record: ScanRecord) -> None:
+        if not await self.act():
+            return
+        accepted = {i for i, (_, _, status) in record.labels.items() if status == "accepted"}
+        response = await self.run.stats.call(
+            "submit", self.http, "POST", f"/api/scans/{record.scan_id}/submit"
+        )
+        if response is not None:
+            record.job_id = int(response.json()["job_id"])
+            record.submitted_picks = accepted
+            self.browser.expected.add(("job", record.job_id, "queued"))
+
+    async def label_session(self, record: ScanRecord) -> None:
+        """Closed-loop capacity: 40 creates, moves and deletes on one scan, a list, a submit."""
+        await self.list_labels(record)
+        for _ in range(40):
+            if not await self.act():
+                return
+            roll = self.rng.random()
+            if not record.labels or roll < 0.45:
+                await self.create(
+                    record,
+                    self.rng.uniform(10, record.tray.width - 10),
+                    self.rng.uniform(10, record.tray.height - 10),
+                )
+            elif roll < 0.8:
+                await self.move(record)
+            else:
+                await self.delete(record)
+        await self.list_labels(record)
+        await self.submit(record)
+
+    async def full_session(self, record: ScanRecord) -> None:
+        """The labelling of one tray: list, suggest (3 seeds, then all 3-6), accept, fix up, submit."""
+        tray = record.tray
+        await self.list_labels(record)
+        order = self.rng.sample(range(len(tray.pixels)), len(tray.pixels))
+        first = [order[0], order[1]] if self._same_row(tray, order[0], order[1]) else None
+        if first is None:  # the first two clicks in one row, as the contract asks
+            row = [i for i in order if abs(tray.pixels[i, 1] - tray.pixels[order[0], 1]) < 20]
+            first = [order[0], row[1] if len(row) > 1 else order[1]]
+        rest = [i for i in order if i not in first]
+        seeds_idx = first + rest[: self.rng.randint(1, 4)]
+        seeds = [
+            {
+                "u": float(tray.pixels[i, 0] + self.rng.gauss(0, 1.5)),
+                "v": float(tray.pixels[i, 1] + self.rng.gauss(0, 1.5)),
+                "yaw": float(tray.yaws[i]),
+            }
+            for i in seeds_idx
+        ]
+        suggestions: list[dict[str, Any]] = []
+        for count in sorted({3, len(seeds)}):
+            if not await self.act():
+                return
+            response = await self.run.stats.call(
+                "grid suggest",
+                self.http,
+                "POST",
+                f"/api/scans/{record.scan_id}/grid/suggest",
+                json={"seeds": seeds[:count]},
+            )
+            if response is not None:
+                suggestions = response.json()["suggestions"]
+        if not suggestions or not await self.act():
+            return
+        inside = [
+            s
+            for s in suggestions
+            if 0 <= s["u"] <= tray.width - 1 and 0 <= s["v"] <= tray.height - 1
+        ]
+        items = [
+            {"kind": "pick", "u": s["u"], "v": s["v"], "yaw": s["yaw"], "source": "grid",
+             "status": "accepted", "grid_index": s.get("index")}
+            for s in inside
+        ]  # fmt: skip
+        response = await self.run.stats.call(
+            "accept (bulk)",
+            self.http,
+            "POST",
+            f"/api/scans/{record.scan_id}/labels/bulk",
+            json={"labels": items},
+        )
+        if response is None:
+            return
+        created = response.json()
+        for label in created:
+            record.labels[label["id"]] = (label["u"], label["v"], label["status"])
+        self.expect(record, "created", [label["id"] for label in created])
+        for _ in range(2):
+            if record.labels and await self.act():
+                await self.move(record)
+        if record.labels and await self.act():
+            await self.delete(record)
+        if await self.act():
+            await self.create(
+                record, float(tray.pixels[order[0], 0]), float(tray.pixels[order[0], 1])
+            )
+        await self.submit(record)
+
+    @staticmethod
+    def _same_row(tray: Tray, a: int, b: int) -> bool:
+        return bool(abs(tray.pixels[a, 1] - tray.pixels[b, 1]) < 20)
+
+
+async def robot(run: Run, client: httpx.AsyncClient, name: str, trays: list[Tray]) -> None:
+    """Claim a job, 'move' for a second, complete every pick, upload the next tray."""
+    rng = random.Random(name)
+    while run.running():
+        response = await run.stats.call(
+            "job claim", client, "POST", "/api/jobs/claim", json={"worker": name, "lease_seconds": 60}
+        )
+        if response is None or response.status_code == 204:
+            await asyncio.sleep(0.5)
+            continue
+        job = response.json()
+        await asyncio.sleep(1.0)
+        results = [{"label_id": p["label_id"], "success": True} for p in job["picks"]]
+        done = await run.stats.call(
+            "job complete",
+            client,
+            "POST",
+            f"/api/jobs/{job['id']}/complete",
+            json={"worker": name, "results": results},
+        )
+        if done is not None:
+            run.completed[int(job["id"])] += 1
+        tray = rng.choice(trays)
+        started = time.perf_counter()
+        try:
+            run.trays[await upload(client, tray)] = tray
+            run.stats.latency["scan upload"].append(time.perf_counter() - started)
+        except httpx.HTTPError as exc:
+            run.stats.errors["scan upload"] += 1
+            run.stats.error_samples.append(f"scan upload: {exc!r}")
+
+
+# -- one measured run -----------------------------------------------------------------------------
+
+
+@dataclass
+class Outcome:
+    deployment: str
+    mode: str
+    labellers: int
+    robots: int
+    seconds: float
+    stats: Stats
+    server_cpu: float
+    generator_cpu: float
+    lost: int
+    missing_events: int
+    job_problems: int
+    starved: int
+
+    @property
+    def requests(self) -> int:
+        return sum(len(v) for v in self.stats.latency.values())
+
+
+def _client(url: str, token: str) -> httpx.AsyncClient:
+    return httpx.AsyncClient(
+        base_url=url, headers={"Authorization": f"Bearer {token}"}, timeout=60.0
+    )
+
+
+async def measure(
+    dep: Deployment, trays: list[Tray], mode: str, labellers: int, robots: int, seconds: float
+) -> Outcome:
+    stats = Stats()
+    run = Run(stats, {}, mix="full" if mode == "paced" else "labels", paced=mode == "paced")
+    urls = dep.urls
+    async with _client(urls[0], ADMIN) as admin:
+        tokens = []
+        for role, count in (("labeller", labellers), ("robot", max(robots, 1))):
+            for i in range(count):
+                made = await admin.post("/api/tokens", json={"name": f"{role}-{i}", "role": role})
+                made.raise_for_status()
+                tokens.append((role, made.json()["token"]))
+        robot_tokens = [t for role, t in tokens if role == "robot"]
+        per_scan = 40 * 0.06 if mode == "closed" else 11 * PACE_SECONDS
+        wanted = int(labellers * (seconds / per_scan + 1.5)) + 4
+        async with _client(urls[0], robot_tokens[0]) as uploader:
+            for i in range(0, wanted, 8):
+                ids = await asyncio.gather(
+                    *(upload(uploader, trays[(i + k) % len(trays)]) for k in range(8))
+                )
+                for k, scan_id in enumerate(ids):
+                    run.trays[scan_id] = trays[(i + k) % len(trays)]
+
+    clients = [
+        _client(urls[i % len(urls)], token)
+        for i, (role, token) in enumerate(t for t in tokens if t[0] == "labeller")
+    ]
+    browsers = [Browser() for _ in clients]
+    ready = [asyncio.Event() for _ in clients]
+    labeller_tokens = [t for role, t in tokens if role == "labeller"]
+    listeners = [
+        asyncio.create_task(listen(urls[(i + 1) % len(urls)], token, browsers[i], ready[i]))
+        for i, token in enumerate(labeller_tokens)
+    ]
+    await asyncio.wait_for(asyncio.gather(*(r.wait() for r in ready)), 30)
+    robot_clients = [_client(urls[i % len(urls)], robot_tokens[i]) for i in range(robots)]
+
+    cpu_server, cpu_self, started = dep.cpu_seconds(), _self_cpu(), time.monotonic()
+    run.stop_at = started + seconds
+    people = [Labeller(run, client, browsers[i], i) for i, client in enumerate(clients)]
+    await asyncio.gather(
+        *(p.work() for p in people),
+        *(robot(run, c, f"robot-{i}", trays) for i, c in enumerate(robot_clients)),
+    )
+    elapsed = time.monotonic() - started
+    server_cpu, generator_cpu = dep.cpu_seconds() - cpu_server, _self_cpu() - cpu_self
+
+    if robots:  # let the robots finish what was submitted, then check every job
+        await _drain_jobs(run, robot_clients, trays)
+    await asyncio.sleep(0)
+    deadline = time.monotonic() + EVENT_GRACE_SECONDS
+    while time.monotonic() < deadline and any(b.expected - b.got for b in browsers):
+        await asyncio.sleep(0.1)
+    missing = sum(len(b.expected - b.got) for b in browsers)
+    for task in listeners:
+        task.cancel()
+    async with _client(urls[-1], ADMIN) as admin:
+        lost = await _check_labels(admin, run)
+        job_problems = await _check_jobs(admin, run, robots > 0)
+    for client in (*clients, *robot_clients):
+        await client.aclose()
+    return Outcome(
+        dep.name, mode, labellers, robots, elapsed, stats, server_cpu, generator_cpu,
+        lost, missing, job_problems, run.starved,
+    )  # fmt: skip
+
+
+def _self_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+async def _drain_jobs(run: Run, robot_clients: list[httpx.AsyncClient], trays: list[Tray]) -> None:
+    run.stop_at = time.monotonic() + 60.0
+    waiting = {r.job_id for r in run.records.values() if r.job_id is not None}
+
+    async def all_done() -> None:
+        while waiting - set(run.completed):
+            await asyncio.sleep(0.2)
+        run.stop_at = 0.0
+
+    await asyncio.gather(
+        all_done(), *(robot(run, c, f"robot-{i}", trays) for i, c in enumerate(robot_clients))
+    )
+
+
+async def _check_labels(admin: httpx.AsyncClient, run: Run) -> int:
+    """Labels lost, doubled or not where their labeller left them."""
+    bad = 0
+    for record in run.records.values():
+        response = await admin.get(f"/api/scans/{record.scan_id}/labels")
+        response.raise_for_status()
+        stored = {label["id"]: label for label in response.json()}
+        if len(stored) != len(record.labels) or set(stored) != set(record.labels):
+            bad += len(set(stored) ^ set(record.labels)) or 1
+            continue
+        for label_id, (u, v, _) in record.labels.items():
+            if abs(stored[label_id]["u"] - u) > 1e-6 or abs(stored[label_id]["v"] - v) > 1e-6:
+                bad += 1
+    return bad
+
+
+async def _check_jobs(admin: httpx.AsyncClient, run: Run, robots: bool) -> int:
+    """Jobs whose picks differ from the accepted labels, or (with robots) not completed exactly once."""
+    bad = 0
+    for record in run.records.values():
+        if record.job_id is None:
+            continue
+        job = (await admin.get(f"/api/jobs/{record.job_id}")).json()
+        picks = {p["label_id"] for p in job["picks"]}
+        if picks != record.submitted_picks:
+            bad += 1
+        if robots and (job["status"] != "done" or run.completed.get(record.job_id) != 1):
+            bad += 1
+    return bad
+
+
+# -- server CPU per request -----------------------------------------------------------------------
+
+
+def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, float]]:
+    """(request kind, server CPU ms per request, client-side wall ms per request), one client."""
+    url = dep.urls[0]
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {ADMIN}"}) as admin:
+        token = admin.post("/api/tokens", json={"name": "micro", "role": "labeller"}).json()
+        robot_token = admin.post("/api/tokens", json={"name": "micro-r", "role": "robot"}).json()
+    files = {"rgb": ("r.png", tray.rgb_png), "depth": ("d.png", tray.depth_png)}
+    with httpx.Client(
+        base_url=url, headers={"Authorization": f"Bearer {robot_token['token']}"}
+    ) as robot_http:
+        scan_id = robot_http.post("/api/scans", files=files, data={"meta": tray.meta}).json()["id"]
+    rows = []
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {token['token']}"}) as http:
+        for _ in range(20):  # warm up: imports, caches, connection pool
+            http.get(f"/api/scans/{scan_id}/labels").raise_for_status()
+        ids: list[int] = []
+
+        def timed(kind: str, n: int, one: Any) -> None:
+            cpu, wall = dep.cpu_seconds(), time.perf_counter()
+            for i in range(n):
+                one(i)
+            rows.append(
+                (kind, 1000 * (dep.cpu_seconds() - cpu) / n, 1000 * (time.perf_counter() - wall) / n)
+            )
+
+        def create(i: int) -> None:
+            r = http.post(
+                f"/api/scans/{scan_id}/labels",
+                json={"kind": "pick", "u": 10 + i % 600, "v": 10 + i // 600, "yaw": 0.1},
+            )
+            r.raise_for_status()
+            ids.append(r.json()["id"])
+
+        timed("label create", count, create)
+        timed("label patch", count, lambda i: http.patch(f"/api/labels/{ids[i]}", json={"u": 20.0 + i % 500}).raise_for_status())  # fmt: skip
+        timed(f"list of {count} labels", 50, lambda i: http.get(f"/api/scans/{scan_id}/labels").raise_for_status())  # fmt: skip
+        timed("label delete", count, lambda i: http.delete(f"/api/labels/{ids[i]}").raise_for_status())  # fmt: skip
+    return rows
+
+
+# -- report ---------------------------------------------------------------------------------------
+
+
+def _pct(values: list[float], q: float) -> str:
+    return f"{1000 * float(np.percentile(values, q)):.0f}" if values else "-"
+
+
+def outcome_rows(out: Outcome) -> list[str]:
+    rows = []
+    for kind in sorted(out.stats.latency):
+        lat = out.stats.latency[kind]
+        rows.append(
+            f"| {out.deployment} | {out.mode} | {out.labellers}+{out.robots} | {kind} | {len(lat)} | "
+            f"{_pct(lat, 50)} | {_pct(lat, 99)} | {out.stats.errors.get(kind, 0)} |"
+        )
+    return rows
+
+
+def outcome_summary(out: Outcome) -> str:
+    return (
+        f"| {out.deployment} | {out.mode} | {out.labellers}+{out.robots} | {out.requests / out.seconds:.0f} | "
+        f"{sum(out.stats.errors.values())} | {out.lost} | {out.job_problems} | {out.missing_events} | "
+        f"{out.server_cpu:.1f} | {out.generator_cpu:.1f} | {out.seconds:.0f} |"
+    )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="short runs, fewer labellers")
+    parser.add_argument("--only", default="micro,closed,paced", help="modes, comma-separated")
+    parser.add_argument("--deployments", default="sqlite:1,postgresql:1,postgresql:2")
+    parser.add_argument("--seconds", type=float, help="seconds per measured run")
+    args = parser.parse_args()
+    modes = args.only.split(",")
+    closed_n, paced_n, robots = (8, 24, 2) if args.quick else (16, 64, 4)
+    closed_s = args.seconds or (8.0 if args.quick else 30.0)
+    paced_s = args.seconds or (15.0 if args.quick else 60.0)
+    sys.path.insert(0, str(ROOT / "backend"))
+    trays = render_trays(4)
+    outcomes: list[Outcome] = []
+    micro_rows: list[str] = []
+    for spec in args.deployments.split(","):
+        database, processes = spec.split(":")
+        for mode in modes:
+            if mode == "micro" and int(processes) != 1:
+                continue
+            with (
+                tempfile.TemporaryDirectory(prefix="pickgrid-load-") as tmp,
+                deployment(database, int(processes), Path(tmp)) as dep,
+            ):
+                if mode == "micro":
+                    for kind, cpu, wall in micro(dep, trays[0], 100 if args.quick else 300):
+                        micro_rows.append(f"| {dep.name} | {kind} | {cpu:.2f} | {wall:.2f} |")
+                        print(micro_rows[-1], flush=True)
+                    continue
+                n, s = (closed_n, closed_s) if mode == "closed" else (paced_n, paced_s)
+                out = asyncio.run(measure(dep, trays, mode, n, robots if mode == "paced" else 0, s))
+                outcomes.append(out)
+                print(outcome_summary(out), flush=True)
+                for sample in out.stats.error_samples[:5]:
+                    print("   error:", sample, flush=True)
+    print()
+    if micro_rows:
+        print("Server CPU per request (one client, sequential):\n")
+        print("| deployment | request | server CPU ms | wall ms |\n|---|---|---|---|")
+        print("\n".join(micro_rows) + "\n")
+    if outcomes:
+        print(
+            "| deployment | mode | labellers+robots | req/s | errors | labels lost | job problems | "
+            "events missing | server CPU s | load-gen CPU s | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        )
+        print("\n".join(outcome_summary(o) for o in outcomes) + "\n")
+        print("| deployment | mode | labellers+robots | request | count | p50 ms | p99 ms | errors |")
+        print("|---|---|---|---|---|---|---|---|")
+        print("\n".join(row for o in outcomes for row in outcome_rows(o)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
