@@ -1,7 +1,18 @@
-"""Engine and session factory for SQLite (the embedded default) and PostgreSQL."""
+"""Engine and session factory for SQLite (the embedded default) and PostgreSQL.
+
+SQLite allows one writer at a time. Left to itself, a writer that finds the database locked sleeps in
+SQLite's busy handler (up to 100 ms a time) and retries, and under load the unlucky ones keep losing:
+that was the one-second tail. So within a process every write transaction first takes the engine's
+writer lock (threads queue on it and go in turn the moment it is free); the busy timeout only matters
+for another process (the CLI). WAL lets readers run beside the writer, and `synchronous=NORMAL`
+(safe with WAL: a power cut may lose the last commits, never corrupt the file) saves an fsync per
+commit while the writer lock is held.
+"""
 
 from __future__ import annotations
 
+import sqlite3
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -11,29 +22,97 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
-SQLITE_BUSY_TIMEOUT_MS = 15000  # milliseconds a writer waits for SQLite's lock
+SQLITE_BUSY_TIMEOUT_MS = 15000  # milliseconds a writer waits for SQLite's lock (or the writer lock)
+SQLITE_PRAGMAS = {
+    "journal_mode": "wal",
+    "synchronous": "1",  # NORMAL
+    "foreign_keys": "1",
+    "busy_timeout": str(SQLITE_BUSY_TIMEOUT_MS),
+    "temp_store": "2",  # MEMORY
+}
+SQLITE_POOL_SIZE = 20  # connections kept open; cheap for SQLite, and requests never wait for one
+WRITE_STATEMENTS = ("INSERT", "UPDATE", "DELETE", "REPLACE")
+
+
+class SerialisedWritesConnection(sqlite3.Connection):
+    """A sqlite3 connection that holds its engine's writer lock from its first write to commit/rollback."""
+
+    writer_lock: threading.Lock
+    holds_writer_lock = False
+
+    def take_writer_lock(self) -> None:
+        if not self.holds_writer_lock:
+            # after the busy timeout go ahead anyway: SQLite's own lock still keeps writes apart
+            self.holds_writer_lock = self.writer_lock.acquire(timeout=SQLITE_BUSY_TIMEOUT_MS / 1000)
+
+    def _release(self) -> None:
+        if self.holds_writer_lock:
+            self.holds_writer_lock = False
+            self.writer_lock.release()
+
+    def commit(self) -> None:
+        try:
+            super().commit()
+        finally:
+            self._release()
+
+    def rollback(self) -> None:
+        try:
+            super().rollback()
+        finally:
+            self._release()
+
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            self._release()
 
 
 def make_engine(url: str) -> Engine:
-    """An engine for `url`; SQLite gets WAL, foreign keys and a busy timeout on every connection."""
+    """An engine for `url`; SQLite gets WAL, the pragmas above and a writer lock per engine."""
     parsed = make_url(url)
     if parsed.get_backend_name() != "sqlite":
         return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
     engine = create_engine(
-        url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000}
+        url,
+        connect_args={
+            "check_same_thread": False,
+            "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000,
+            "factory": SerialisedWritesConnection,
+        },
+        pool_size=SQLITE_POOL_SIZE,
+        max_overflow=2 * SQLITE_POOL_SIZE,
     )
-    event.listen(engine, "connect", _sqlite_pragmas)
+    writer_lock = threading.Lock()
+
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.writer_lock = writer_lock
+        cursor = dbapi_connection.cursor()
+        for name, value in SQLITE_PRAGMAS.items():
+            cursor.execute(f"PRAGMA {name}={value}")
+        cursor.close()
+
+    @event.listens_for(engine, "before_cursor_execute")
+    def _before_execute(
+        _conn: Any, cursor: Any, statement: str, _params: Any, _context: Any, _many: bool
+    ) -> None:
+        if statement.lstrip()[:7].upper().startswith(WRITE_STATEMENTS):
+            cursor.connection.take_writer_lock()
+
     return engine
 
 
-def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
-    cursor = dbapi_connection.cursor()
-    cursor.execute("PRAGMA journal_mode=WAL")
-    cursor.execute("PRAGMA foreign_keys=ON")
-    cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
-    cursor.close()
+def sqlite_settings(engine: Engine) -> dict[str, str]:
+    """The pragmas in force on a connection of a SQLite `engine` (for tests and diagnostics)."""
+    with engine.connect() as conn:
+        return {
+            name: str(conn.exec_driver_sql(f"PRAGMA {name}").scalar()).lower()
+            for name in SQLITE_PRAGMAS
+        }
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
