@@ -127,7 +127,9 @@ def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deploym
         try:
             for url_, proc in zip(urls, procs, strict=True):
                 _wait_healthy(url_, proc)
-            yield Deployment(f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs)
+            yield Deployment(
+                f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs
+            )
         finally:
             for proc in procs:
                 proc.terminate()
@@ -217,7 +219,13 @@ class Stats:
     error_samples: list[str] = field(default_factory=list)
 
     async def call(
-        self, kind: str, client: httpx.AsyncClient, method: str, url: str, ok: tuple[int, ...] = (), **kw: Any
+        self,
+        kind: str,
+        client: httpx.AsyncClient,
+        method: str,
+        url: str,
+        ok: tuple[int, ...] = (),
+        **kw: Any,
     ) -> httpx.Response | None:
         started = time.perf_counter()
         try:
@@ -473,7 +481,11 @@ async def robot(run: Run, client: httpx.AsyncClient, name: str, trays: list[Tray
     rng = random.Random(name)
     while run.running():
         response = await run.stats.call(
-            "job claim", client, "POST", "/api/jobs/claim", json={"worker": name, "lease_seconds": 60}
+            "job claim",
+            client,
+            "POST",
+            "/api/jobs/claim",
+            json={"worker": name, "lease_seconds": 60},
         )
         if response is None or response.status_code == 204:
             await asyncio.sleep(0.5)
@@ -672,7 +684,11 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
             for i in range(n):
                 one(i)
             rows.append(
-                (kind, 1000 * (dep.cpu_seconds() - cpu) / n, 1000 * (time.perf_counter() - wall) / n)
+                (
+                    kind,
+                    1000 * (dep.cpu_seconds() - cpu) / n,
+                    1000 * (time.perf_counter() - wall) / n,
+                )
             )
 
         def create(i: int) -> None:
@@ -717,7 +733,9 @@ def outcome_summary(out: Outcome) -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
     parser.add_argument("--quick", action="store_true", help="short runs, fewer labellers")
     parser.add_argument("--only", default="micro,closed,paced", help="modes, comma-separated")
     parser.add_argument("--deployments", default="sqlite:1,postgresql:1,postgresql:2")
@@ -762,7 +780,9 @@ def main() -> int:
             "events missing | server CPU s | load-gen CPU s | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|"
         )
         print("\n".join(outcome_summary(o) for o in outcomes) + "\n")
-        print("| deployment | mode | labellers+robots | request | count | p50 ms | p99 ms | errors |")
+        print(
+            "| deployment | mode | labellers+robots | request | count | p50 ms | p99 ms | errors |"
+        )
         print("|---|---|---|---|---|---|---|---|")
         print("\n".join(row for o in outcomes for row in outcome_rows(o)))
     return 0

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import secrets
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from pickgrid.config import Settings, get_settings
 
@@ -32,6 +34,14 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
     from pickgrid.api.app import create_app
 
+    workers = args.workers or settings.workers
+    if workers > 1 and not settings.resolved_database_url.startswith("postgresql"):
+        print(
+            "error: --workers above 1 needs PostgreSQL (set PICKGRID_DATABASE_URL); with SQLite "
+            "one process serves",
+            file=sys.stderr,
+        )
+        return 2
     if not settings.admin_token:
         settings = settings.model_copy(
             update={"admin_token": "pg_admin_" + secrets.token_urlsafe(16)}
@@ -40,16 +50,44 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     url = f"http://{args.host}:{args.port}"
     print(f"pickgrid serving {url}/  (admin token: {settings.admin_token})", flush=True)
     print(f"  sign in: {url}/?token={settings.admin_token}", flush=True)
-    uvicorn.run(
-        create_app(settings),
-        host=args.host,
-        port=args.port,
-        log_config=None,
-        log_level=settings.log_level.lower(),
-        access_log=settings.log_level.upper() == "DEBUG",  # else errors and slow requests only
-        ws="websockets-sansio",
-    )
+    options: dict[str, Any] = {
+        "host": args.host,
+        "port": args.port,
+        "log_config": None,
+        "log_level": settings.log_level.lower(),
+        "access_log": settings.log_level.upper() == "DEBUG",  # else errors and slow requests only
+        "ws": "websockets-sansio",
+    }
+    if workers == 1:
+        uvicorn.run(create_app(settings), **options)
+        return 0
+    _prepare_database(settings)  # once, before the workers start
+    os.environ["PICKGRID_ADMIN_TOKEN"] = str(settings.admin_token)  # the workers read settings
+    uvicorn.run("pickgrid.cli:worker_app", factory=True, workers=workers, **options)
     return 0
+
+
+def worker_app() -> Any:
+    """The app of one `serve --workers N` process, from the environment's settings."""
+    from pickgrid.api.app import create_app
+
+    settings = get_settings()
+    _configure_logging(settings.log_level)
+    return create_app(settings)
+
+
+def _prepare_database(settings: Settings) -> None:
+    from pickgrid.store.db import make_engine, make_session_factory
+    from pickgrid.store.migrate import upgrade
+    from pickgrid.store.users import ensure_admin
+
+    engine = make_engine(settings.resolved_database_url)
+    upgrade(engine)
+    if settings.admin_token:
+        with make_session_factory(engine)() as session:
+            ensure_admin(session, settings.admin_token)
+            session.commit()
+    engine.dispose()
 
 
 def _migrate(_args: argparse.Namespace, settings: Settings) -> int:
@@ -150,6 +188,12 @@ def build_parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="run the API and the browser UI")
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="API processes on this host (PostgreSQL only; default PICKGRID_WORKERS or 1)",
+    )
     serve.set_defaults(run=_serve)
 
     sub.add_parser("migrate", help="create or migrate the database schema").set_defaults(

@@ -25,6 +25,9 @@ class Settings(BaseSettings):
     )
     admin_token: str | None = Field(default=None, description="a bearer token with every role")
     log_level: str = "INFO"
+    workers: int = Field(
+        default=1, ge=1, le=64, description="API processes of `pickgrid serve` (PostgreSQL only)"
+    )
 
     max_upload_bytes: int = 32 * 1024 * 1024  # bytes per uploaded file
     max_image_pixels: int = 4096 * 4096  # pixels per image

@@ -16,7 +16,7 @@ from fastapi import FastAPI, Request, Response
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
-from pickgrid.api.broadcast import Hub
+from pickgrid.api.broadcast import make_hub
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import install_error_handlers
 from pickgrid.api.routes import apm, grid, health, jobs, labels, metrics, products, scans, users, ws
@@ -60,7 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings=settings,
         sessions=make_session_factory(engine),
         blobs=blobs,
-        hub=Hub(),
+        hub=make_hub(settings.resolved_database_url),
         images=ScanImages(blobs),
     )
     install_error_handlers(app)
@@ -75,7 +75,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     state: AppState = app.state.pickgrid
     await asyncio.to_thread(_prepare_database, app)
-    state.hub.bind(asyncio.get_running_loop())
+    await asyncio.to_thread(state.hub.bind, asyncio.get_running_loop())
     stopping = asyncio.Event()
     sweeper = asyncio.create_task(_sweep_leases(state, stopping))
     logger.info(
@@ -86,6 +86,7 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     finally:
         stopping.set()
         await sweeper  # a sweep running in its thread finishes before the pool goes
+        await asyncio.to_thread(state.hub.close)
         app.state.engine.dispose()
 
 

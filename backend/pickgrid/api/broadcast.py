@@ -1,52 +1,199 @@
-"""In-process fan-out of JSON events to the connected WebSocket clients.
+"""Fan-out of JSON events to the connected WebSocket clients, across API processes.
 
-Routes run in worker threads; `publish` is safe to call from any thread and never blocks.
+    route thread --publish--> Hub --(SQLite)--------------------------> every client of this process
+                               \\--(PostgreSQL) NOTIFY pickgrid_events --> the LISTEN thread of every
+                                   process (this one included) --> every client of that process
+
+With SQLite there is one API process and the hub fans out in it. With PostgreSQL `publish` hands the
+event to a sender thread that NOTIFYs it on its own connection; every process (this one too) LISTENs
+and fans out what arrives, so every browser sees the same events in the same order whichever process
+made the change. NOTIFY payloads stop at 8000 bytes: a larger event is written to `broadcast_events`
+and the notification carries its id. `publish` is safe to call from any thread and never blocks; each
+event is serialised once, not once per client.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
+import queue
+import threading
+from collections.abc import Callable
 from typing import Any
+
+from sqlalchemy.engine import make_url
 
 logger = logging.getLogger(__name__)
 
 CLIENT_QUEUE_SIZE = 256  # events buffered per client before the oldest are dropped
+CHANNEL = "pickgrid_events"
+NOTIFY_LIMIT = 7900  # bytes; PostgreSQL refuses NOTIFY payloads of 8000 bytes or more
+BROADCAST_KEEP_SECONDS = 600.0  # seconds a large event's row is kept for listeners to read
+RECONNECT_SECONDS = 1.0  # seconds between attempts to reach PostgreSQL again
 
 
 class Hub:
-    """Holds one queue per connected client."""
+    """Holds one queue of serialised events per connected client of this process."""
 
-    def __init__(self) -> None:
+    def __init__(self, relay: PostgresRelay | None = None) -> None:
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._queues: set[asyncio.Queue[dict[str, Any]]] = set()
+        self._queues: set[asyncio.Queue[str]] = set()
+        self._relay = relay
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Start delivering on `loop` (and, with PostgreSQL, start the relay's threads)."""
         self._loop = loop
+        if self._relay is not None:
+            self._relay.start(self.deliver)
 
-    def subscribe(self) -> asyncio.Queue[dict[str, Any]]:
-        queue: asyncio.Queue[dict[str, Any]] = asyncio.Queue(CLIENT_QUEUE_SIZE)
-        self._queues.add(queue)
-        return queue
+    def close(self) -> None:
+        if self._relay is not None:
+            self._relay.stop()
 
-    def unsubscribe(self, queue: asyncio.Queue[dict[str, Any]]) -> None:
-        self._queues.discard(queue)
+    def subscribe(self) -> asyncio.Queue[str]:
+        events: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE_SIZE)
+        self._queues.add(events)
+        return events
+
+    def unsubscribe(self, events: asyncio.Queue[str]) -> None:
+        self._queues.discard(events)
 
     @property
     def clients(self) -> int:
         return len(self._queues)
 
     def publish(self, type_: str, **payload: Any) -> None:
-        """Send `{"type": type_, **payload}` to every client."""
+        """Send `{"type": type_, **payload}` to every client of every API process."""
+        text = json.dumps({"type": type_, **payload}, separators=(",", ":"), default=str)
+        if self._relay is not None:
+            self._relay.send(text)
+        else:
+            self.deliver(text)
+
+    def deliver(self, text: str) -> None:
+        """Fan one serialised event out to this process's clients (from any thread)."""
         if self._loop is None or self._loop.is_closed():
             return
-        event = {"type": type_, **payload}
         with contextlib.suppress(RuntimeError):  # the loop is shutting down
-            self._loop.call_soon_threadsafe(self._fan_out, event)
+            self._loop.call_soon_threadsafe(self._fan_out, text)
 
-    def _fan_out(self, event: dict[str, Any]) -> None:
-        for queue in list(self._queues):
-            if queue.full():
-                queue.get_nowait()
-            queue.put_nowait(event)
+    def _fan_out(self, text: str) -> None:
+        for events in list(self._queues):
+            if events.full():
+                events.get_nowait()
+            events.put_nowait(text)
+
+
+class PostgresRelay:
+    """NOTIFY from a sender thread, LISTEN in a listener thread, each on its own connection."""
+
+    def __init__(self, database_url: str) -> None:
+        self._conninfo = (
+            make_url(database_url)
+            .set(drivername="postgresql")
+            .render_as_string(hide_password=False)
+        )
+        self._outgoing: queue.Queue[str | None] = queue.Queue()
+        self._stopping = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.listening = threading.Event()  # set while LISTEN is in force
+
+    def start(self, deliver: Callable[[str], None]) -> None:
+        self._stopping.clear()
+        self._threads = [
+            threading.Thread(target=self._send_loop, name="pickgrid-notify", daemon=True),
+            threading.Thread(
+                target=self._listen_loop, args=(deliver,), name="pickgrid-listen", daemon=True
+            ),
+        ]
+        for thread in self._threads:
+            thread.start()
+        if not self.listening.wait(timeout=10.0):
+            logger.warning("not yet listening for events from other API processes")
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self._outgoing.put(None)
+        for thread in self._threads:
+            thread.join(timeout=5.0)
+
+    def send(self, text: str) -> None:
+        self._outgoing.put(text)
+
+    def _connect(self) -> Any:
+        import psycopg
+
+        return psycopg.connect(self._conninfo, autocommit=True)
+
+    def _send_loop(self) -> None:
+        pending: str | None = None
+        while not self._stopping.is_set():
+            try:
+                with self._connect() as conn:
+                    while True:
+                        if pending is None:
+                            pending = self._outgoing.get()
+                        if pending is None:  # stop() was called
+                            return
+                        self._notify(conn, pending)
+                        pending = None
+            except Exception:
+                logger.exception("cannot NOTIFY events; retrying in %.0f s", RECONNECT_SECONDS)
+                self._stopping.wait(RECONNECT_SECONDS)
+
+    @staticmethod
+    def _notify(conn: Any, text: str) -> None:
+        if len(text.encode()) <= NOTIFY_LIMIT:
+            conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, text))
+            return
+        with conn.transaction():
+            row = conn.execute(
+                "INSERT INTO broadcast_events (payload, created_at) "
+                "VALUES (%s, timezone('utc', now())) RETURNING id",
+                (text,),
+            ).fetchone()
+            conn.execute(
+                "DELETE FROM broadcast_events WHERE created_at < "
+                "timezone('utc', now()) - make_interval(secs => %s)",
+                (BROADCAST_KEEP_SECONDS,),
+            )
+            conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
+
+    def _listen_loop(self, deliver: Callable[[str], None]) -> None:
+        while not self._stopping.is_set():
+            try:
+                with self._connect() as conn:
+                    conn.execute(f"LISTEN {CHANNEL}")
+                    self.listening.set()
+                    while not self._stopping.is_set():
+                        for note in conn.notifies(timeout=0.5):
+                            deliver(self._resolve(note.payload))
+            except Exception:
+                self.listening.clear()
+                if self._stopping.is_set():
+                    return
+                logger.exception(
+                    "lost the event listener; events made meanwhile by other processes are missed"
+                )
+                self._stopping.wait(RECONNECT_SECONDS)
+        self.listening.clear()
+
+    def _resolve(self, payload: str) -> str:
+        """The event itself, read from its row when the notification carries only its id."""
+        if not payload.startswith('{"ref":'):
+            return payload
+        ref = json.loads(payload)["ref"]
+        with self._connect() as conn:  # not the listening one: it is iterating its notifications
+            row = conn.execute(
+                "SELECT payload FROM broadcast_events WHERE id = %s", (ref,)
+            ).fetchone()
+        return row[0] if row else json.dumps({"type": "events.missed", "ref": ref})
+
+
+def make_hub(database_url: str) -> Hub:
+    """The in-process hub for SQLite, relayed through PostgreSQL NOTIFY/LISTEN otherwise."""
+    if make_url(database_url).get_backend_name() == "postgresql":
+        return Hub(PostgresRelay(database_url))
+    return Hub()

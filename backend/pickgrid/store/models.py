@@ -155,6 +155,9 @@ class Scan(Base):
     grid_state: Mapped[dict[str, Any] | None] = mapped_column(
         JSON, nullable=True
     )  # the UI's grid tool
+    grid_online: Mapped[dict[str, Any] | None] = mapped_column(
+        JSON, nullable=True
+    )  # {"seeds": [[u, v], ...], "grid": {...}}: the last suggestion, which more seeds refine
     leased_to: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
     lease_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
@@ -251,3 +254,12 @@ class Event(Base):
     type: Mapped[str] = mapped_column(String(40))
     payload: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
+
+
+class BroadcastEvent(Base):
+    """A WebSocket event too large for one PostgreSQL NOTIFY; the notification carries its id."""
+
+    __tablename__ = "broadcast_events"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    payload: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)

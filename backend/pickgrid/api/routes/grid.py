@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
-from threading import Lock
 from typing import Annotated, Any
 
 import numpy as np
@@ -23,41 +21,25 @@ from pickgrid.store.models import Scan
 
 router = APIRouter(prefix="/api", tags=["grid"])
 
-ONLINE_STATES = 256  # scans whose last grid is kept for online refinement
 
+def _online_previous(scan: Scan, seeds: np.ndarray) -> dict[str, Any] | None:
+    """The grid of the last suggestion on this scan when `seeds` extend its seeds, else None.
 
-class OnlineGrids:
-    """The last grid inferred on each scan with the seeds it came from; new seeds refine it."""
-
-    def __init__(self) -> None:
-        self._grids: OrderedDict[int, tuple[tuple[tuple[float, float], ...], Any]] = OrderedDict()
-        self._lock = Lock()
-
-    def previous(self, scan_id: IdPath, seeds: np.ndarray) -> Any:
-        with self._lock:
-            entry = self._grids.get(scan_id)
-        if entry is None:
-            return None
-        old_seeds, grid = entry
-        new_seeds = _key(seeds)
-        if len(old_seeds) < len(new_seeds) and new_seeds[: len(old_seeds)] == old_seeds:
-            return grid
+    It is kept with the scan (not in this process), so whichever API process answers the next
+    suggestion refines the same grid and gives the same answer.
+    """
+    state = scan.grid_online
+    if not state:
         return None
-
-    def store(self, scan_id: IdPath, seeds: np.ndarray, grid: Any) -> None:
-        with self._lock:
-            self._grids[scan_id] = (_key(seeds), grid)
-            self._grids.move_to_end(scan_id)
-            while len(self._grids) > ONLINE_STATES:
-                self._grids.popitem(last=False)
+    old, new = state["seeds"], _seed_pixels(seeds)
+    if len(old) < len(new) and new[: len(old)] == old:
+        return state["grid"]
+    return None
 
 
-def _key(seeds: np.ndarray) -> tuple[tuple[float, float], ...]:
-    """The seeds' pixels as a hashable key (the UI resends earlier clicks unchanged)."""
-    return tuple((float(u), float(v)) for u, v in seeds[:, :2])
-
-
-ONLINE = OnlineGrids()
+def _seed_pixels(seeds: np.ndarray) -> list[list[float]]:
+    """The seeds' pixels as JSON (the UI resends earlier clicks unchanged)."""
+    return [[float(u), float(v)] for u, v in seeds[:, :2]]
 
 
 def _object_size(scan: Scan, given: schemas.ObjectSize | None) -> tuple[float, float, float] | None:
@@ -94,11 +76,11 @@ def suggest(
         object_size=_object_size(scan, body.object),
         method=body.method,
         snap=body.snap,
-        previous=ONLINE.previous(scan_id, seeds),
+        previous=_online_previous(scan, seeds),
     )
     GRID_LATENCY.observe(time.perf_counter() - started)
-    ONLINE.store(scan_id, seeds, result.grid)
     out = result.to_dict()
+    scan.grid_online = {"seeds": _seed_pixels(seeds), "grid": out["grid"]}
     events.record(
         session,
         "grid.suggested",

@@ -16,7 +16,7 @@ PING_SECONDS = 20.0  # seconds between keep-alive pings when nothing happens
 
 @router.websocket("/api/ws")
 async def events(websocket: WebSocket, token: str | None = None) -> None:
-    user = websocket_user(websocket, token)
+    user = await asyncio.to_thread(websocket_user, websocket, token)
     await websocket.accept()
     if user is None:  # accepted first so that browsers can read the close code
         await websocket.close(code=4401, reason="missing or unknown token")
@@ -32,7 +32,9 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
                 {getter, receiver}, timeout=PING_SECONDS, return_when=asyncio.FIRST_COMPLETED
             )
             if getter in done:
-                await websocket.send_json(getter.result())
+                await websocket.send_text(getter.result())  # serialised once by the hub
+                while not queue.empty():  # a burst goes out without a wait per event
+                    await websocket.send_text(queue.get_nowait())
                 continue
             getter.cancel()
             if not done:
