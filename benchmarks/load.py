@@ -59,7 +59,7 @@ POSTGRES_ADMIN_URL = os.environ.get(
     "PICKGRID_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
 )
 TICK = os.sysconf("SC_CLK_TCK")
-PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode
+PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode (on average)
 EVENT_GRACE_SECONDS = 5.0  # seconds the check waits for the last WebSocket events
 
 
@@ -300,7 +300,8 @@ class Labeller:
     def __init__(self, run: Run, client: httpx.AsyncClient, browser: Browser, index: int) -> None:
         self.run, self.http, self.browser = run, client, browser
         self.rng = random.Random(index)
-        self.next_action = time.monotonic() + (self.rng.random() * PACE_SECONDS if run.paced else 0)
+        start = self.rng.uniform(0, 2 * PACE_SECONDS) if run.paced else 0.0
+        self.next_action = time.monotonic() + start
 
     async def act(self) -> bool:
         """Wait for this labeller's turn (paced mode); False once the run is over."""
@@ -308,7 +309,7 @@ class Labeller:
             delay = self.next_action - time.monotonic()
             if delay > 0:
                 await asyncio.sleep(delay)
-            self.next_action += PACE_SECONDS
+            self.next_action += self.rng.uniform(0.5, 1.5) * PACE_SECONDS  # 3 s on average
         return self.run.running()
 
     async def work(self) -> None:
@@ -529,6 +530,7 @@ class Outcome:
     missing_events: int
     job_problems: int
     starved: int
+    load_average: float  # 1-minute load average of the machine at the end of the run
 
     @property
     def requests(self) -> int:
@@ -588,6 +590,7 @@ async def measure(
     )
     elapsed = time.monotonic() - started
     server_cpu, generator_cpu = dep.cpu_seconds() - cpu_server, _self_cpu() - cpu_self
+    load_average = os.getloadavg()[0]
 
     if robots:  # let the robots finish what was submitted, then check every job
         await _drain_jobs(run, robot_clients, trays)
@@ -605,7 +608,7 @@ async def measure(
         await client.aclose()
     return Outcome(
         dep.name, mode, labellers, robots, elapsed, stats, server_cpu, generator_cpu,
-        lost, missing, job_problems, run.starved,
+        lost, missing, job_problems, run.starved, load_average,
     )  # fmt: skip
 
 
@@ -728,7 +731,7 @@ def outcome_summary(out: Outcome) -> str:
     return (
         f"| {out.deployment} | {out.mode} | {out.labellers}+{out.robots} | {out.requests / out.seconds:.0f} | "
         f"{sum(out.stats.errors.values())} | {out.lost} | {out.job_problems} | {out.missing_events} | "
-        f"{out.server_cpu:.1f} | {out.generator_cpu:.1f} | {out.seconds:.0f} |"
+        f"{out.server_cpu:.1f} | {out.generator_cpu:.1f} | {out.seconds:.0f} | {out.load_average:.1f} |"
     )
 
 
@@ -777,7 +780,8 @@ def main() -> int:
     if outcomes:
         print(
             "| deployment | mode | labellers+robots | req/s | errors | labels lost | job problems | "
-            "events missing | server CPU s | load-gen CPU s | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|"
+            "events missing | server CPU s | load-gen CPU s | seconds | load avg |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"
         )
         print("\n".join(outcome_summary(o) for o in outcomes) + "\n")
         print(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -33,7 +33,8 @@ class AppState:
     images: ScanImages
 
 
-def get_state(request: Request) -> AppState:
+async def get_state(request: Request) -> AppState:
+    """(async: no I/O, so FastAPI need not hand it to a worker thread)"""
     return request.app.state.pickgrid
 
 
@@ -65,11 +66,11 @@ def get_current_user(
 CurrentUser = Annotated[User, Depends(get_current_user)]
 
 
-def require(*roles: Role) -> Callable[[User], User]:
+def require(*roles: Role) -> Callable[[User], Awaitable[User]]:
     """A dependency that lets through users with one of `roles` (admin always)."""
     allowed = {role.value for role in roles} | {Role.admin.value}
 
-    def check(user: CurrentUser) -> User:
+    async def check(user: CurrentUser) -> User:  # no I/O: runs on the event loop
         if user.role not in allowed:
             raise HTTPException(
                 403, f"role {user.role!r} may not do this; needs one of {sorted(allowed)}"

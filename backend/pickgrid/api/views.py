@@ -2,15 +2,45 @@
 
 from __future__ import annotations
 
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+
+from pydantic import TypeAdapter
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from pickgrid.api import schemas
 from pickgrid.store import jobs
-from pickgrid.store.models import Label, ModelStatus, Product, Scan, User
+from pickgrid.store.models import Job, Label, ModelStatus, PickResult, Product, Scan, User
 
 
 def label_out(label: Label) -> schemas.LabelOut:
     return schemas.LabelOut.model_validate(label, from_attributes=True)
+
+
+_LABEL_LIST = TypeAdapter(list[schemas.LabelOut])
+_LABEL_COLUMNS = tuple(getattr(Label, name) for name in schemas.LabelOut.model_fields)
+_TWO_PI = 2.0 * math.pi
+
+
+def labels_json(session: Session, scan_id: int) -> bytes:
+    """The JSON body of `GET /api/scans/{id}/labels`, the same as `[label_out(l), ...]` would give.
+
+    Every open of a scan lists its labels (hundreds on a pallet), so the rows are read as plain
+    tuples (no ORM objects) and serialised once, without validating what the database just gave.
+    """
+    rows = session.execute(
+        select(*_LABEL_COLUMNS).where(Label.scan_id == scan_id).order_by(Label.id)
+    ).mappings()
+    labels = []
+    for row in rows:
+        fields = dict(row)
+        fields["yaw"] = (
+            math.pi - (math.pi - fields["yaw"]) % _TWO_PI
+        )  # LabelOut's wrap to (-pi, pi]
+        labels.append(schemas.LabelOut.model_construct(**fields))
+    return _LABEL_LIST.dump_json(labels)
 
 
 def product_out(product: Product) -> schemas.ProductOut:
@@ -36,38 +66,74 @@ def job_summary(session: Session, scan_id: int) -> schemas.JobSummary | None:
     job = jobs.job_for_scan(session, scan_id)
     if job is None:
         return None
-    results = [
-        schemas.PickResultOut(
-            label_id=r.label_id,
-            success=r.success,
-            measured_yaw=r.measured_yaw,
-            place_yaw=r.place_yaw,
-            error=r.error,
-            extra=r.extra or {},
-        )
-        for r in jobs.results_for(session, job.id)
-    ]
+    return _job_summary(job, jobs.results_for(session, job.id))
+
+
+def _job_summary(job: Job, results: Sequence[PickResult]) -> schemas.JobSummary:
     return schemas.JobSummary(
-        id=job.id, status=job.status, attempts=job.attempts, error=job.error, results=results
+        id=job.id,
+        status=job.status,
+        attempts=job.attempts,
+        error=job.error,
+        results=[
+            schemas.PickResultOut(
+                label_id=r.label_id,
+                success=r.success,
+                measured_yaw=r.measured_yaw,
+                place_yaw=r.place_yaw,
+                error=r.error,
+                extra=r.extra or {},
+            )
+            for r in results
+        ],
     )
 
 
 def scan_out(session: Session, scan: Scan) -> schemas.ScanOut:
-    holder = session.get(User, scan.leased_to) if scan.leased_to else None
-    leased_to = holder.name if holder else None
-    return schemas.ScanOut(
-        id=scan.id,
-        width=scan.width,
-        height=scan.height,
-        kind=scan.kind,
-        status=scan.status,
-        cell=scan.cell.name if scan.cell else None,
-        product_id=scan.product_id,
-        product=product_out(scan.product) if scan.product else None,
-        camera=scan.camera,
-        created_at=scan.created_at,
-        leased_to=leased_to,
-        lease_expires_at=scan.lease_expires_at,
-        grid_state=scan.grid_state,
-        job=job_summary(session, scan.id),
+    (out,) = scans_out(session, [scan])
+    return out
+
+
+def scans_out(session: Session, rows: Sequence[Scan]) -> list[schemas.ScanOut]:
+    """Response bodies for many scans in a fixed number of queries (no query per scan)."""
+    if not rows:
+        return []
+    holder_ids = {scan.leased_to for scan in rows if scan.leased_to}
+    holders = (
+        dict(session.execute(select(User.id, User.name).where(User.id.in_(holder_ids))).all())
+        if holder_ids
+        else {}
     )
+    job_by_scan = {
+        job.scan_id: job
+        for job in session.scalars(select(Job).where(Job.scan_id.in_([s.id for s in rows])))
+    }
+    results: dict[int, list[PickResult]] = defaultdict(list)
+    if job_by_scan:
+        job_ids = [job.id for job in job_by_scan.values()]
+        for result in session.scalars(
+            select(PickResult).where(PickResult.job_id.in_(job_ids)).order_by(PickResult.id)
+        ):
+            results[result.job_id].append(result)
+    out = []
+    for scan in rows:
+        job = job_by_scan.get(scan.id)
+        out.append(
+            schemas.ScanOut(
+                id=scan.id,
+                width=scan.width,
+                height=scan.height,
+                kind=scan.kind,
+                status=scan.status,
+                cell=scan.cell.name if scan.cell else None,
+                product_id=scan.product_id,
+                product=product_out(scan.product) if scan.product else None,
+                camera=scan.camera,
+                created_at=scan.created_at,
+                leased_to=holders.get(scan.leased_to) if scan.leased_to else None,
+                lease_expires_at=scan.lease_expires_at,
+                grid_state=scan.grid_state,
+                job=_job_summary(job, results[job.id]) if job is not None else None,
+            )
+        )
+    return out

@@ -7,8 +7,11 @@ from datetime import datetime, timedelta
 from typing import Any
 
 from sqlalchemy import case, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.orm import Session, selectinload
 
+from pickgrid.store.db import is_postgres
 from pickgrid.store.errors import Invalid, LeaseLost, NotFound
 from pickgrid.store.models import Cell, Product, Role, Scan, ScanStatus, User, utcnow
 
@@ -25,9 +28,14 @@ def cell_by_name(session: Session, name: str, create: bool = True) -> Cell:
     if cell is None:
         if not create:
             raise NotFound(f"cell {name!r} does not exist")
-        cell = Cell(name=name, config={})
-        session.add(cell)
-        session.flush()
+        # two first uploads of a new cell may race: whichever inserts second keeps the first's row
+        insert = pg_insert if is_postgres(session) else sqlite_insert
+        session.execute(
+            insert(Cell)
+            .values(name=name, config={}, created_at=utcnow())
+            .on_conflict_do_nothing(index_elements=["name"])
+        )
+        cell = session.scalars(select(Cell).where(Cell.name == name)).one()
     return cell
 
 
@@ -73,7 +81,11 @@ def list_scans(
     limit: int = 100,
     offset: int = 0,
 ) -> list[Scan]:
-    query = select(Scan).order_by(Scan.created_at.desc(), Scan.id.desc())
+    query = (
+        select(Scan)
+        .options(selectinload(Scan.cell), selectinload(Scan.product))
+        .order_by(Scan.created_at.desc(), Scan.id.desc())
+    )
     if status:
         query = query.where(Scan.status == status)
     if cell:

@@ -10,7 +10,7 @@ from sqlalchemy.orm import Session
 from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.scan_data import ScanImages, camera_of, lift_pixel
-from pickgrid.api.views import label_out, product_out
+from pickgrid.api.views import label_out, labels_json, product_out
 from pickgrid.geometry import wrap_angle
 from pickgrid.store import events, jobs, labels, scans
 from pickgrid.store.models import Label, LabelStatus, Scan, User
@@ -47,9 +47,9 @@ def create_labels(
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
-def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> list[schemas.LabelOut]:
+def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Response:
     scans.get_scan(session, scan_id)
-    return [label_out(label) for label in labels.list_labels(session, scan_id)]
+    return Response(labels_json(session, scan_id), media_type="application/json")
 
 
 def _patch(

@@ -11,7 +11,7 @@ from pickgrid.api.deps import AnyRole, IdPath, Labeller, Robot, SessionDep, Stat
 from pickgrid.api.errors import UploadError
 from pickgrid.api.scan_data import colourised_depth
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
-from pickgrid.api.views import scan_out
+from pickgrid.api.views import scan_out, scans_out
 from pickgrid.geometry import CameraModel
 from pickgrid.store import events, scans
 from pickgrid.store.blobs import BlobWriter
@@ -87,7 +87,7 @@ def list_scans(
     rows = scans.list_scans(
         session, status=status, cell=cell, product_id=product_id, limit=limit, offset=offset
     )
-    return [scan_out(session, scan) for scan in rows]
+    return scans_out(session, rows)
 
 
 @router.get("/scans/{scan_id}", response_model=schemas.ScanOut)
