@@ -60,6 +60,7 @@ POSTGRES_ADMIN_URL = os.environ.get(
 )
 TICK = os.sysconf("SC_CLK_TCK")
 PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode (on average)
+MICRO_ROUNDS = 3  # rounds of the per-request CPU measurement; the lowest is reported
 EVENT_GRACE_SECONDS = 5.0  # seconds the check waits for the last WebSocket events
 
 
@@ -676,7 +677,7 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
         base_url=url, headers={"Authorization": f"Bearer {robot_token['token']}"}
     ) as robot_http:
         scan_id = robot_http.post("/api/scans", files=files, data={"meta": tray.meta}).json()["id"]
-    rows = []
+    best: dict[str, tuple[float, float]] = {}
     with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {token['token']}"}) as http:
         for _ in range(20):  # warm up: imports, caches, connection pool
             http.get(f"/api/scans/{scan_id}/labels").raise_for_status()
@@ -686,13 +687,10 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
             cpu, wall = dep.cpu_seconds(), time.perf_counter()
             for i in range(n):
                 one(i)
-            rows.append(
-                (
-                    kind,
-                    1000 * (dep.cpu_seconds() - cpu) / n,
-                    1000 * (time.perf_counter() - wall) / n,
-                )
-            )
+            cpu_ms = 1000 * (dep.cpu_seconds() - cpu) / n
+            wall_ms = 1000 * (time.perf_counter() - wall) / n
+            if kind not in best or cpu_ms < best[kind][0]:
+                best[kind] = (cpu_ms, wall_ms)
 
         def create(i: int) -> None:
             r = http.post(
@@ -702,11 +700,14 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
             r.raise_for_status()
             ids.append(r.json()["id"])
 
-        timed("label create", count, create)
-        timed("label patch", count, lambda i: http.patch(f"/api/labels/{ids[i]}", json={"u": 20.0 + i % 500}).raise_for_status())  # fmt: skip
-        timed(f"list of {count} labels", 50, lambda i: http.get(f"/api/scans/{scan_id}/labels").raise_for_status())  # fmt: skip
-        timed("label delete", count, lambda i: http.delete(f"/api/labels/{ids[i]}").raise_for_status())  # fmt: skip
-    return rows
+        for _ in range(MICRO_ROUNDS):  # the best round: the machine is shared
+            ids.clear()
+            timed("GET /api/health (no database)", 100, lambda i: http.get("/api/health").raise_for_status())  # fmt: skip
+            timed("label create", count, create)
+            timed("label patch", count, lambda i: http.patch(f"/api/labels/{ids[i]}", json={"u": 20.0 + i % 500}).raise_for_status())  # fmt: skip
+            timed(f"list of {count} labels", 50, lambda i: http.get(f"/api/scans/{scan_id}/labels").raise_for_status())  # fmt: skip
+            timed("label delete", count, lambda i: http.delete(f"/api/labels/{ids[i]}").raise_for_status())  # fmt: skip
+    return [(kind, cpu, wall) for kind, (cpu, wall) in best.items()]
 
 
 # -- report ---------------------------------------------------------------------------------------
@@ -774,7 +775,7 @@ def main() -> int:
                     print("   error:", sample, flush=True)
     print()
     if micro_rows:
-        print("Server CPU per request (one client, sequential):\n")
+        print(f"Server CPU per request (one client, sequential, best of {MICRO_ROUNDS}):\n")
         print("| deployment | request | server CPU ms | wall ms |\n|---|---|---|---|")
         print("\n".join(micro_rows) + "\n")
     if outcomes:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from datetime import datetime
 
 import pytest
 
@@ -34,6 +35,29 @@ def test_yaw_comes_back_wrapped(admin, scan_id: int) -> None:
     assert math.isclose(label["yaw"], 7.0 - 2 * math.pi)
     label = admin.patch(f"/api/labels/{label['id']}", json={"yaw": -math.pi}).json()
     assert math.isclose(label["yaw"], math.pi)
+
+
+def test_the_label_list_holds_the_values_each_label_response_gave(admin, scan_id: int) -> None:
+    items = [
+        {"kind": "pick", "u": 1.25, "v": 2.0, "yaw": 7.0},
+        {"kind": "place", "u": 3, "v": 4, "yaw": -math.pi, "status": "rejected"},
+        {"kind": "pick", "u": 0.1, "v": 1e-5, "yaw": 1e-7, "source": "grid", "grid_index": [2, -1],
+         "position": [0.125, -0.5, 1.0 / 3.0]},
+    ]  # fmt: skip
+    made = admin.post(f"/api/scans/{scan_id}/labels/bulk", json={"labels": items}).json()
+    made.append(admin.patch(f"/api/labels/{made[0]['id']}", json={"u": 5.5}).json())
+    del made[0]
+    listed = admin.get(f"/api/scans/{scan_id}/labels").json()
+
+    def same_instants(label: dict) -> dict:
+        return {
+            **label,
+            "created_at": datetime.fromisoformat(label["created_at"]),
+            "updated_at": datetime.fromisoformat(label["updated_at"]),
+        }
+
+    by_id = sorted(made, key=lambda label: label["id"])
+    assert [same_instants(label) for label in listed] == [same_instants(label) for label in by_id]
 
 
 def test_patch_moves_rotates_and_changes_status(admin, scan_id: int) -> None:

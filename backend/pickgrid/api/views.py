@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections import defaultdict
 from collections.abc import Sequence
 
-from pydantic import TypeAdapter
-from sqlalchemy import select
+from sqlalchemy import Text, cast, select
 from sqlalchemy.orm import Session
 
 from pickgrid.api import schemas
@@ -19,28 +19,52 @@ def label_out(label: Label) -> schemas.LabelOut:
     return schemas.LabelOut.model_validate(label, from_attributes=True)
 
 
-_LABEL_LIST = TypeAdapter(list[schemas.LabelOut])
-_LABEL_COLUMNS = tuple(getattr(Label, name) for name in schemas.LabelOut.model_fields)
 _TWO_PI = 2.0 * math.pi
+_LABEL_ROW = (
+    Label.id,
+    Label.scan_id,
+    Label.kind,
+    Label.u,
+    Label.v,
+    Label.yaw,
+    Label.status,
+    Label.source,
+    cast(Label.grid_index, Text),  # JSON as the database holds it: embedded, never parsed
+    cast(Label.position, Text),
+    cast(Label.created_at, Text),  # naive UTC "YYYY-MM-DD HH:MM:SS[.ffffff]"
+    cast(Label.updated_at, Text),
+)
 
 
 def labels_json(session: Session, scan_id: int) -> bytes:
-    """The JSON body of `GET /api/scans/{id}/labels`, the same as `[label_out(l), ...]` would give.
+    """The JSON body of `GET /api/scans/{id}/labels`: the values `[label_out(l), ...]` would give.
 
-    Every open of a scan lists its labels (hundreds on a pallet), so the rows are read as plain
-    tuples (no ORM objects) and serialised once, without validating what the database just gave.
+    Every open of a scan lists its labels (hundreds on a pallet), so this is the hot read: the rows
+    come back as text and numbers and are written out directly, with no ORM objects, no JSON
+    decoding and no validation of what the database just gave (tests/api/test_labels.py checks
+    that the values equal label_out's).
     """
     rows = session.execute(
-        select(*_LABEL_COLUMNS).where(Label.scan_id == scan_id).order_by(Label.id)
-    ).mappings()
-    labels = []
-    for row in rows:
-        fields = dict(row)
-        fields["yaw"] = (
-            math.pi - (math.pi - fields["yaw"]) % _TWO_PI
-        )  # LabelOut's wrap to (-pi, pi]
-        labels.append(schemas.LabelOut.model_construct(**fields))
-    return _LABEL_LIST.dump_json(labels)
+        select(*_LABEL_ROW).where(Label.scan_id == scan_id).order_by(Label.id)
+    ).all()
+    items = [
+        f'{{"id":{id_},"scan_id":{scan},"kind":{_text(kind)},"u":{float(u)!r},"v":{float(v)!r},'
+        f'"yaw":{math.pi - (math.pi - yaw) % _TWO_PI!r},"status":{_text(status)},'
+        f'"source":{_text(source)},"grid_index":{grid_index or "null"},'
+        f'"position":{position or "null"},"created_at":{_utc(created)},'
+        f'"updated_at":{_utc(updated)}}}'
+        for id_, scan, kind, u, v, yaw, status, source, grid_index, position, created, updated in rows
+    ]  # the yaw wrapped to (-pi, pi] as LabelOut does
+    return ("[" + ",".join(items) + "]").encode()
+
+
+def _text(value: str) -> str:
+    return json.dumps(value)
+
+
+def _utc(stored: str) -> str:
+    """A stored naive-UTC time as ISO 8601 with Z (what LabelOut writes for it)."""
+    return f'"{stored.replace(" ", "T")}Z"'
 
 
 def product_out(product: Product) -> schemas.ProductOut:
