@@ -561,7 +561,8 @@ async def measure(
         per_scan = 40 * 0.06 if mode == "closed" else 11 * PACE_SECONDS
         wanted = int(labellers * (seconds / per_scan + 1.5)) + 4
         async with _client(urls[0], robot_tokens[0]) as uploader:
-            for i in range(0, wanted, 8):
+            run.trays[await upload(uploader, trays[0])] = trays[0]  # creates the cell
+            for i in range(1, wanted, 8):
                 ids = await asyncio.gather(
                     *(upload(uploader, trays[(i + k) % len(trays)]) for k in range(8))
                 )
