@@ -678,8 +678,17 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
         base_url=url, headers={"Authorization": f"Bearer {robot_token['token']}"}
     ) as robot_http:
         scan_id = robot_http.post("/api/scans", files=files, data={"meta": tray.meta}).json()["id"]
+    first = tray.pixels[0]
+    row = [i for i in range(1, len(tray.pixels)) if abs(tray.pixels[i, 1] - first[1]) < 20]
+    other = next(i for i in range(1, len(tray.pixels)) if i not in row)
+    seeds = [
+        {"u": float(tray.pixels[i, 0]), "v": float(tray.pixels[i, 1]), "yaw": float(tray.yaws[i])}
+        for i in (0, row[0], other)
+    ]
     best: dict[str, tuple[float, float]] = {}
-    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {token['token']}"}) as http:
+    with httpx.Client(
+        base_url=url, headers={"Authorization": f"Bearer {token['token']}"}, timeout=60
+    ) as http:
         for _ in range(20):  # warm up: imports, caches, connection pool
             http.get(f"/api/scans/{scan_id}/labels").raise_for_status()
         ids: list[int] = []
@@ -708,6 +717,7 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
             timed("label patch", count, lambda i: http.patch(f"/api/labels/{ids[i]}", json={"u": 20.0 + i % 500}).raise_for_status())  # fmt: skip
             timed(f"list of {count} labels", 50, lambda i: http.get(f"/api/scans/{scan_id}/labels").raise_for_status())  # fmt: skip
             timed("label delete", count, lambda i: http.delete(f"/api/labels/{ids[i]}").raise_for_status())  # fmt: skip
+            timed("grid suggest, 3 seeds (images decoded)", 10, lambda i: http.post(f"/api/scans/{scan_id}/grid/suggest", json={"seeds": seeds}).raise_for_status())  # fmt: skip
     return [(kind, cpu, wall) for kind, (cpu, wall) in best.items()]
 
 
