@@ -29,6 +29,9 @@ class Settings(BaseSettings):
         default=Path(__file__).resolve().parents[2] / "frontend",
         description="the browser UI's files (index.html, js/, css/), served at / and /static",
     )
+    workers: int = Field(
+        default=1, ge=1, le=64, description="API processes of `pickgrid serve` (PostgreSQL only)"
+    )
 
     max_upload_bytes: int = 32 * 1024 * 1024  # bytes per uploaded file
     max_json_bytes: int = 4 * 1024 * 1024  # bytes of a JSON (or any non-multipart) request body

@@ -282,6 +282,7 @@ class SuggestionsReadyEvent(BaseModel):
     type: Literal["suggestions.ready"] = "suggestions.ready"
     scan_id: int
     status: Literal["ready", "none"]
+    source: str | None = None  # "model:<version>" when an outside model posted them
 
 
 Event = Annotated[

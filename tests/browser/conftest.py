@@ -33,7 +33,9 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 ADMIN_TOKEN = "browser-test-admin"
-START_TIMEOUT = 90.0  # seconds for the server to answer /api/health (a loaded 2-core CI box is slow)
+START_TIMEOUT = (
+    90.0  # seconds for the server to answer /api/health (a loaded 2-core CI box is slow)
+)
 
 
 def _free_port() -> int:

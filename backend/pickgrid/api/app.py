@@ -18,7 +18,7 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import TypeAdapter
 
-from pickgrid.api.broadcast import Hub
+from pickgrid.api.broadcast import make_hub
 from pickgrid.api.caches import ObjectModels
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
@@ -73,7 +73,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings=settings,
         sessions=make_session_factory(engine),
         blobs=blobs,
-        hub=Hub(),
+        hub=make_hub(settings.resolved_database_url),
         images=ScanImages(blobs),
         models=ObjectModels(blobs),
     )
@@ -128,7 +128,7 @@ def _document_events(app: FastAPI) -> None:
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     state: AppState = app.state.pickgrid
     await asyncio.to_thread(_prepare_database, app)
-    state.hub.bind(asyncio.get_running_loop())
+    await asyncio.to_thread(state.hub.bind, asyncio.get_running_loop())
     if state.repeat is not None:
         state.repeat.start()
     stopping = asyncio.Event()
@@ -143,6 +143,7 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
         await sweeper  # a sweep running in its thread finishes before the pool goes
         if state.repeat is not None:
             await asyncio.to_thread(state.repeat.stop)
+        await asyncio.to_thread(state.hub.close)
         app.state.engine.dispose()
 
 

@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import json
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+
+from sqlalchemy import Text, cast, select
 from sqlalchemy.orm import Session
 
 from pickgrid import contract
@@ -12,6 +18,54 @@ from pickgrid.store.models import Job, Label, ModelStatus, PickResult, Product, 
 
 def label_out(label: Label) -> schemas.LabelOut:
     return schemas.LabelOut.model_validate(label, from_attributes=True)
+
+
+_TWO_PI = 2.0 * math.pi
+_LABEL_ROW = (
+    Label.id,
+    Label.scan_id,
+    Label.kind,
+    Label.u,
+    Label.v,
+    Label.yaw,
+    Label.status,
+    Label.source,
+    cast(Label.grid_index, Text),  # JSON as the database holds it: embedded, never parsed
+    cast(Label.position, Text),
+    cast(Label.created_at, Text),  # naive UTC "YYYY-MM-DD HH:MM:SS[.ffffff]"
+    cast(Label.updated_at, Text),
+)
+
+
+def labels_json(session: Session, scan_id: int) -> bytes:
+    """The JSON body of `GET /api/scans/{id}/labels`: the values `[label_out(l), ...]` would give.
+
+    Every open of a scan lists its labels (hundreds on a pallet), so this is the hot read: the rows
+    come back as text and numbers and are written out directly, with no ORM objects, no JSON
+    decoding and no validation of what the database just gave (tests/api/test_labels.py checks
+    that the values equal label_out's).
+    """
+    rows = session.execute(
+        select(*_LABEL_ROW).where(Label.scan_id == scan_id).order_by(Label.id)
+    ).all()
+    items = [
+        f'{{"id":{id_},"scan_id":{scan},"kind":{_text(kind)},"u":{float(u)!r},"v":{float(v)!r},'
+        f'"yaw":{math.pi - (math.pi - yaw) % _TWO_PI!r},"status":{_text(status)},'
+        f'"source":{_text(source)},"grid_index":{grid_index or "null"},'
+        f'"position":{position or "null"},"created_at":{_utc(created)},'
+        f'"updated_at":{_utc(updated)}}}'
+        for id_, scan, kind, u, v, yaw, status, source, grid_index, position, created, updated in rows
+    ]  # the yaw wrapped to (-pi, pi] as LabelOut does
+    return ("[" + ",".join(items) + "]").encode()
+
+
+def _text(value: str) -> str:
+    return json.dumps(value)
+
+
+def _utc(stored: str) -> str:
+    """A stored naive-UTC time as ISO 8601 with Z (what LabelOut writes for it)."""
+    return f'"{stored.replace(" ", "T")}Z"'
 
 
 def product_out(product: Product) -> schemas.ProductOut:
@@ -37,32 +91,68 @@ def job_summary(session: Session, scan_id: int) -> schemas.JobSummary | None:
     job = jobs.job_for_scan(session, scan_id)
     if job is None:
         return None
-    results = [pick_result_out(r) for r in jobs.results_for(session, job.id)]
+    return _job_summary(job, jobs.results_for(session, job.id))
+
+
+def _job_summary(job: Job, results: Sequence[PickResult]) -> schemas.JobSummary:
     return schemas.JobSummary(
-        id=job.id, status=job.status, attempts=job.attempts, error=job.error, results=results
+        id=job.id,
+        status=job.status,
+        attempts=job.attempts,
+        error=job.error,
+        results=[pick_result_out(r) for r in results],
     )
 
 
 def scan_out(session: Session, scan: Scan) -> schemas.ScanOut:
-    holder = session.get(User, scan.leased_to) if scan.leased_to else None
-    leased_to = holder.name if holder else None
-    return schemas.ScanOut(
-        id=scan.id,
-        width=scan.width,
-        height=scan.height,
-        kind=scan.kind,
-        status=scan.status,
-        cell=scan.cell.name if scan.cell else None,
-        product_id=scan.product_id,
-        product=product_out(scan.product) if scan.product else None,
-        camera=scan.camera,
-        created_at=scan.created_at,
-        leased_to=leased_to,
-        lease_expires_at=scan.lease_expires_at,
-        grid_state=scan.grid_state,
-        grid_version=scan.grid_version,
-        job=job_summary(session, scan.id),
+    (out,) = scans_out(session, [scan])
+    return out
+
+
+def scans_out(session: Session, rows: Sequence[Scan]) -> list[schemas.ScanOut]:
+    """Response bodies for many scans in a fixed number of queries (no query per scan)."""
+    if not rows:
+        return []
+    holder_ids = {scan.leased_to for scan in rows if scan.leased_to}
+    holders = (
+        dict(session.execute(select(User.id, User.name).where(User.id.in_(holder_ids))).all())
+        if holder_ids
+        else {}
     )
+    job_by_scan = {
+        job.scan_id: job
+        for job in session.scalars(select(Job).where(Job.scan_id.in_([s.id for s in rows])))
+    }
+    results: dict[int, list[PickResult]] = defaultdict(list)
+    if job_by_scan:
+        job_ids = [job.id for job in job_by_scan.values()]
+        for result in session.scalars(
+            select(PickResult).where(PickResult.job_id.in_(job_ids)).order_by(PickResult.id)
+        ):
+            results[result.job_id].append(result)
+    out = []
+    for scan in rows:
+        job = job_by_scan.get(scan.id)
+        out.append(
+            schemas.ScanOut(
+                id=scan.id,
+                width=scan.width,
+                height=scan.height,
+                kind=scan.kind,
+                status=scan.status,
+                cell=scan.cell.name if scan.cell else None,
+                product_id=scan.product_id,
+                product=product_out(scan.product) if scan.product else None,
+                camera=scan.camera,
+                created_at=scan.created_at,
+                leased_to=holders.get(scan.leased_to) if scan.leased_to else None,
+                lease_expires_at=scan.lease_expires_at,
+                grid_state=scan.grid_state,
+                grid_version=scan.grid_version,
+                job=_job_summary(job, results[job.id]) if job is not None else None,
+            )
+        )
+    return out
 
 
 def pick_result_out(row: PickResult) -> contract.PickResult:

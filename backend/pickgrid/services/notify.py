@@ -89,6 +89,9 @@ def product_updated(hub: Hub, product_id: int, requested_rotation: float) -> Non
     _publish(hub, event)
 
 
-def suggestions_ready(hub: Hub, scan_id: int, status: str) -> None:
+def suggestions_ready(hub: Hub, scan_id: int, status: str, source: str | None = None) -> None:
+    """`suggestions.ready`; `source` is sent only when given (a model's predictions)."""
     event = contract.SuggestionsReadyEvent(scan_id=scan_id, status=status)  # type: ignore[arg-type]
+    if source is not None:
+        event.source = source  # set after construction, so exclude_unset keeps it off otherwise
     _publish(hub, event)

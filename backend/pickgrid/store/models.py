@@ -170,6 +170,9 @@ class Scan(Base):
     grid_version: Mapped[int] = mapped_column(
         Integer, default=0, server_default="0"
     )  # grows with every write of grid_state
+    grid_online: Mapped[dict[str, Any] | None] = mapped_column(
+        JSON, nullable=True
+    )  # {"seeds": [[u, v], ...], "grid": {...}}: the last suggestion, which more seeds refine
     leased_to: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
     lease_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
@@ -291,3 +294,12 @@ class ScanSuggestions(Base):
         UniqueConstraint("scan_id", "source", name="uq_scan_suggestions_source"),
         Index("ix_scan_suggestions_status_updated", "status", "updated_at"),
     )
+
+
+class BroadcastEvent(Base):
+    """A WebSocket event too large for one PostgreSQL NOTIFY; the notification carries its id."""
+
+    __tablename__ = "broadcast_events"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    payload: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)

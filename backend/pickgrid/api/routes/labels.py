@@ -6,10 +6,10 @@ from fastapi import APIRouter, Response
 
 from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
-from pickgrid.api.views import label_out
+from pickgrid.api.views import label_out, labels_json
 from pickgrid.services import jobs as job_service
 from pickgrid.services import labels as label_service
-from pickgrid.store import labels, scans
+from pickgrid.store import scans
 
 router = APIRouter(prefix="/api", tags=["labels"])
 
@@ -33,9 +33,9 @@ def create_labels(
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
-def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> list[schemas.LabelOut]:
+def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Response:
     scans.get_scan(session, scan_id)
-    return [label_out(label) for label in labels.list_labels(session, scan_id)]
+    return Response(labels_json(session, scan_id), media_type="application/json")
 
 
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)

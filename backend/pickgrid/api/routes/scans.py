@@ -10,7 +10,7 @@ from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, Robot, SessionDep, StateDep
 from pickgrid.api.scan_data import colourised_depth
 from pickgrid.api.uploads import encode_png
-from pickgrid.api.views import scan_out
+from pickgrid.api.views import scan_out, scans_out
 from pickgrid.services import scans as service
 from pickgrid.store import events, scans
 
@@ -48,7 +48,7 @@ def list_scans(
     rows = scans.list_scans(
         session, status=status, cell=cell, product_id=product_id, limit=limit, offset=offset
     )
-    return [scan_out(session, scan) for scan in rows]
+    return scans_out(session, rows)
 
 
 @router.get("/scans/{scan_id}", response_model=schemas.ScanOut)

@@ -10,6 +10,7 @@ from pickgrid.api import suggestion_schemas as schemas
 from pickgrid.api.deps import IdPath, Labeller, SessionDep, StateDep, require
 from pickgrid.api.scan_data import camera_of, lift_pixel
 from pickgrid.geometry import wrap_angle
+from pickgrid.services import notify
 from pickgrid.store import scans
 from pickgrid.store import suggestions as store
 from pickgrid.store.errors import Invalid
@@ -54,9 +55,7 @@ def post_predictions(
     ]
     count = store.replace_predictions(session, scan, body.model_version, items)
     session.commit()
-    state.hub.publish(
-        "suggestions.ready", scan_id=scan.id, status="ready", source=f"model:{body.model_version}"
-    )
+    notify.suggestions_ready(state.hub, scan.id, "ready", source=f"model:{body.model_version}")
     return schemas.PredictionsCreated(count=count)
 
 

@@ -40,7 +40,9 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
                 {getter, receiver}, timeout=PING_SECONDS, return_when=asyncio.FIRST_COMPLETED
             )
             if getter in done:
-                await websocket.send_json(getter.result())
+                await websocket.send_text(getter.result())  # serialised once by the hub
+                while not queue.empty():  # a burst goes out without a wait per event
+                    await websocket.send_text(queue.get_nowait())
                 continue
             getter.cancel()
             if not done:
