@@ -8,9 +8,9 @@ from sqlalchemy.orm import Session
 from pickgrid import contract
 from pickgrid.api.errors import InvalidRequest
 from pickgrid.grid import Grid, GridResult
-from pickgrid.store import grids
+from pickgrid.store import grids, scans
 from pickgrid.store.errors import Conflict
-from pickgrid.store.models import GridTemplate, Scan
+from pickgrid.store.models import GridTemplate, Scan, User
 
 MAX_GRID_CELLS = 10000  # cells in a grid the UI sends (a 100 x 100 pallet)
 
@@ -81,3 +81,28 @@ def template_for(session: Session, scan: Scan, template_id: int | None) -> GridT
     if not candidates:
         raise Conflict("no grid template has been saved yet")
     return candidates[0]
+
+
+def save_state(
+    session: Session,
+    user: User,
+    scan_id: int,
+    grid: dict[str, object] | None,
+    yaw_offset: float,
+    version: int | None,
+) -> Scan:
+    """Keep the grid being edited on the scan (None clears it). With `version` the write lands only
+    on that grid_version, else StaleVersion (409 with the current grid); commits."""
+    scan = scans.scan_for_editing(session, scan_id, user)
+    state = None
+    if grid is not None:
+        checked = Grid.from_dict(grid).to_dict()
+        cells = int(checked["counts"][0]) * int(checked["counts"][1])
+        if cells > MAX_GRID_CELLS:
+            raise InvalidRequest(
+                f"grid: at most {MAX_GRID_CELLS} cells, got counts {checked['counts']}"
+            )
+        state = {"grid": checked, "yaw_offset": yaw_offset}
+    scans.save_grid_state(session, scan, state, version)
+    session.commit()
+    return scan

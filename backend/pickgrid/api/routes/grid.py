@@ -10,11 +10,10 @@ from fastapi import APIRouter, Query
 
 from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
-from pickgrid.api.errors import UploadError
 from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
 from pickgrid.api.views import scan_out
-from pickgrid.grid import Grid, apply_template, render_grid, suggest_grid
+from pickgrid.grid import apply_template, render_grid, suggest_grid
 from pickgrid.services import grids as grid_seam
 from pickgrid.store import events, grids, scans
 from pickgrid.store.models import Scan
@@ -111,9 +110,6 @@ def render(
     )
 
 
-MAX_GRID_CELLS = 10000  # cells in a saved grid state (a 100 x 100 pallet)
-
-
 @router.put(
     "/scans/{scan_id}/grid",
     response_model=schemas.ScanOut,
@@ -124,17 +120,7 @@ def save_grid_state(
 ) -> schemas.ScanOut:
     """Keep the grid being edited on this scan, so a reload elsewhere carries on (null clears it).
     With `version` the write lands only on that grid_version; else 409 with the current grid."""
-    scan = scans.scan_for_editing(session, scan_id, user)
-    state = None
-    if body.grid is not None:
-        grid = Grid.from_dict(body.grid).to_dict()
-        if int(np.prod(grid["counts"])) > MAX_GRID_CELLS:
-            raise UploadError(
-                422, f"grid: at most {MAX_GRID_CELLS} cells, got counts {grid['counts']}"
-            )
-        state = {"grid": grid, "yaw_offset": body.yaw_offset}
-    scans.save_grid_state(session, scan, state, body.version)
-    session.commit()
+    scan = grid_seam.save_state(session, user, scan_id, body.grid, body.yaw_offset, body.version)
     return scan_out(session, scan)
 
 
