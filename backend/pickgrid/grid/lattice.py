@@ -9,6 +9,8 @@ k refines the step, so that the error shrinks as cells are added instead of bein
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.signal import find_peaks
 
@@ -104,3 +106,35 @@ def fit_lattice_2d(
     if directions is None:
         return sol[0:2], sol[2:4], sol[4:6]
     return sol[0:2], sol[2] * directions[0], sol[3] * directions[1]
+
+
+@dataclass
+class PlaneLattice:
+    """A 2D lattice in a plane's own frame (metres): cell (i, j) at o + (i + stagger (j mod 2)) A1 + j A2.
+
+    o, A1, A2 : (2,) float. stagger : 0 for a rectangular or oblique lattice, 0.5 for hex packing.
+    """
+
+    o: np.ndarray
+    A1: np.ndarray
+    A2: np.ndarray
+    stagger: float = 0.0
+
+    def at(self, ij: np.ndarray) -> np.ndarray:
+        """(N, 2) cell indices -> (N, 2) points."""
+        ij = np.asarray(ij, dtype=float).reshape(-1, 2)
+        i = ij[:, 0] + self.stagger * np.mod(ij[:, 1], 2)
+        return self.o + np.outer(i, self.A1) + np.outer(ij[:, 1], self.A2)
+
+    def cells(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) points -> (N, 2) int indices of the nearest cells."""
+        M = np.column_stack([self.A1, self.A2])
+        c = np.linalg.solve(M, (np.asarray(xy, dtype=float).reshape(-1, 2) - self.o).T).T
+        j = np.round(c[:, 1])
+        i = np.round(c[:, 0] - self.stagger * np.mod(j, 2))
+        return np.column_stack([i, j]).astype(int)
+
+    @property
+    def min_step(self) -> float:
+        """The shorter of the two lattice vectors, metres."""
+        return float(min(np.linalg.norm(self.A1), np.linalg.norm(self.A2)))

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.fft import irfft2, next_fast_len, rfft2
 
 from pickgrid.geometry import CameraModel, wrap_angle
-from pickgrid.grid.lattice import fit_lattice_2d, fit_step
+from pickgrid.grid.lattice import PlaneLattice, fit_lattice_2d, fit_step
 from pickgrid.repeat.appearance import Appearance
 from pickgrid.repeat.errors import SceneError
 from pickgrid.repeat.topview import TopView, render_top_view, scene_top_height
@@ -302,33 +302,7 @@ def _subpixel(img: np.ndarray, cr: np.ndarray) -> np.ndarray:
 # -- the lattice through the detections ------------------------------------------------------------
 
 
-@dataclass
-class _Lattice:
-    """Cell (i, j) at o + (i + stagger (j mod 2)) A1 + j A2; world xy metres."""
-
-    o: np.ndarray
-    A1: np.ndarray
-    A2: np.ndarray
-    stagger: float = 0.0
-
-    def at(self, ij: np.ndarray) -> np.ndarray:
-        ij = np.asarray(ij, dtype=float).reshape(-1, 2)
-        i = ij[:, 0] + self.stagger * np.mod(ij[:, 1], 2)
-        return self.o + np.outer(i, self.A1) + np.outer(ij[:, 1], self.A2)
-
-    def cells(self, xy: np.ndarray) -> np.ndarray:
-        M = np.column_stack([self.A1, self.A2])
-        c = np.linalg.solve(M, (np.asarray(xy, dtype=float).reshape(-1, 2) - self.o).T).T
-        j = np.round(c[:, 1])
-        i = np.round(c[:, 0] - self.stagger * np.mod(j, 2))
-        return np.column_stack([i, j]).astype(int)
-
-    @property
-    def min_step(self) -> float:
-        return float(min(np.linalg.norm(self.A1), np.linalg.norm(self.A2)))
-
-
-def estimate_lattice(xy: np.ndarray, w: np.ndarray, footprint: float) -> _Lattice | None:
+def estimate_lattice(xy: np.ndarray, w: np.ndarray, footprint: float) -> PlaneLattice | None:
     """A lattice through detections `xy` (M, 2) metres with weights `w` (M,); None for fewer than 3.
 
     The first lattice vector is the shortest well-supported neighbour vector (the vectors from each
@@ -357,7 +331,7 @@ def estimate_lattice(xy: np.ndarray, w: np.ndarray, footprint: float) -> _Lattic
     else:  # one row: the second vector only bounds the sites across it
         A2 = np.array([-d1[1], d1[0]]) * max(float(np.linalg.norm(A1)), footprint)
     best = int(np.argmax(w))
-    return _Lattice(xy[best].copy(), A1, A2)
+    return PlaneLattice(xy[best].copy(), A1, A2)
 
 
 def _dominant(V: np.ndarray, tol: float, share: float) -> np.ndarray:
@@ -373,7 +347,9 @@ def _dominant(V: np.ndarray, tol: float, share: float) -> np.ndarray:
     return (V[close[k]] * sign[close[k], None]).mean(axis=0)
 
 
-def refine_lattice(lat: _Lattice, xy: np.ndarray, w: np.ndarray) -> tuple[_Lattice, np.ndarray]:
+def refine_lattice(
+    lat: PlaneLattice, xy: np.ndarray, w: np.ndarray
+) -> tuple[PlaneLattice, np.ndarray]:
     """Least-squares lattice (`fit_lattice_2d`) over the detections near their cells; and which
     detections (M,) bool sit on it (within 0.3 of a step)."""
     for _ in range(2):
@@ -382,11 +358,11 @@ def refine_lattice(lat: _Lattice, xy: np.ndarray, w: np.ndarray) -> tuple[_Latti
         if len(np.unique(ij[on, 0])) >= 2 and len(np.unique(ij[on, 1])) >= 2:
             o, A1, A2 = fit_lattice_2d(xy[on], ij[on], lat.stagger, w[on])
             if abs(A1[0] * A2[1] - A1[1] * A2[0]) > 0.3 * np.linalg.norm(A1) * np.linalg.norm(A2):
-                lat = _Lattice(o, A1, A2, lat.stagger)
+                lat = PlaneLattice(o, A1, A2, lat.stagger)
         elif len(np.unique(ij[on, 0])) >= 2:  # one row: refit its step along the row
             d1 = lat.A1 / np.linalg.norm(lat.A1)
             a, s = fit_step((xy[on] - lat.o) @ d1, ij[on, 0], w[on])
-            lat = _Lattice(lat.o + a * d1, s * d1, lat.A2, lat.stagger)
+            lat = PlaneLattice(lat.o + a * d1, s * d1, lat.A2, lat.stagger)
     ij = lat.cells(xy)
     return lat, np.linalg.norm(lat.at(ij) - xy, axis=1) < 0.3 * lat.min_step
 
