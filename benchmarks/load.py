@@ -1,6 +1,6 @@
 """Load benchmark: simulated labellers and robot workers against real `pickgrid serve` processes.
 
-    .venv/bin/python benchmarks/load.py            # the full run, about five minutes
+    .venv/bin/python benchmarks/load.py            # the full run, about ten minutes
     .venv/bin/python benchmarks/load.py --quick    # a short run for development
     .venv/bin/python benchmarks/load.py --only micro,closed --quick
 
@@ -60,6 +60,7 @@ POSTGRES_ADMIN_URL = os.environ.get(
 )
 TICK = os.sysconf("SC_CLK_TCK")
 PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode (on average)
+SESSION_ACTIONS = 11  # actions of one paced labeller per scan (open ... submit)
 MICRO_ROUNDS = 3  # rounds of the per-request CPU measurement; the lowest is reported
 EVENT_GRACE_SECONDS = 5.0  # seconds the check waits for the last WebSocket events
 
@@ -301,7 +302,9 @@ class Labeller:
     def __init__(self, run: Run, client: httpx.AsyncClient, browser: Browser, index: int) -> None:
         self.run, self.http, self.browser = run, client, browser
         self.rng = random.Random(index)
-        start = self.rng.uniform(0, 2 * PACE_SECONDS) if run.paced else 0.0
+        # paced labellers start spread over one scan's worth of actions, as people who did not
+        # all sit down at the same second (a herd would put every grid suggest in one burst)
+        start = self.rng.uniform(0, SESSION_ACTIONS * PACE_SECONDS) if run.paced else 0.0
         self.next_action = time.monotonic() + start
 
     async def act(self) -> bool:
@@ -558,7 +561,7 @@ async def measure(
                 made.raise_for_status()
                 tokens.append((role, made.json()["token"]))
         robot_tokens = [t for role, t in tokens if role == "robot"]
-        per_scan = 40 * 0.06 if mode == "closed" else 11 * PACE_SECONDS
+        per_scan = 40 * 0.06 if mode == "closed" else SESSION_ACTIONS * PACE_SECONDS
         wanted = int(labellers * (seconds / per_scan + 1.5)) + 4
         async with _client(urls[0], robot_tokens[0]) as uploader:
             run.trays[await upload(uploader, trays[0])] = trays[0]  # creates the cell
@@ -759,7 +762,7 @@ def main() -> int:
     modes = args.only.split(",")
     closed_n, paced_n, robots = (8, 24, 2) if args.quick else (16, 64, 4)
     closed_s = args.seconds or (8.0 if args.quick else 30.0)
-    paced_s = args.seconds or (15.0 if args.quick else 60.0)
+    paced_s = args.seconds or (20.0 if args.quick else 90.0)
     sys.path.insert(0, str(ROOT / "backend"))
     trays = render_trays(4)
     outcomes: list[Outcome] = []
