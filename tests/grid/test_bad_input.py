@@ -140,3 +140,15 @@ def test_contract_seed_objects_are_accepted_and_checked(cans, seeds):
         suggest_grid(cans.rgb, cans.depth_m, cans.camera, [{"u": 1, "v": 2}, {"u": 3}], CANS)
     with pytest.raises(SeedError, match="expected numbers"):
         suggest_grid(cans.rgb, cans.depth_m, cans.camera, [["a", 1, 0], [2, 3, 0]], CANS)
+
+
+def test_evidence_for_a_product_larger_than_the_scan_is_no_crash(cans):
+    """A saved grid may come from another tray: a product wider than this whole scan still gets an
+    evidence map (the fuzzer found OpenCV asserting on an empty one, a 500 from grid/apply)."""
+    from pickgrid.geometry.plane import Plane
+    from pickgrid.grid.evidence import build_evidence
+
+    plane = Plane(np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    width_px = float(cans.rgb.shape[1])
+    evidence = build_evidence(cans.rgb, cans.depth_m, cans.camera, plane, 20 * width_px, None, 0.01)
+    assert evidence is not None

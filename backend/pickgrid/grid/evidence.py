@@ -268,8 +268,10 @@ def build_evidence(
     if footprint_box is not None and max(footprint_box[:2]) > 2.0 * min(footprint_box[:2]):
         # a bar: its area sets the scale, not its width
         scale_px = max(footprint_px, 0.6 * float(np.sqrt(footprint_box[0] * footprint_box[1])))
-    f = max(1, int(round(scale_px / TARGET_PX)))
     H, W = depth_m.shape
+    # one evidence cell per TARGET_PX of the product, but never fewer than 8 cells across the scan
+    # (a template's product can be larger than the scan it is applied to)
+    f = int(np.clip(round(scale_px / TARGET_PX), 1, max(1, min(H, W) // 8)))
     h, w = H // f, W // f
     crop = rgb if (h * f, w * f) == (H, W) else np.ascontiguousarray(rgb[: h * f, : w * f])
     small_rgb = cv2.resize(crop, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32)
