@@ -7,7 +7,7 @@
 3. Evidence (`pickgrid.grid.evidence`): top-face depth where the scan has depth contrast, the first
    seed's patch, and every seed's yaw- and lighting-invariant look; its peaks are product detections.
 4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
-   periods [0.92, 2.5] x the footprint along u. Each candidate's nodes between the extreme points are
+   periods [0.92, 3.5] x the footprint along u. Each candidate's nodes between the extreme points are
    scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell); the best score wins and
    a tie goes to the largest period, so that d/2 or d/3 wins only when the sites in between show
    products (a footprint never fits below 0.92 of itself).
@@ -58,7 +58,7 @@ WINDOW_FRACTION = 0.35  # plane sampling window half-size, times the smaller foo
 POINTS_PER_SEED = 200
 RANSAC_TOL = 0.004  # metres
 DUPLICATE_FRACTION = 0.3  # seeds closer than this share of the footprint are one product
-PERIOD_RANGE = (0.92, 2.5)  # allowed pitch, times the footprint along the axis
+PERIOD_RANGE = (0.92, 3.5)  # allowed pitch, times the footprint along the axis
 ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
 PERIOD_KEEP = (
     0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
