@@ -70,7 +70,8 @@ SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
 MAX_GROW = 60  # rings of sites added around the seeds at most
 SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
-SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side
+SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
+SNAP_MAX_TEMPLATE = 0.5  # ... or this share where the template's sharp peak locates the products
 MIN_FOOTPRINT_PX = 6.0  # a product's smaller side must span this many pixels on the scan
 MAX_SITES = 20000  # lattice sites looked at per request
 MAX_CANDIDATES = 40  # period candidates scored per axis
@@ -522,7 +523,7 @@ def snap_cells(
 
     cells : (K, 2) the grid's cells to consider (default: every cell of its box). Cells where the scan
     shows no product are dropped, except those listed in `keep` (M, 2) (the seeds). A suggestion moves
-    at most SNAP_MAX of the footprint; with `clicks` (M, 2) (the seeds' pixels, one per `keep` cell)
+    at most SNAP_MAX of the footprint (SNAP_MAX_TEMPLATE with a template); with `clicks` (M, 2) (the seeds' pixels, one per `keep` cell)
     a seed's suggestion starts at the click and stays within SEED_SNAP of it.
     """
     ij = grid.indices() if cells is None else np.asarray(cells, dtype=int).reshape(-1, 2)
@@ -537,7 +538,9 @@ def snap_cells(
         return ij, uv, np.full(len(ij), np.nan)
     pres = ev.presence(uv, radius_frac=0.25)
     fp = min(grid.object_size[:2]) if grid.object_size else 0.9 * min(grid.steps)
-    radius = min(0.3 * min(grid.steps), SNAP_MAX * fp) / fp
+    # a flat top face's depth peak is broad, a template's is sharp: that one may pull further
+    reach = SNAP_MAX if ev.ncc is None else SNAP_MAX_TEMPLATE
+    radius = min(0.3 * min(grid.steps), reach * fp) / fp
     moved, score = ev.locate(uv, radius)
     good = np.nan_to_num(score, nan=-1.0) >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
     if clicks is not None and np.any(seed_row >= 0):
