@@ -70,6 +70,7 @@ SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
 MAX_GROW = 60  # rings of sites added around the seeds at most
 SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
+DRIFT_MAX = 0.2  # a site found from its neighbours lies at most this many steps off the lattice
 SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
 SNAP_MAX_TEMPLATE = 0.5  # ... or this share where the template's sharp peak locates the products
 MIN_FOOTPRINT_PX = 6.0  # a product's smaller side must span this many pixels on the scan
@@ -427,21 +428,26 @@ def extent(
     ev: Evidence,
     frame: _Frame,
     deadline: Deadline | None = None,
-) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int], bool]:
+) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int], bool, np.ndarray]:
     """(seed cells (N, 2), occupied cells (K, 2), their index box, whether the scan told anything
-    beyond the seeds). The cells of the seeds' index box that the scan does not show empty, then,
-    ring by ring, every neighbouring site (8-connected) the scan shows a product on."""
+    beyond the seeds, the cells' plane points (K, 2)). The cells of the seeds' index box that the
+    scan does not show empty, then, ring by ring, every neighbouring site (8-connected) the scan
+    shows a product on. A new site is looked for where its accepted neighbours put it (their
+    located products plus the lattice step), and moved onto the product seen there: the fill
+    follows an array that bends or shrinks with perspective, which one affine lattice does not."""
     ij_seeds = lat.cells(xy_seeds)
     i0, j0 = ij_seeds.min(axis=0)
     i1, j1 = ij_seeds.max(axis=0)
-    seed_set = {(int(i), int(j)) for i, j in ij_seeds}
+    pos: dict[tuple[int, int], np.ndarray] = {}
     if (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_SITES:
         box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
         pres, inside = _site_presence(lat, box, ev, frame)
         keep = inside & ~(np.isfinite(pres) & (pres < 1.0))
-        accepted = {(int(i), int(j)) for i, j in box[keep]} | seed_set
-    else:
-        accepted = set(seed_set)
+        for c, p in zip(box[keep], lat.at(box[keep]), strict=True):
+            pos[(int(c[0]), int(c[1]))] = p
+    for c, p in zip(ij_seeds, xy_seeds, strict=True):
+        pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
+    accepted = set(pos)
     visited = set(accepted)
     frontier = np.array(sorted(accepted))
     told = False
@@ -453,14 +459,20 @@ def extent(
         if len(cand) == 0:
             break
         visited.update(map(tuple, cand.tolist()))
-        pres, inside = _site_presence(lat, cand, ev, frame)
+        # a flat top face's depth peak is broad: there the lattice alone places the sites
+        guess = _predicted(lat, cand, pos) if ev.ncc is not None else lat.at(cand)
+        pres, inside = _site_presence(lat, cand, ev, frame, guess)
+        xy = _onto_products(ev, frame, guess)
         told = told or bool(np.any(inside & np.isfinite(pres)))
-        new = cand[inside & np.isfinite(pres) & (pres >= 1.0)]
+        ok = inside & np.isfinite(pres) & (pres >= 1.0)
+        new = cand[ok]
         if len(new) == 0:
             break
         if len(accepted) + len(new) > MAX_SITES:
             logger.info("extent: stopped at %d sites", MAX_SITES)
             break
+        for c, p in zip(new, xy[ok], strict=True):
+            pos[(int(c[0]), int(c[1]))] = p
         accepted.update(map(tuple, new.tolist()))
         frontier = new
     cells = np.array(sorted(accepted), dtype=int)
@@ -470,15 +482,61 @@ def extent(
         int(cells[:, 1].min()),
         int(cells[:, 1].max()),
     )
-    return ij_seeds, cells, box_out, told
+    points = np.array([pos[(int(i), int(j))] for i, j in cells])
+    return ij_seeds, cells, box_out, told, points
+
+
+def _predicted(lat: _Lattice, cand: np.ndarray, pos: dict) -> np.ndarray:
+    """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
+    8-neighbours) of the neighbour's point plus the lattice's offset between the two cells."""
+    here = lat.at(cand)
+    out = here.copy()
+    for k, (i, j) in enumerate(cand):
+        guesses = []
+        for ring in (
+            _NEIGHBOURS[_NEIGHBOURS.min(axis=1) * _NEIGHBOURS.max(axis=1) == 0],
+            _NEIGHBOURS,
+        ):
+            for di, dj in ring:
+                nb = (int(i + di), int(j + dj))
+                if nb in pos:
+                    guesses.append(pos[nb] + here[k] - lat.at(np.array([nb]))[0])
+            if guesses:
+                break
+        if guesses:
+            out[k] = np.mean(guesses, axis=0)
+    # drift from the lattice stays bounded, so that one wrong snap cannot lead the fill astray
+    limit = DRIFT_MAX * min(np.linalg.norm(lat.A1), np.linalg.norm(lat.A2))
+    drift = out - here
+    norm = np.linalg.norm(drift, axis=1)
+    scale = np.minimum(1.0, limit / np.maximum(norm, 1e-12))
+    return here + drift * scale[:, None]
+
+
+def _onto_products(ev: Evidence, frame: _Frame, xy: np.ndarray) -> np.ndarray:
+    """Plane points (K, 2) moved onto a distinct product centre seen within SNAP_MAX footprints."""
+    uv = frame.pixels(xy)
+    moved, peak = ev.locate(uv, 0.18)
+    good = np.isfinite(peak) & (peak >= SNAP_LOCAL)
+    if not np.any(good):
+        return xy
+    out = xy.copy()
+    back = frame.from_pixels(moved[good])
+    fine = np.all(np.isfinite(back), axis=1)
+    idx = np.nonzero(good)[0][fine]
+    out[idx] = back[fine]
+    return out
 
 
 _NEIGHBOURS = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if (a, b) != (0, 0)])
 
 
-def _site_presence(lat: _Lattice, cells: np.ndarray, ev: Evidence, frame: _Frame):
-    """Presence (K,) at lattice cells (K, 2) and whether each projects inside the scan (K,)."""
-    uv = frame.pixels(lat.at(cells))
+def _site_presence(
+    lat: _Lattice, cells: np.ndarray, ev: Evidence, frame: _Frame, xy: np.ndarray | None = None
+):
+    """Presence (K,) at lattice cells (K, 2) (or at plane points `xy` (K, 2) found for them) and
+    whether each projects inside the scan (K,)."""
+    uv = frame.pixels(lat.at(cells) if xy is None else xy)
     H, W = frame.shape
     inside = (
         np.all(np.isfinite(uv), axis=1)
@@ -518,8 +576,11 @@ def snap_cells(
     keep: np.ndarray | None = None,
     cells: np.ndarray | None = None,
     clicks: np.ndarray | None = None,
+    start: np.ndarray | None = None,
 ):
     """Cells (K, 2), their pixels (K, 2) moved onto the product seen, and presence (K,).
+
+    start : (K, 2) pixels to start from, one per cell of `cells` (default: the grid's projections).
 
     cells : (K, 2) the grid's cells to consider (default: every cell of its box). Cells where the scan
     shows no product are dropped, except those listed in `keep` (M, 2) (the seeds). A suggestion moves
@@ -527,7 +588,10 @@ def snap_cells(
     a seed's suggestion starts at the click and stays within SEED_SNAP of it.
     """
     ij = grid.indices() if cells is None else np.asarray(cells, dtype=int).reshape(-1, 2)
-    uv = camera.project_world(grid.positions(ij))
+    if start is None:
+        uv = camera.project_world(grid.positions(ij))
+    else:
+        uv = np.array(start, dtype=float).reshape(-1, 2)
     keep = np.zeros((0, 2), int) if keep is None else np.asarray(keep, dtype=int).reshape(-1, 2)
     row_of = {(int(i), int(j)): n for n, (i, j) in enumerate(keep)}
     seed_row = np.array([row_of.get((int(i), int(j)), -1) for i, j in ij], dtype=int)
@@ -627,7 +691,7 @@ def suggest_ours(
         if best is None or found[0] > best[0][0]:
             best = (found, ev)
     assert best is not None  # orders is never empty
-    (_, lat, sources, frame, ij_seeds, cells, box, told), ev = best
+    (_, lat, sources, frame, ij_seeds, cells, box, told, points), ev = best
     if notice is None and ev.depth_contrast < 0.05:
         notice = FLAT_DEPTH
     if not told:
@@ -639,7 +703,13 @@ def suggest_ours(
     origin_ij = np.array([box[0], box[2]])
     if snap:
         ij, uv_s, pres = snap_cells(
-            grid, ev, camera, keep=ij_seeds - origin_ij, cells=cells - origin_ij, clicks=uv
+            grid,
+            ev,
+            camera,
+            keep=ij_seeds - origin_ij,
+            cells=cells - origin_ij,
+            clicks=uv,
+            start=frame.pixels(points),
         )
         suggestions = suggestion_dicts(
             grid, camera, depth_m.shape, ij=ij, uv=uv_s, extras={"score": pres}
@@ -705,10 +775,10 @@ def _best_lattice(
             lat, sources, fr, pts = _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame, deadline)
         for _ in range(2):
             lat = refine(lat, pts, w, fixed=fixed)
-        ij_seeds, cells, box, told = extent(lat, pts[:n_seeds], ev, fr, deadline)
+        ij_seeds, cells, box, told, points = extent(lat, pts[:n_seeds], ev, fr, deadline)
         score = _centred(lat, cells, ev, fr)
         if best is None or score > best[0]:
-            best = (score, lat, sources, fr, ij_seeds, cells, box, told)
+            best = (score, lat, sources, fr, ij_seeds, cells, box, told, points)
     assert best is not None  # orders is never empty
     return best
 
