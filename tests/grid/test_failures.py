@@ -127,3 +127,15 @@ def test_where_nothing_tells_the_lattice_stops_at_the_seeds_and_says_why(render)
     assert any("stop at the seeds' extent" in w for w in res.warnings)
     assert res.evidence["extent_from_scan"] is False
     assert res.grid.counts == (4, 3)  # the seeds' extent: corner (0, 0) to the far corner
+
+
+@pytest.mark.parametrize("depth_mode", ["normal", "flat", "none"])
+def test_products_laid_far_apart_get_the_clicked_spacing_as_step(render, depth_mode):
+    """Small cans 2.8 footprints apart in both axes, the first row clicked (like peas laid out on a
+    table in a real photograph). Before: steps were capped at 2.5 footprints, so the other rows
+    were never found (5 of 15)."""
+    spec = dict(width=0.03, height=0.03, rows=3, cols=5, pitch=(0.085, 0.085))
+    scan = render(depth_mode=depth_mode, **spec)
+    seeds = click_seeds(scan, "row", 5, np.random.default_rng(0))
+    res = suggest_grid(scan.rgb, scan.depth_m, scan.camera, seeds, size_of(scan.spec))
+    assert _all_found(scan, res)
