@@ -42,7 +42,7 @@ from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
 from pickgrid.grid.evidence import Evidence, build_evidence
-from pickgrid.grid.lattice import fit_lattice_2d, fit_step, period_candidates
+from pickgrid.grid.lattice import PlaneLattice, fit_lattice_2d, fit_step, period_candidates
 from pickgrid.grid.model import Grid, GridResult
 from pickgrid.grid.scene import (
     pixels_per_metre,
@@ -118,28 +118,6 @@ class _Frame:
     def from_pixels(self, uv: np.ndarray) -> np.ndarray:
         origin, dirs = self.camera.rays_world(uv)
         return self.to2(self.plane.intersect(origin, dirs))
-
-
-@dataclass
-class _Lattice:
-    """o (2,), A1 (2,), A2 (2,) in the plane frame; cell (i, j) at o + (i + stagger (j mod 2)) A1 + j A2."""
-
-    o: np.ndarray
-    A1: np.ndarray
-    A2: np.ndarray
-    stagger: float = 0.0
-
-    def at(self, ij: np.ndarray) -> np.ndarray:
-        ij = np.asarray(ij, dtype=float).reshape(-1, 2)
-        i = ij[:, 0] + self.stagger * np.mod(ij[:, 1], 2)
-        return self.o + np.outer(i, self.A1) + np.outer(ij[:, 1], self.A2)
-
-    def cells(self, xy: np.ndarray) -> np.ndarray:
-        M = np.column_stack([self.A1, self.A2])
-        c = np.linalg.solve(M, (np.asarray(xy, dtype=float).reshape(-1, 2) - self.o).T).T
-        j = np.round(c[:, 1])
-        i = np.round(c[:, 0] - self.stagger * np.mod(j, 2))
-        return np.column_stack([i, j]).astype(int)
 
 
 # -- plane and size --------------------------------------------------------------------------------
@@ -343,8 +321,10 @@ def _shift_model(
     return 0.0, float(sigmas[int(np.argmax(obl))])
 
 
-def _lattice_from(a1: float, s1: float, s2: float, stagger: float, sigma: float) -> _Lattice:
-    return _Lattice(np.array([a1, 0.0]), np.array([s1, 0.0]), np.array([sigma * s1, s2]), stagger)
+def _lattice_from(a1: float, s1: float, s2: float, stagger: float, sigma: float) -> PlaneLattice:
+    return PlaneLattice(
+        np.array([a1, 0.0]), np.array([s1, 0.0]), np.array([sigma * s1, s2]), stagger
+    )
 
 
 def second_axis(
@@ -357,7 +337,7 @@ def second_axis(
     ev: Evidence,
     frame: _Frame,
     deadline: Deadline | None = None,
-) -> tuple[_Lattice, str]:
+) -> tuple[PlaneLattice, str]:
     """The lattice with the row spacing and row shift chosen from the points and the scan."""
     lo, hi = ROW_SPACING_MIN * fp_v, PERIOD_RANGE[1] * fp_v
     cands = period_candidates(xy[:, 1], (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
@@ -396,7 +376,7 @@ def second_axis(
 # -- refinement, extent, suggestions ---------------------------------------------------------------
 
 
-def refine(lat: _Lattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> _Lattice:
+def refine(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> PlaneLattice:
     """Least-squares lattice over points `xy` (N, 2) at their integer cells (directions kept if `fixed`)."""
     ij = lat.cells(xy)
     near = np.linalg.norm(lat.at(ij) - xy, axis=1) < 0.3 * min(
@@ -416,14 +396,14 @@ def refine(lat: _Lattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> _Lattic
         o, A1, A2 = fit_lattice_2d(xy, ij, lat.stagger, w, directions=dirs)
     else:
         return lat
-    out = _Lattice(o, A1, A2, lat.stagger)
+    out = PlaneLattice(o, A1, A2, lat.stagger)
     if abs(A1[0] * A2[1] - A1[1] * A2[0]) < 0.3 * np.linalg.norm(A1) * np.linalg.norm(A2):
         return lat  # a degenerate fit (nearly parallel vectors): keep the estimate
     return out
 
 
 def extent(
-    lat: _Lattice,
+    lat: PlaneLattice,
     xy_seeds: np.ndarray,
     ev: Evidence,
     frame: _Frame,
@@ -486,7 +466,7 @@ def extent(
     return ij_seeds, cells, box_out, told, points
 
 
-def _predicted(lat: _Lattice, cand: np.ndarray, pos: dict) -> np.ndarray:
+def _predicted(lat: PlaneLattice, cand: np.ndarray, pos: dict) -> np.ndarray:
     """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
     8-neighbours) of the neighbour's point plus the lattice's offset between the two cells."""
     here = lat.at(cand)
@@ -532,7 +512,7 @@ _NEIGHBOURS = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if (a, b)
 
 
 def _site_presence(
-    lat: _Lattice, cells: np.ndarray, ev: Evidence, frame: _Frame, xy: np.ndarray | None = None
+    lat: PlaneLattice, cells: np.ndarray, ev: Evidence, frame: _Frame, xy: np.ndarray | None = None
 ):
     """Presence (K,) at lattice cells (K, 2) (or at plane points `xy` (K, 2) found for them) and
     whether each projects inside the scan (K,)."""
@@ -551,7 +531,7 @@ def _site_presence(
     return pres, inside
 
 
-def _to_grid(lat: _Lattice, box, frame: _Frame, yaw: float, size) -> Grid:
+def _to_grid(lat: PlaneLattice, box, frame: _Frame, yaw: float, size) -> Grid:
     i0, i1, j0, j1 = box
     stagger = lat.stagger if j0 % 2 == 0 else -lat.stagger
     origin2 = lat.at(np.array([[i0, j0]]))[0]
@@ -790,7 +770,7 @@ def _footprint_box(frame: _Frame, order: tuple[float, float], ppm: float):
     return (order[0] * ppm, order[1] * ppm, float(np.arctan2(d[1], d[0])))
 
 
-def _centred(lat: _Lattice, cells: np.ndarray, ev: Evidence, frame: _Frame) -> float:
+def _centred(lat: PlaneLattice, cells: np.ndarray, ev: Evidence, frame: _Frame) -> float:
     """Cells that sit on a distinct product centre (+1) minus half of those that do not (-0.5);
     cells on flat evidence abstain. Unlike presence, this tells a lattice with nodes at the ends of
     long boxes from the right one."""
@@ -832,7 +812,7 @@ def _detections(ev: Evidence, frame: _Frame) -> np.ndarray:
 
 def _estimate(
     xy, w, n_seeds, fp_u, fp_v, ev, frame, deadline: Deadline | None = None
-) -> tuple[_Lattice, tuple[str, str], _Frame, np.ndarray]:
+) -> tuple[PlaneLattice, tuple[str, str], _Frame, np.ndarray]:
     """Row step, row direction, then the second axis. Returns the lattice, step sources, and the
     frame (turned onto the fitted row direction) with the points in it."""
     in_row = np.abs(xy[:, 1]) < np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
@@ -863,11 +843,11 @@ def _align_to_row(frame: _Frame, xy, in_row, w, s1, a1) -> tuple[_Frame, np.ndar
     return turned, turned.to2(frame.to3(xy))
 
 
-def _from_previous(previous: Grid, frame: _Frame, xy_seeds: np.ndarray) -> _Lattice:
+def _from_previous(previous: Grid, frame: _Frame, xy_seeds: np.ndarray) -> PlaneLattice:
     A1 = frame.basis @ (previous.axes[0] * previous.steps[0])
     A2 = frame.basis @ (previous.axes[1] * previous.steps[1])
     o = frame.to2(previous.origin[None])[0]
-    lat = _Lattice(o, A1, A2, previous.stagger)
+    lat = PlaneLattice(o, A1, A2, previous.stagger)
     ij0 = lat.cells(xy_seeds[:1])
     lat.o = lat.o + (xy_seeds[0] - lat.at(ij0)[0])  # re-anchor on the first seed, basis unchanged
     return lat
