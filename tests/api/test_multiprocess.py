@@ -11,8 +11,6 @@ import contextlib
 import json
 import os
 import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -25,10 +23,8 @@ import websockets
 
 from pickgrid.sim.tray import TraySpec, click_seeds, render_tray_scan
 from tests.api.test_ws import run_async
-from tests.conftest import ADMIN_TOKEN, free_port, postgres_database
-
-PICKGRID = Path(sys.executable).with_name("pickgrid")
-START_TIMEOUT = 60.0  # seconds
+from tests.conftest import ADMIN_TOKEN, postgres_database
+from tests.served import PICKGRID, serve_process
 
 
 def _env(data_dir: Path, url: str) -> dict[str, str]:
@@ -40,33 +36,10 @@ def _env(data_dir: Path, url: str) -> dict[str, str]:
     }
 
 
-def _wait_healthy(url: str, proc: subprocess.Popen[bytes]) -> None:
-    deadline = time.monotonic() + START_TIMEOUT
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, f"pickgrid serve exited with {proc.returncode}"
-        with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
-                return
-        time.sleep(0.1)
-    raise AssertionError(f"{url} did not start within {START_TIMEOUT} s")
-
-
 @contextlib.contextmanager
 def serve(env: dict[str, str], *extra: str) -> Iterator[tuple[str, subprocess.Popen[bytes]]]:
-    port = free_port()
-    args = [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port), *extra]
-    proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        _wait_healthy(url, proc)
-        yield url, proc
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    with serve_process(env, *extra) as served:
+        yield served.url, served.proc
 
 
 @pytest.fixture(scope="module")

@@ -8,11 +8,8 @@ from __future__ import annotations
 
 import os
 import socket
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
@@ -20,25 +17,13 @@ import pytest
 
 from tests.api import scanfactory as sf
 from tests.api.bombs import png_bomb
-from tests.conftest import free_port
+from tests.served import Served, serve_process
 
-PICKGRID = Path(sys.executable).parent / "pickgrid"
 ADMIN = "pg_admin_from_the_environment_4d1f"
 MB = 1024 * 1024
 
 
-@dataclass
-class Served:
-    url: str
-    pid: int
-    log: Path
-
-    def text(self) -> str:
-        return self.log.read_text(errors="replace")
-
-
 def _serve(tmp: Path, env_token: str | None, level: str = "DEBUG") -> Iterator[Served]:
-    port = free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("PICKGRID_")}
     env |= {"PICKGRID_DATA_DIR": str(tmp / "data"), "PICKGRID_LOG_LEVEL": level}
     env["PYTHONPATH"] = os.environ.get(
@@ -46,33 +31,8 @@ def _serve(tmp: Path, env_token: str | None, level: str = "DEBUG") -> Iterator[S
     )
     if env_token:
         env["PICKGRID_ADMIN_TOKEN"] = env_token
-    log = tmp / "serve.log"
-    with log.open("wb") as out:
-        proc = subprocess.Popen(
-            [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port)],
-            env=env,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-        )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            assert proc.poll() is None and time.monotonic() < deadline, log.read_text()[-2000:]
-            time.sleep(0.2)
-        yield Served(url=url, pid=proc.pid, log=log)
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    with serve_process(env, log=tmp / "serve.log") as served:
+        yield served
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import socket
-import subprocess
-import time
 import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -19,8 +16,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-PICKGRID = REPO / ".venv" / "bin" / "pickgrid"
+from tests.served import PICKGRID, serve_process
+
 CHROMIUM = os.environ.get("PICKGRID_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--headless",
@@ -33,15 +30,6 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 ADMIN_TOKEN = "browser-test-admin"
-START_TIMEOUT = (
-    90.0  # seconds for the server to answer /api/health (a loaded 2-core CI box is slow)
-)
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @dataclass
@@ -69,35 +57,19 @@ def serve(data_dir: Path) -> Iterator[LiveServer]:
     """`pickgrid serve` on a free port with its own data dir and the default SQLite database."""
     if not PICKGRID.exists():
         pytest.fail(f"{PICKGRID} is missing: run scripts/bootstrap.sh first")
-    port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("PICKGRID_")}
     env |= {"PICKGRID_DATA_DIR": str(data_dir / "data"), "PICKGRID_ADMIN_TOKEN": ADMIN_TOKEN}
-    log = data_dir / "server.log"
-    with log.open("wb") as out:
-        proc = subprocess.Popen(
-            [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port)],
-            env=env,
-            stdout=out,
-            stderr=subprocess.STDOUT,
+    with serve_process(env, log=data_dir / "server.log") as served:
+        admin = httpx.Client(
+            base_url=served.url, headers={"Authorization": f"Bearer {ADMIN_TOKEN}"}, timeout=30
         )
-    url = f"http://127.0.0.1:{port}"
-    admin = httpx.Client(
-        base_url=url, headers={"Authorization": f"Bearer {ADMIN_TOKEN}"}, timeout=30
-    )
-    server = LiveServer(url=url, admin=admin, log=log)
-    try:
-        _wait_healthy(url, proc, log)
-        yield server
-    finally:
-        admin.close()
-        if server.parking is not None:
-            server.parking.close()
-        proc.terminate()
+        server = LiveServer(url=served.url, admin=admin, log=data_dir / "server.log")
         try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+            yield server
+        finally:
+            admin.close()
+            if server.parking is not None:
+                server.parking.close()
 
 
 @pytest.fixture
@@ -122,7 +94,7 @@ def live_server(module_server: LiveServer) -> LiveServer:
     return module_server
 
 
-PARK_SECONDS = 86400.0  # seconds, the longest lease the server grants
+PARK_SECONDS = 86400.0  # seconds; the server clamps it to its longest scan lease
 
 
 def park_waiting_scans(server: LiveServer) -> None:
@@ -138,22 +110,6 @@ def park_waiting_scans(server: LiveServer) -> None:
         if r.json()["id"] in parked:
             return
         parked.append(r.json()["id"])
-
-
-def _wait_healthy(url: str, proc: subprocess.Popen, log: Path) -> None:
-    deadline = time.monotonic() + START_TIMEOUT
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            pytest.fail(f"pickgrid serve exited with {proc.returncode}:\n{log.read_text()[-3000:]}")
-        try:
-            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
-                return
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.2)
-    pytest.fail(
-        f"pickgrid serve did not answer within {START_TIMEOUT} s:\n{log.read_text()[-3000:]}"
-    )
 
 
 @pytest.fixture(scope="session")

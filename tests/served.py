@@ -1,0 +1,79 @@
+"""The real `pickgrid serve` in a subprocess, for tests that need the process itself (several
+processes, its memory, its logs, the browser tests): started on a free port, waited for until
+`/api/health` answers, and always stopped again."""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+
+PICKGRID = Path(sys.executable).with_name("pickgrid")  # the venv's console script
+START_TIMEOUT = 90.0  # seconds for /api/health to answer (a loaded 2-core CI box is slow)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@dataclass
+class Served:
+    """A running `pickgrid serve`: its address, its process and where its output goes."""
+
+    url: str
+    proc: subprocess.Popen[bytes]
+    log: Path | None
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def text(self) -> str:
+        """What the process has printed and logged so far ("" when its output is discarded)."""
+        return self.log.read_text(errors="replace") if self.log else ""
+
+
+@contextlib.contextmanager
+def serve_process(env: dict[str, str], *extra: str, log: Path | None = None) -> Iterator[Served]:
+    """`pickgrid serve --host 127.0.0.1 --port <free> *extra` with `env`, output to `log` (or none)."""
+    port = free_port()
+    args = [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port), *extra]
+    with contextlib.ExitStack() as files:
+        out = files.enter_context(log.open("wb")) if log else subprocess.DEVNULL
+        proc = subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
+    served = Served(url=f"http://127.0.0.1:{port}", proc=proc, log=log)
+    try:
+        _wait_healthy(served)
+        yield served
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _wait_healthy(served: Served) -> None:
+    deadline = time.monotonic() + START_TIMEOUT
+    while time.monotonic() < deadline:
+        if served.proc.poll() is not None:
+            raise AssertionError(
+                f"pickgrid serve exited with {served.proc.returncode}:\n{served.text()[-3000:]}"
+            )
+        with contextlib.suppress(httpx.HTTPError):
+            if httpx.get(f"{served.url}/api/health", timeout=2).status_code == 200:
+                return
+        time.sleep(0.2)
+    raise AssertionError(
+        f"pickgrid serve did not answer within {START_TIMEOUT} s:\n{served.text()[-3000:]}"
+    )
