@@ -1,6 +1,6 @@
 // Small DOM helpers: the toolbar of action buttons, the help overlay with the key map, toasts.
 
-import { ACTIONS, prettyKey } from "./keymap.js";
+import { ACTIONS, keyFromEvent, prettyKey } from "./keymap.js";
 
 const SHORT = {
   "grid.suggest": "Suggest", "grid.up": "↑", "grid.down": "↓", "grid.left": "←", "grid.right": "→",
@@ -124,5 +124,44 @@ export function askName(root, { title, value }) {
     root.addEventListener("submit", onSubmit);
     input.addEventListener("keydown", onKey);
     cancel.addEventListener("click", onCancel);
+  });
+}
+
+/**
+ * Ask what to do with `count` unreviewed suggestions before a submit, in the dialog `root` (buttons
+ * data-choice accept / asis / back). While it is open it takes every key press, so none reaches the
+ * key bindings underneath: `keys.accept` accepts all and submits, `keys.asis` submits as is, Esc goes back.
+ * @param {{count: number, keys: {accept: string, asis: string}}} o
+ * @returns {Promise<"accept"|"asis"|null>} null: go back
+ */
+export function askSubmit(root, { count, keys }) {
+  root.querySelector(".submit-count").textContent =
+    `${count} suggestion${count === 1 ? " is" : "s are"} not reviewed yet`;
+  for (const kbd of root.querySelectorAll("kbd[data-key]")) kbd.textContent = prettyKey(keys[kbd.dataset.key]);
+  root.hidden = false;
+  return new Promise((resolve) => {
+    const done = (choice) => {
+      root.hidden = true;
+      document.removeEventListener("keydown", onKey, true);
+      root.removeEventListener("click", onClick);
+      resolve(choice);
+    };
+    const onKey = (ev) => {
+      const key = keyFromEvent(ev);
+      if (!key) return;
+      ev.preventDefault();
+      ev.stopImmediatePropagation();
+      if (key === "Escape") done(null);
+      else if (key === keys.accept) done("accept");
+      else if (key === keys.asis) done("asis");
+    };
+    const onClick = (ev) => {
+      const button = ev.target.closest("[data-choice]");
+      if (!button) return;
+      button.blur();
+      done(button.dataset.choice === "back" ? null : button.dataset.choice);
+    };
+    document.addEventListener("keydown", onKey, true); // before the annotator's own key handler
+    root.addEventListener("click", onClick);
   });
 }

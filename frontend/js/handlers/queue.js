@@ -7,6 +7,7 @@ import { YawMapper } from "../camera2d.js";
 import { prettyKey } from "../keymap.js";
 import { LabelStore } from "../labels.js";
 import { SkipList } from "../queue.js";
+import { askSubmit } from "../ui.js";
 
 export const LEASE_RENEW_MS = 120_000; // the scan's lease is renewed this often while the labeller works on it
 const RECENT = 8; // recent submissions listed
@@ -20,6 +21,7 @@ export class QueueHandler {
     this.api = app.api;
     this.skipped = new SkipList(); // scans passed over with Skip
     this.worked = false; // a labeller action since the lease was last renewed
+    this._asking = false; // the unreviewed-suggestions question is open
     this._leasedAt = 0; // Date.now() of the last lease (the server's lease lasts 10 minutes)
     setInterval(() => this.renewLease().catch((err) => app.notifyError(err)), LEASE_RENEW_MS / 4);
     window.addEventListener("beforeunload", () => this.leave(true));
@@ -126,8 +128,30 @@ export class QueueHandler {
     await this.nextScan(scan);
   }
 
-  /** Send the accepted labels to the robot and move on to the next scan. */
+  /**
+   * Submit the scan. With suggestions not reviewed yet, ask first (in the page): accept all and
+   * submit, submit as is, or go back. The question does not hold up the labeller's action queue.
+   */
   async submit() {
+    const { scan, labels, keymap } = this.state;
+    await labels.idle();
+    const unreviewed = labels.list().filter((l) => l.status === "suggested").length;
+    if (!unreviewed) return this.send();
+    if (this._asking) return;
+    this._asking = true;
+    const keys = { accept: keymap.keyFor("grid.accept_all"), asis: keymap.keyFor("scan.submit") };
+    askSubmit(document.querySelector("#submit-dialog"), { count: unreviewed, keys }).then((choice) => {
+      this._asking = false;
+      if (!choice || String(this.state.scan?.id) !== String(scan.id)) return; // the scan object may be refreshed meanwhile
+      this.app.run(async () => {
+        if (choice === "accept") await this.app.actions["grid.accept_all"]();
+        await this.send();
+      });
+    });
+  }
+
+  /** Send the accepted labels to the robot and move on to the next scan. */
+  async send() {
     const { scan, labels } = this.state;
     await labels.idle();
     const n = labels.list().filter((l) => l.status === "accepted").length;
