@@ -105,3 +105,24 @@ def test_the_dialog_buttons_do_the_same(live_server, browser):
     _shown(page, second.scan_id)
     assert _statuses(live_server, first.scan_id) == ["accepted"] * 12
     assert page.js_errors == []
+
+
+def test_the_dialog_follows_a_remapped_accept_all_key(live_server, browser):
+    first = upload_tray(live_server)
+    second = upload_tray(live_server, cell="cell-B")
+    token = live_server.labeller("wes")
+    r = live_server.client(token).put("/api/me/keymap", json={"keymap": {"grid.accept_all": "z"}})
+    assert r.status_code == 200, r.text
+    page = open_annotator(browser, live_server, token)
+    lab = Labeller(page)
+    seed_and_wait(lab, first)
+    lab.press("Enter")
+    page.wait_for_selector(f"{DIALOG}:not([hidden])")
+    assert page.inner_text(f"{DIALOG} [data-choice='accept'] kbd") == "z"
+    lab.press("a")  # no longer the accept-all key: the dialog stays and nothing is sent
+    lab.settle()
+    assert page.is_visible(DIALOG) and not _submitted(live_server, first.scan_id)
+    lab.press("z")
+    _shown(page, second.scan_id)
+    assert _statuses(live_server, first.scan_id) == ["accepted"] * 12
+    assert page.js_errors == []
