@@ -143,8 +143,7 @@ def test_random_protocol_averages_its_draws():
 
 def test_a_suggestion_on_an_ignored_site_counts_neither_way():
     with_ignored = [n for n in NAMES if any(t["present"] is None for t in spec(n)["sites"])]
-    if not with_ignored:
-        pytest.skip("no photo has ignored sites")
+    assert with_ignored, "markers_case marks its overturned markers as ignored sites"
     photo = grid_real.load_photo(with_ignored[0])
     both = grid_real.score(photo, np.vstack([photo.truth, photo.ignored_uv]))
     assert both.recall == both.precision == 1.0 and both.count == len(photo.truth)

@@ -15,7 +15,6 @@ from pickgrid.services import scans as service
 from pickgrid.store import events, scans
 
 router = APIRouter(prefix="/api", tags=["scans"])
-NO_NUL = r"^[^\x00]*$"  # PostgreSQL text cannot hold NUL: such a filter is a 422, not a 500
 
 
 @router.post("/scans", status_code=201, response_model=schemas.ScanCreated)
@@ -39,8 +38,8 @@ def upload_scan(
 def list_scans(
     session: SessionDep,
     _user: AnyRole,
-    status: Annotated[str, Query(max_length=16, pattern=NO_NUL)] | None = None,
-    cell: Annotated[str, Query(max_length=120, pattern=NO_NUL)] | None = None,
+    status: Annotated[str, Query(max_length=16)] | None = None,
+    cell: Annotated[str, Query(max_length=120)] | None = None,
     product_id: Annotated[int, Query(ge=1, le=2**31 - 1)] | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
