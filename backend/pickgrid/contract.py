@@ -273,7 +273,7 @@ class ModelProgressEvent(BaseModel):
 class ProductUpdatedEvent(BaseModel):
     type: Literal["product.updated"] = "product.updated"
     product_id: int
-    requested_rotation: float
+    requested_rotation: float | None  # None: the face was cleared
 
 
 class SuggestionsReadyEvent(BaseModel):

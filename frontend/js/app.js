@@ -13,6 +13,7 @@ import { QueueHandler } from "./handlers/queue.js";
 import { SelectionHandler } from "./handlers/selection.js";
 import { ViewHandler } from "./handlers/view.js";
 import { KeyMap } from "./keymap.js";
+import { RegionList } from "./regions.js";
 import { FaceIndicator, RingPanel } from "./ring.js";
 import { forgetToken, showSignIn, takeToken } from "./session.js";
 import { AppState } from "./state.js";
@@ -61,7 +62,16 @@ class App {
     this.labelling = new LabellingHandler(this);
     this.canvas = new AnnotatorCanvas($("#view"), this.labelling.canvasIntents());
     this.ring = new RingPanel({ root: $("#ring"), api: this.api, notify: (m, k) => this.notify(m, k) });
-    this.views = new Views({ state: this.state, canvas: this.canvas, face: new FaceIndicator({ root: $("#face"), ring: this.ring }) });
+    const regions = new RegionList({
+      root: $("#regions"),
+      onSelect: (ids, additive) => this.selection.select(ids, additive),
+      onHover: (id) => {
+        this.canvas.highlight = id;
+        this.canvas.requestRedraw();
+      },
+    });
+    const face = new FaceIndicator({ root: $("#face"), ring: this.ring });
+    this.views = new Views({ state: this.state, canvas: this.canvas, face, regions });
     this.gridTool = new GridHandler(this);
     this.queue = new QueueHandler(this);
     this.orientation = new OrientationHandler(this);

@@ -9,11 +9,33 @@ const HIT_PX = 12; // CSS pixels around a marker that count as a hit
 const ARROW_PX = 24; // CSS pixels from a marker's centre to its arrow tip
 const DRAG_PX = 5; // CSS pixels of motion before a press becomes a drag
 
+// Marks must read on light lids and dark ones: every stroke is laid over a light halo and a dark
+// outline, and each state differs in more than colour (dash, fill, a cross, a ring).
 const STYLE = {
-  accepted: { stroke: "#22c55e", fill: "rgba(34,197,94,0.35)", dash: [] },
-  suggested: { stroke: "#38bdf8", fill: "rgba(56,189,248,0.10)", dash: [4, 3] },
-  rejected: { stroke: "#9ca3af", fill: "rgba(0,0,0,0)", dash: [2, 3] },
+  accepted: { stroke: "#22c55e", fill: "rgba(34,197,94,0.45)", dash: [] },
+  suggested: { stroke: "#22d3ee", fill: "rgba(34,211,238,0.18)", dash: [5, 3] },
+  rejected: { stroke: "#f43f5e", fill: "rgba(0,0,0,0)", dash: [3, 3] },
 };
+const HALO = "rgba(255,255,255,0.8)"; // under everything: reads on dark products
+const OUTLINE = "rgba(0,0,0,0.9)"; // between halo and colour: reads on light products
+const SELECTED = "#facc15"; // the selection ring
+const GRID_LINE = "rgba(250,204,21,0.55)"; // the grid's cells
+
+/** Stroke the current path three times: halo, dark outline, then the colour (dashed or not). */
+function strokeReadable(ctx, colour, width, dash = []) {
+  ctx.setLineDash([]);
+  ctx.lineWidth = width + 4;
+  ctx.strokeStyle = HALO;
+  ctx.stroke();
+  ctx.lineWidth = width + 2;
+  ctx.strokeStyle = OUTLINE;
+  ctx.stroke();
+  ctx.setLineDash(dash);
+  ctx.lineWidth = width;
+  ctx.strokeStyle = colour;
+  ctx.stroke();
+  ctx.setLineDash([]);
+}
 
 /**
  * Intents reported to the owner (all coordinates image pixels):
@@ -32,6 +54,8 @@ export class AnnotatorCanvas {
     this.labels = [];
     this.selection = new Set();
     this.outcomes = new Map(); // label id -> {success, error}
+    this.highlight = null; // id of the label the region list points at
+    this.gridCells = { cells: [], outline: [] }; // the grid in image pixels (gridoverlay.js)
     this.defaultYaw = 0; // world yaw of a label placed without a drag
     this.yawMap = new YawMapper(null); // world yaw <-> image arrow angle
     this._gesture = null;
@@ -42,21 +66,45 @@ export class AnnotatorCanvas {
     this._resize();
   }
 
+  /** Show a new scan's image; the zoom and pan carry over from the last scan when the images match in size. */
   setImage(image) {
+    const previous = this.image;
     this.image = image;
-    this.fit();
+    const same = previous && previous.naturalWidth === image.naturalWidth && previous.naturalHeight === image.naturalHeight;
+    this.fitted = null;
+    if (same && this._fitted) this.requestRedraw();
+    else this.fit("image");
   }
 
-  fit() {
+  /**
+   * Fit the tray (the labels and the grid, when there are any) into the view; `what` = "image" fits
+   * the whole image. Fitting the tray again fits the whole image (the key toggles between the two).
+   */
+  fit(what = "tray") {
     if (!this.image) return;
     const r = this.canvas.getBoundingClientRect();
-    this.view.fit(this.image.naturalWidth, this.image.naturalHeight, r.width, r.height);
+    const box = what === "tray" && this.fitted !== "tray" ? this._trayBox() : null;
+    if (box) this.view.fitBox(box, r.width, r.height);
+    else this.view.fit(this.image.naturalWidth, this.image.naturalHeight, r.width, r.height);
+    this.fitted = box ? "tray" : "image";
+    this._fitted = r.width > 0 && r.height > 0; // else the first resize fits again
     this.requestRedraw();
+  }
+
+  /** Image box {u0, v0, u1, v1} around the labels and grid cells, with a product's margin; null without any. */
+  _trayBox() {
+    const points = [...this.labels, ...this.gridCells.cells.flat()];
+    if (points.length < 2) return null;
+    const us = points.map((p) => p.u);
+    const vs = points.map((p) => p.v);
+    const pad = 40;
+    return { u0: Math.min(...us) - pad, v0: Math.min(...vs) - pad, u1: Math.max(...us) + pad, v1: Math.max(...vs) + pad };
   }
 
   zoom(factor) {
     const r = this.canvas.getBoundingClientRect();
     this.view.zoomAt(factor, { x: r.width / 2, y: r.height / 2 });
+    this.fitted = null;
     this.requestRedraw();
   }
 
@@ -88,7 +136,7 @@ export class AnnotatorCanvas {
     this.canvas.height = Math.max(1, Math.round(r.height * dpr));
     if (this.image && !this._fitted) {
       this._fitted = true;
-      this.fit();
+      this.fit("image");
     }
     this.requestRedraw();
   }
@@ -119,6 +167,7 @@ export class AnnotatorCanvas {
     c.addEventListener("wheel", (ev) => {
       ev.preventDefault();
       this.view.zoomAt(Math.exp(-ev.deltaY * 0.0015), this._local(ev));
+      this.fitted = null;
       this.requestRedraw();
     }, { passive: false });
     window.addEventListener("keydown", (ev) => {
@@ -190,7 +239,10 @@ export class AnnotatorCanvas {
     this._gesture = null;
     if (!g) return;
     const img = this.view.toImage(this._local(ev));
-    if (g.type === "pan") this.intents.onViewChange?.();
+    if (g.type === "pan") {
+      this.fitted = null;
+      this.intents.onViewChange?.();
+    }
     else if (g.type === "move" && g.moved) this.intents.onMove(g.ids, g.du, g.dv);
     else if (g.type === "turn" && g.moved) this.intents.onTurn(g.ids, g.dyaw);
     else if (g.type === "box") this.intents.onSelect(selectInBox(this.labels, g.startImg, img), false);
@@ -225,6 +277,7 @@ export class AnnotatorCanvas {
       ctx.globalAlpha = 1;
     }
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    this._gridLines();
     const g = this._gesture;
     for (const label of this.labels) {
       let shown = label;
@@ -233,6 +286,7 @@ export class AnnotatorCanvas {
         if (g.type === "turn") shown = { ...label, yaw: wrapAngle(label.yaw + g.dyaw) };
       }
       this._marker(shown, this.selection.has(label.id), this.outcomes.get(label.id));
+      if (label.id === this.highlight) this._highlightRing(shown);
     }
     this._gestureOverlay(g);
   }
@@ -245,50 +299,101 @@ export class AnnotatorCanvas {
     const tip = arrowTip({ ...label, yaw: angle }, this._toScreen, ARROW_PX);
     const r = label.kind === "place" ? 8 : 9;
     ctx.save();
-    if (selected) {
-      ctx.lineWidth = 6;
-      ctx.strokeStyle = "rgba(255,255,255,0.85)";
-      this._shape(label, s, r);
-      ctx.stroke();
-    }
-    ctx.setLineDash(style.dash);
-    ctx.lineWidth = 2.5;
-    ctx.strokeStyle = style.stroke;
-    ctx.fillStyle = style.fill;
+    if (selected) this._selectionRing(label, s, r);
     this._shape(label, s, r);
+    ctx.fillStyle = style.fill;
     ctx.fill();
-    ctx.stroke();
-    ctx.setLineDash([]);
+    strokeReadable(ctx, style.stroke, 2.5, style.dash);
+    this._arrow(s, tip, angle, style.stroke);
+    if (label.status === "rejected") this._cross(s, r + 3, style.stroke);
+    if (outcome) this._outcome(s, outcome);
+    ctx.restore();
+  }
+
+  /** A thick yellow ring, dark on both sides, around a selected label. */
+  _selectionRing(label, s, r) {
+    this._shape(label, s, r + 6);
+    strokeReadable(this.ctx, SELECTED, 3.5);
+  }
+
+  /** The label the region list points at: a wide dashed ring. */
+  _highlightRing(label) {
+    const s = this._toScreen(label);
+    this.ctx.save();
+    this.ctx.beginPath();
+    this.ctx.arc(s.x, s.y, 20, 0, 2 * Math.PI);
+    strokeReadable(this.ctx, "#f0abfc", 2.5, [6, 4]);
+    this.ctx.restore();
+  }
+
+  _arrow(s, tip, a, colour) {
+    const ctx = this.ctx;
     ctx.beginPath();
     ctx.moveTo(s.x, s.y);
     ctx.lineTo(tip.x, tip.y);
-    ctx.stroke();
-    const a = angle;
+    strokeReadable(ctx, colour, 2.5);
     ctx.beginPath();
     ctx.moveTo(tip.x, tip.y);
-    ctx.lineTo(tip.x - 7 * Math.cos(a - 0.5), tip.y - 7 * Math.sin(a - 0.5));
-    ctx.lineTo(tip.x - 7 * Math.cos(a + 0.5), tip.y - 7 * Math.sin(a + 0.5));
+    ctx.lineTo(tip.x - 8 * Math.cos(a - 0.5), tip.y - 8 * Math.sin(a - 0.5));
+    ctx.lineTo(tip.x - 8 * Math.cos(a + 0.5), tip.y - 8 * Math.sin(a + 0.5));
     ctx.closePath();
-    ctx.fillStyle = style.stroke;
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = OUTLINE;
+    ctx.stroke();
+    ctx.fillStyle = colour;
     ctx.fill();
-    if (label.status === "rejected") {
+  }
+
+  /** A rejected label is crossed out across its whole mark. */
+  _cross(s, h, colour) {
+    const ctx = this.ctx;
+    ctx.beginPath();
+    ctx.moveTo(s.x - h, s.y - h);
+    ctx.lineTo(s.x + h, s.y + h);
+    ctx.moveTo(s.x + h, s.y - h);
+    ctx.lineTo(s.x - h, s.y + h);
+    ctx.lineCap = "round";
+    strokeReadable(ctx, colour, 3);
+  }
+
+  /** The robot's outcome beside the label: a green tick or a red cross. */
+  _outcome(s, outcome) {
+    const ctx = this.ctx;
+    ctx.font = "bold 15px system-ui, sans-serif";
+    ctx.fillStyle = outcome.success ? "#22c55e" : "#ef4444";
+    ctx.strokeStyle = "#000";
+    ctx.lineWidth = 3;
+    const mark = outcome.success ? "✓" : "✗";
+    ctx.strokeText(mark, s.x + 11, s.y - 11);
+    ctx.fillText(mark, s.x + 11, s.y - 11);
+  }
+
+  /** The grid's cells (thin) and outline (thicker), under the labels. */
+  _gridLines() {
+    const { cells, outline } = this.gridCells;
+    if (!cells.length) return;
+    const ctx = this.ctx;
+    ctx.save();
+    ctx.beginPath();
+    for (const quad of cells) this._polygon(quad);
+    ctx.lineWidth = 1;
+    ctx.strokeStyle = GRID_LINE;
+    ctx.stroke();
+    if (outline.length) {
       ctx.beginPath();
-      ctx.moveTo(s.x - 6, s.y - 6);
-      ctx.lineTo(s.x + 6, s.y + 6);
-      ctx.moveTo(s.x + 6, s.y - 6);
-      ctx.lineTo(s.x - 6, s.y + 6);
-      ctx.stroke();
-    }
-    if (outcome) {
-      ctx.font = "bold 14px system-ui, sans-serif";
-      ctx.fillStyle = outcome.success ? "#22c55e" : "#ef4444";
-      ctx.strokeStyle = "#000";
-      ctx.lineWidth = 3;
-      const mark = outcome.success ? "✓" : "✗";
-      ctx.strokeText(mark, s.x + 10, s.y - 10);
-      ctx.fillText(mark, s.x + 10, s.y - 10);
+      this._polygon(outline);
+      strokeReadable(ctx, "#facc15", 1.5, [8, 4]);
     }
     ctx.restore();
+  }
+
+  _polygon(points) {
+    points.forEach((p, i) => {
+      const s = this._toScreen(p);
+      if (i === 0) this.ctx.moveTo(s.x, s.y);
+      else this.ctx.lineTo(s.x, s.y);
+    });
+    this.ctx.closePath();
   }
 
   _shape(label, s, r) {

@@ -1,7 +1,7 @@
-// The product's ring view (its sides flattened into a ring), large, with the reference photo;
-// a click on the ring chooses the face that must point in the place direction, stores it on the
-// server and closes the view. The chosen face is marked on the ring and on a small copy of it in
-// the side panel (FaceIndicator).
+// The product's ring view (its sides flattened into a ring), large, with the reference photo, opened
+// on demand. A click on the ring previews the side it chose (beside the reference photo) and asks;
+// Enter stores it on the server for everyone and closes the view (Esc takes the click back). The
+// chosen face is marked on the ring and on a small copy of it in the side panel (FaceIndicator).
 
 const MARK_KEY = "pickgrid.face."; // + product id: {x, y, rotation} of the click that chose the face
 const SAME_RAD = 1e-6;
@@ -48,21 +48,62 @@ function placeMark(marker, img, mark, ray = null) {
 
 export const degrees = (rad) => `${rad > 0 ? "+" : ""}${Math.round((rad * 180) / Math.PI)}°`;
 
+/**
+ * Draw the ring around ring pixel `mark` into `canvas`, turned so that the ring's outward direction
+ * at the mark points up: the side of the product the click chose, upright-ish, as a preview.
+ */
+function drawSide(canvas, img, mark) {
+  const ctx = canvas.getContext("2d");
+  const w = img.naturalWidth;
+  const h = img.naturalHeight;
+  const size = canvas.width;
+  ctx.fillStyle = "#000";
+  ctx.fillRect(0, 0, size, size);
+  if (!w || !mark) return;
+  const cx = (w - 1) / 2;
+  const cy = (h - 1) / 2;
+  const angle = Math.atan2(mark.y - cy, mark.x - cx);
+  const band = 0.36 * Math.min(w, h); // the middle of the ring's band of sides, from the centre
+  const zoom = size / (0.32 * Math.min(w, h));
+  ctx.save();
+  ctx.translate(size / 2, size / 2);
+  ctx.rotate(-angle - Math.PI / 2);
+  ctx.scale(zoom, zoom);
+  ctx.drawImage(img, -(cx + band * Math.cos(angle)) - 0.5, -(cy + band * Math.sin(angle)) - 0.5);
+  ctx.restore();
+}
+
+export const PLACE_DIRECTION =
+  "The place direction is where the arrow of a place label points: when the robot puts the product " +
+  "down, it turns it so that the side chosen here faces that way.";
+
 export class RingPanel extends EventTarget {
-  /** @param {{root: HTMLElement, api, notify: (msg, kind) => void}} options */
+  /**
+   * Events: "face" (detail {product, previous}: the face was changed on the server; previous =
+   * the product as it was), "close".
+   * @param {{root: HTMLElement, api, notify: (msg, kind) => void}} options
+   */
   constructor({ root, api, notify }) {
     super();
     this.root = root;
     this.api = api;
     this.notify = notify;
     this.product = null;
+    this.pending = null; // {x, y}: the click waiting to be confirmed
     this.img = root.querySelector("img.ring");
     this.ref = root.querySelector("img.reference");
     this.marker = root.querySelector(".ring-marker");
     this.ray = root.querySelector(".ring-ray");
+    this.choice = root.querySelector(".ring-choice");
     this.caption = root.querySelector(".ring-caption");
+    this.side = root.querySelector("canvas.face-side");
+    this.confirmBox = root.querySelector(".ring-confirm");
     this._images = new Map(); // product id -> ring image (blob URL)
-    this.img.addEventListener("click", (ev) => this._choose(ev));
+    root.querySelector(".ring-explain").textContent = PLACE_DIRECTION;
+    this.img.addEventListener("click", (ev) => this._preview(ev));
+    root.querySelector("[data-ring=confirm]").addEventListener("click", () => this.confirm());
+    root.querySelector("[data-ring=cancel]").addEventListener("click", () => this.cancelPreview());
+    document.addEventListener("keydown", (ev) => this._onKey(ev), true); // before the annotator's keys
   }
 
   get open() {
@@ -79,20 +120,17 @@ export class RingPanel extends EventTarget {
     return this._images.get(product.id);
   }
 
-  /** @param {{offer?: string|null}} o offer: opened by auto-orientation (not by the labeller), with this hint */
-  async show(product, { offer = null } = {}) {
+  async show(product) {
     if (!product) {
       this.notify("this scan names no product: no ring view", "warn");
       return;
     }
     this.product = product;
     this.root.hidden = false;
-    this.root.dataset.offer = offer ? "yes" : "no";
-    this.caption.textContent = offer
-      ? `Auto-orientation: no face of ${product.name} is chosen yet. Click the side that must face the place direction (${offer}).`
-      : `${product.name}: click the side that must face the place direction`;
+    this.caption.textContent = `${product.name}: click the side that must face the place direction`;
     this.marker.hidden = true;
     this.ray.hidden = true;
+    this.cancelPreview();
     try {
       const img = await this.ringImage(product);
       this.img.src = img.src;
@@ -115,6 +153,7 @@ export class RingPanel extends EventTarget {
   }
 
   hide() {
+    this.cancelPreview();
     this.root.hidden = true;
     this.dispatchEvent(new Event("close"));
   }
@@ -122,26 +161,63 @@ export class RingPanel extends EventTarget {
   _showRotation() {
     const r = this.product?.requested_rotation;
     this.root.querySelector(".ring-rotation").textContent =
-      r === null || r === undefined ? "no face chosen yet" : `chosen rotation: ${degrees(r)} (marked on the ring)`;
+      r === null || r === undefined ? "no face chosen yet" : `chosen now: rotation ${degrees(r)} (the yellow ring)`;
     placeMark(this.marker, this.img, faceMark(this.product), this.ray);
   }
 
-  async _choose(ev) {
+  /** A click on the ring: show the side it chose (on the ring and beside the reference photo) and ask. */
+  _preview(ev) {
     if (!this.product || !this.img.naturalWidth) return;
     const r = this.img.getBoundingClientRect();
     const x = ((ev.clientX - r.left) / r.width) * this.img.naturalWidth - 0.5;
     const y = ((ev.clientY - r.top) / r.height) * this.img.naturalHeight - 0.5;
+    this.pending = { x, y };
+    placeMark(this.choice, this.img, this.pending);
+    drawSide(this.side, this.img, this.pending);
+    this.side.hidden = false;
+    const chosen = this.product.requested_rotation != null;
+    this.root.querySelector(".ring-question").textContent = chosen
+      ? `Change the face of ${this.product.name} for everyone? Every labeller and the robot use the new face from now on (Ctrl+Z undoes it).`
+      : `Use this side as the face of ${this.product.name}? It is kept for everyone (Ctrl+Z undoes it).`;
+    this.root.querySelector("[data-ring=confirm] .text").textContent = chosen ? "Change it for everyone" : "Use this face";
+    this.confirmBox.hidden = false;
+  }
+
+  cancelPreview() {
+    this.pending = null;
+    this.choice.hidden = true;
+    this.side.hidden = true;
+    this.confirmBox.hidden = true;
+  }
+
+  /** Store the previewed face on the server and close the view. */
+  async confirm() {
+    if (!this.pending || !this.product) return;
+    const { x, y } = this.pending;
+    this.pending = null; // a second Enter does not send it twice
+    const previous = this.product;
+    let product;
     try {
-      this.product = await this.api.put(`/api/products/${this.product.id}/face`, { ring_x: x, ring_y: y });
+      product = await this.api.put(`/api/products/${previous.id}/face`, { ring_x: x, ring_y: y });
     } catch (err) {
       this.notify(`could not set the face: ${err.message}`, "error");
       return;
     }
-    rememberMark(this.product, x, y);
-    this._showRotation();
-    this.notify(`face of ${this.product.name} chosen: rotation ${degrees(this.product.requested_rotation)}`, "ok");
-    this.dispatchEvent(new CustomEvent("face", { detail: this.product }));
+    this.product = product;
+    rememberMark(product, x, y);
+    this.notify(`face of ${product.name} chosen: rotation ${degrees(product.requested_rotation)} (Ctrl+Z undoes it)`, "ok");
+    this.dispatchEvent(new CustomEvent("face", { detail: { product, previous } }));
     this.hide();
+  }
+
+  /** While a choice waits: Enter confirms it, Esc takes it back; no other key reaches the annotator. */
+  _onKey(ev) {
+    if (!this.open || !this.pending) return;
+    if (ev.key === "Enter") this.confirm();
+    else if (ev.key === "Escape") this.cancelPreview();
+    else return;
+    ev.preventDefault();
+    ev.stopImmediatePropagation();
   }
 }
 
@@ -164,7 +240,7 @@ export class FaceIndicator {
     const r = product.requested_rotation;
     const chosen = r !== null && r !== undefined;
     this.root.dataset.chosen = chosen ? "yes" : "no";
-    this.text.textContent = chosen ? `face ${degrees(r)} · change: ${key}` : `face not chosen · ${key}`;
+    this.text.textContent = chosen ? `face ${degrees(r)} · change: ${key}` : `choose the face: ${key} (ring view)`;
     this.root.title = chosen ? `the chosen face of ${product.name}; ${key} then a click changes it` : `choose the face of ${product.name}: ${key}`;
     try {
       const img = await this.ring.ringImage(product);

@@ -10,6 +10,8 @@
 //   viewScale()          CSS pixels per image pixel of the canvas view
 //   outcomes()           the robot's results shown on the labels [{label_id, success, ...}]
 //   imageToClient(u, v)  page coordinates {x, y} of image pixel (u, v), to click there
+//   highlight()          id of the label the region list points at on the canvas, or null
+//   gridCells()          how many grid cells the canvas draws
 //   dispatch(action)     run an action as its key or button would
 
 const copy = (value) => (value === undefined ? null : JSON.parse(JSON.stringify(value)));
@@ -26,6 +28,8 @@ export function installTestHook(app) {
     viewScale: () => app.canvas.view.scale,
     outcomes: () => copy([...app.canvas.outcomes.values()]),
     imageToClient: (u, v) => app.canvas.imageToClient(u, v),
+    highlight: () => app.canvas.highlight ?? null,
+    gridCells: () => app.canvas.gridCells.cells.length,
     dispatch: (action) => app.dispatch(action),
   });
 }

@@ -17,17 +17,33 @@ const SHORT = {
   "orient.mode": "Auto-orient", "scan.submit": "Submit ▶", "scan.skip": "Skip",
 };
 
-/** Fill `root` with one button per action, grouped; each button carries data-action. */
-export function renderToolbar(root, keymap) {
+/** The action's name in words, short where a button has one ("Accept all"). */
+export function actionName(id) {
+  return SHORT[id] && /[a-z]{3}/i.test(SHORT[id]) ? SHORT[id].replace(/ [▶?]$/, "") : (ACTIONS.find((a) => a.id === id)?.label ?? id);
+}
+
+/** Actions with a second key that needs no button of its own. */
+const ALTERNATIVES = new Set(["label.delete_alt", "edit.redo_alt"]);
+
+/** The on/off tools: their buttons carry aria-pressed and show the state in words. */
+export const TOGGLES = ["grid.mode", "label.kind", "view.depth", "orient.mode"];
+
+/**
+ * Fill `root` with one button per action, grouped; each button carries data-action.
+ * @param {{only?: string[], except?: string[]}} o groups to show (default all)
+ */
+export function renderToolbar(root, keymap, { only = null, except = [] } = {}) {
   const groups = new Map();
   for (const a of ACTIONS) {
-    if (a.id === "label.delete_alt") continue; // same as label.delete
+    if (ALTERNATIVES.has(a.id)) continue; // same as another action
+    if ((only && !only.includes(a.group)) || except.includes(a.group)) continue;
     if (!groups.has(a.group)) groups.set(a.group, []);
     groups.get(a.group).push(a);
   }
   root.replaceChildren(
     ...[...groups].map(([group, actions]) => {
       const box = document.createElement("fieldset");
+      box.dataset.group = group;
       const legend = document.createElement("legend");
       legend.textContent = group;
       box.append(legend);
@@ -38,7 +54,13 @@ export function renderToolbar(root, keymap) {
         b.title = `${a.label} [${prettyKey(keymap.keyFor(a.id))}]`;
         const k = document.createElement("kbd");
         k.textContent = prettyKey(keymap.keyFor(a.id));
-        b.append(SHORT[a.id] ?? a.label, " ", k);
+        b.append(SHORT[a.id] ?? a.label, " ");
+        if (TOGGLES.includes(a.id)) {
+          const state = document.createElement("span");
+          state.className = "toggle-state";
+          b.append(state, " ");
+        }
+        b.append(k);
         box.append(b);
       }
       return box;
@@ -46,30 +68,103 @@ export function renderToolbar(root, keymap) {
   );
 }
 
-/** Fill the help table: every action, its key and a button to remap it. */
-export function renderHelp(tbody, keymap, capturing) {
-  tbody.replaceChildren(
-    ...ACTIONS.map((a) => {
-      const tr = document.createElement("tr");
-      tr.dataset.actionRow = a.id;
-      const group = document.createElement("td");
-      group.textContent = a.group;
-      const label = document.createElement("td");
-      label.textContent = a.label;
-      const key = document.createElement("td");
-      const kbd = document.createElement("kbd");
-      kbd.textContent = capturing === a.id ? "press a key… (Esc cancels)" : prettyKey(keymap.keyFor(a.id));
-      key.append(kbd);
-      const change = document.createElement("td");
-      const b = document.createElement("button");
-      b.type = "button";
-      b.dataset.remap = a.id;
-      b.textContent = "change";
-      change.append(b);
-      tr.append(group, label, key, change);
-      return tr;
-    }),
-  );
+/**
+ * Show whether each toggle is on: aria-pressed and a word on its button.
+ * @param {Record<string, {on: boolean, text: string}>} states action id -> its state
+ */
+export function showToggles(root, states) {
+  for (const [id, { on, text }] of Object.entries(states)) {
+    for (const b of root.querySelectorAll(`[data-action="${id}"]`)) {
+      b.setAttribute("aria-pressed", String(on));
+      const span = b.querySelector(".toggle-state");
+      if (span) span.textContent = text;
+    }
+  }
+}
+
+/** Mouse gestures on the scan, for the help overlay. */
+export const MOUSE = [
+  ["click", "new label, also a grid seed (uses the last yaw)"],
+  ["drag from an empty spot", "new label, the drag sets its yaw"],
+  ["click a label", "select it (shift-click: add to the selection)"],
+  ["drag a selected label", "move the selection"],
+  ["drag a selected arrow tip", "turn the selection"],
+  ["shift-drag", "box select"],
+  ["ctrl- or alt-drag", "lasso select"],
+  ["wheel", "zoom at the cursor"],
+  ["right-drag or space-drag", "pan"],
+  ["region list: click / hover", "select / point at the label on the scan"],
+];
+
+/** Words for key glyphs that look alike ("0" and "O", "l" and "I"). */
+const LOOKALIKE = { 0: "zero", O: "capital O", o: "small o", 1: "one", l: "small L", I: "capital i" };
+
+/** A <kbd> for `key`, with words under a glyph that looks like another one. */
+function kbdFor(key) {
+  const kbd = document.createElement("kbd");
+  kbd.textContent = prettyKey(key);
+  const hint = LOOKALIKE[key] ?? (/^[A-Z]$/.test(key ?? "") ? `capital ${key}` : null);
+  if (!hint) return [kbd];
+  const small = document.createElement("small");
+  small.className = "key-hint";
+  small.textContent = ` ${hint}`;
+  return [kbd, small];
+}
+
+function helpGroup(name, rows) {
+  const section = document.createElement("section");
+  section.className = "help-group";
+  section.dataset.group = name;
+  const h = document.createElement("h3");
+  h.textContent = name;
+  const table = document.createElement("table");
+  const tbody = document.createElement("tbody");
+  tbody.append(...rows);
+  table.append(tbody);
+  section.append(h, table);
+  section.hidden = rows.every((r) => r.hidden);
+  return section;
+}
+
+const matches = (query, ...texts) => !query || texts.some((t) => t.toLowerCase().includes(query));
+
+/**
+ * Fill the help: every action by group with its key and a button to remap it, and the mouse
+ * gestures; `query` (lower case) hides rows that do not mention it.
+ */
+export function renderHelp(root, keymap, capturing, query = "") {
+  const groups = new Map();
+  for (const a of ACTIONS) {
+    const tr = document.createElement("tr");
+    tr.dataset.actionRow = a.id;
+    const label = document.createElement("td");
+    label.textContent = a.label;
+    const key = document.createElement("td");
+    if (capturing === a.id) key.textContent = "press a key… (Esc cancels)";
+    else key.append(...kbdFor(keymap.keyFor(a.id)));
+    const change = document.createElement("td");
+    const b = document.createElement("button");
+    b.type = "button";
+    b.dataset.remap = a.id;
+    b.textContent = "change";
+    change.append(b);
+    tr.append(label, key, change);
+    tr.hidden = !matches(query, a.label, a.group, prettyKey(keymap.keyFor(a.id)), actionName(a.id));
+    if (!groups.has(a.group)) groups.set(a.group, []);
+    groups.get(a.group).push(tr);
+  }
+  const mouse = MOUSE.map(([gesture, what]) => {
+    const tr = document.createElement("tr");
+    const g = document.createElement("td");
+    g.textContent = what;
+    const k = document.createElement("td");
+    k.className = "gesture";
+    k.textContent = gesture;
+    tr.append(g, k, document.createElement("td"));
+    tr.hidden = !matches(query, gesture, what, "mouse");
+    return tr;
+  });
+  root.replaceChildren(...[...groups].map(([name, rows]) => helpGroup(name, rows)), helpGroup("Mouse", mouse));
 }
 
 export class Toasts {

@@ -41,4 +41,17 @@ export class ViewTransform {
     this.tx = (viewWidth - width * this.scale) / 2;
     this.ty = (viewHeight - height * this.scale) / 2;
   }
+
+  /**
+   * Fit the image box [u0, u1] x [v0, v1] (pixels) centred into the view, never zooming in past
+   * `maxScale` (a tray of a few labels is not blown up to fill the screen).
+   */
+  fitBox({ u0, v0, u1, v1 }, viewWidth, viewHeight, { margin = 40, maxScale = 4 } = {}) {
+    const w = Math.max(1, u1 - u0);
+    const h = Math.max(1, v1 - v0);
+    const s = Math.min((viewWidth - 2 * margin) / w, (viewHeight - 2 * margin) / h, maxScale);
+    this.scale = Math.min(MAX_SCALE, Math.max(MIN_SCALE, s));
+    this.tx = viewWidth / 2 - ((u0 + u1) / 2) * this.scale;
+    this.ty = viewHeight / 2 - ((v0 + v1) / 2) * this.scale;
+  }
 }

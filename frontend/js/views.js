@@ -2,38 +2,42 @@
 // and one animation frame renders all of it (and the canvas) at once. Views only read the state; a
 // click on something they draw carries a data- attribute that the input handler acts on.
 
+import { gridOverlay } from "./gridoverlay.js";
+import { warningsInDoubt } from "./gridwarnings.js";
 import { prettyKey } from "./keymap.js";
-import { renderHelp, renderToolbar } from "./ui.js";
+import { renderHelp, renderToolbar, showToggles } from "./ui.js";
 
 const $ = (sel) => document.querySelector(sel);
 
 /** Which parts of the page each state field shows up in. */
 const PARTS = {
   me: ["user"],
-  keymap: ["keys", "face"],
-  remapping: ["keys"],
-  scan: ["scan", "canvas", "face"],
+  keymap: ["keys", "face", "toggles"],
+  remapping: ["keys", "toggles"],
+  scan: ["scan", "canvas", "face", "regions"],
   shown: ["scan"],
-  labels: ["status", "canvas"],
-  grid: ["status"],
-  selection: ["status", "canvas"],
-  kind: ["status"],
-  orient: ["status", "face"],
+  labels: ["status", "canvas", "regions"],
+  grid: ["status", "canvas", "toggles"],
+  selection: ["status", "canvas", "regions"],
+  kind: ["status", "toggles"],
+  orient: ["status", "face", "toggles"],
   queued: ["status"],
   recent: ["recent"],
   waiting: ["queue"],
   live: ["conn"],
   offline: ["offline"],
   help: ["help"],
-  depth: ["canvas"],
+  depth: ["canvas", "toggles"],
 };
 
 export class Views {
-  /** @param {{state: AppState, canvas: AnnotatorCanvas, face: FaceIndicator}} o */
-  constructor({ state, canvas, face }) {
+  /** @param {{state: AppState, canvas: AnnotatorCanvas, face: FaceIndicator, regions?: RegionList}} o */
+  constructor({ state, canvas, face, regions = null }) {
     this.state = state;
     this.canvas = canvas;
     this.face = face;
+    this.regions = regions;
+    this._overlayOf = null; // [grid, camera] the canvas's grid lines were projected for
     this._dirty = new Set(Object.values(PARTS).flat());
     this._frame = null;
     state.addEventListener("change", (ev) => {
@@ -64,8 +68,10 @@ export class Views {
 
   _keys() {
     if (!this.state.keymap) return;
-    renderToolbar($("#toolbar"), this.state.keymap);
-    renderHelp($("#help-table"), this.state.keymap, this.state.remapping);
+    renderToolbar($("#toolbar"), this.state.keymap, { except: ["Scan"] });
+    renderToolbar($("#scanbar"), this.state.keymap, { only: ["Scan"] }); // Submit always in view
+    const query = ($("#help-search")?.value ?? "").trim().toLowerCase();
+    renderHelp($("#help-table"), this.state.keymap, this.state.remapping, query);
   }
 
   _scan() {
@@ -97,10 +103,10 @@ export class Views {
     $("#grid-info").textContent = g
       ? `grid ${g.counts.join("×")}, steps ${g.steps.map((s) => (s * 1000).toFixed(0)).join("×")} mm`
       : "grid: place 3 labels (first two in one row)";
-    const warnings = g ? grid.warnings : [];
-    const more = warnings.length > 1 ? ` (+${warnings.length - 1} more)` : "";
-    $("#grid-warnings").textContent = warnings.length ? `⚠ ${warnings[0]}${more}` : "";
-    $("#grid-warnings").title = warnings.join("\n");
+    const warnings = g ? warningsInDoubt(grid.warnings, grid.suggestions) : [];
+    $("#grid-warnings").replaceChildren(
+      ...warnings.map((w) => Object.assign(document.createElement("li"), { textContent: `⚠ ${w}` })),
+    );
     $("#grid-notice").textContent = g && grid.notice ? grid.notice : "";
   }
 
@@ -109,10 +115,36 @@ export class Views {
     const c = this.canvas;
     c.labels = this.state.labelList();
     c.selection = selection;
-    c.outcomes = new Map((scan?.job?.results ?? []).filter((r) => r.label_id != null).map((r) => [r.label_id, r]));
+    c.outcomes = this._outcomes();
     c.showDepth = depth && Boolean(c.depth);
+    const grid = this.state.grid?.grid ?? null;
+    if (this._overlayOf?.[0] !== grid || this._overlayOf?.[1] !== scan?.camera) {
+      c.gridCells = gridOverlay(grid, scan?.camera);
+      this._overlayOf = [grid, scan?.camera];
+    }
     $("#view").dataset.depth = c.showDepth ? "on" : "off";
     c.drawNow();
+  }
+
+  _regions() {
+    this.regions?.render(this.state.labelList(), this.state.selection, this._outcomes());
+  }
+
+  /** The robot's result per label id, of the open scan's job. */
+  _outcomes() {
+    const results = this.state.scan?.job?.results ?? [];
+    return new Map(results.filter((r) => r.label_id != null).map((r) => [r.label_id, r]));
+  }
+
+  _toggles() {
+    const { grid, kind, depth, orient } = this.state;
+    const on = (value) => ({ on: value, text: value ? "on" : "off" });
+    showToggles(document, {
+      "grid.mode": on(grid?.enabled ?? true),
+      "label.kind": { on: kind === "place", text: kind },
+      "view.depth": on(depth),
+      "orient.mode": on(orient),
+    });
   }
 
   _face() {

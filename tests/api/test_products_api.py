@@ -102,6 +102,9 @@ def test_face_is_chosen_by_angle_or_by_a_click_on_the_ring(admin, modelled_produ
         == 422
     )
     assert admin.put(f"/api/products/{modelled_product}/face", json={}).status_code == 422
+    cleared = admin.put(f"/api/products/{modelled_product}/face", json={"clear": True})
+    assert cleared.status_code == 200, cleared.text  # an undone first choice: no face again
+    assert cleared.json()["requested_rotation"] is None and cleared.json()["ring_marker"] is None
 
 
 def test_product_without_model_is_409(admin, object_scan) -> None:  # type: ignore[no-untyped-def]

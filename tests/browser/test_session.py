@@ -34,7 +34,7 @@ def test_remapped_key_is_saved_and_works_after_a_reload(live_server, browser):
         page.eval_on_selector_all("#toolbar [data-action]", "bs => bs.map(b => b.dataset.action)")
     )
     assert len(help_actions) >= 40
-    assert set(help_actions) - {"label.delete_alt"} <= buttons
+    assert set(help_actions) - {"label.delete_alt", "edit.redo_alt"} <= buttons
     lab.click('[data-remap="grid.accept_all"]')
     lab.press("j")
     page.wait_for_function("window.pickgridTest.keymap()['grid.accept_all'] === 'j'")

@@ -42,3 +42,13 @@ test("fit centres the image and fills the limiting dimension", () => {
 test("fit rejects an empty image", () => {
   assert.throws(() => new ViewTransform().fit(0, 10, 100, 100), /positive image size/);
 });
+
+test("fitBox centres a region of the image and fills the view with it, up to maxScale", () => {
+  const v = new ViewTransform();
+  v.fitBox({ u0: 100, v0: 50, u1: 300, v1: 150 }, 500, 300, { margin: 50 });
+  assert.equal(v.scale, 2); // min((500-100)/200, (300-100)/100)
+  const c = v.toScreen({ u: 200, v: 100 });
+  assert.deepEqual(c, { x: 250, y: 150 });
+  v.fitBox({ u0: 0, v0: 0, u1: 2, v1: 2 }, 500, 300, { maxScale: 3 });
+  assert.equal(v.scale, 3);
+});

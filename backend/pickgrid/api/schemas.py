@@ -264,6 +264,7 @@ class FaceIn(Strict):
     angle: Finite | None = None
     ring_x: Finite | None = None
     ring_y: Finite | None = None
+    clear: bool = False  # no face chosen any more (the labeller undid the first choice)
 
 
 class ModelViewIn(BaseModel):

@@ -82,7 +82,7 @@ def model_progress(
     _publish(hub, event)
 
 
-def product_updated(hub: Hub, product_id: int, requested_rotation: float) -> None:
+def product_updated(hub: Hub, product_id: int, requested_rotation: float | None) -> None:
     event = contract.ProductUpdatedEvent(
         product_id=product_id, requested_rotation=requested_rotation
     )

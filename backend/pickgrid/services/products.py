@@ -133,16 +133,19 @@ def reference_photo(state: AppState, session: Session, product_id: int) -> bytes
 def set_face(
     state: AppState, session: Session, product_id: int, face: schemas.FaceIn
 ) -> contract.ProductOut:
-    """Store the requested rotation: an angle, or a click (ring_x, ring_y) on ring.png."""
+    """Store the requested rotation: an angle, or a click (ring_x, ring_y) on ring.png; `clear` forgets it."""
     product = products.get_product(session, product_id)
-    if face.angle is not None:
+    angle: float | None
+    if face.clear:
+        angle = None
+    elif face.angle is not None:
         angle = wrap_angle(face.angle)
     elif face.ring_x is not None and face.ring_y is not None:
         sha = products.require_model(product)
         # RingError (-> 422) when the click is off the ring
         angle = wrap_angle(float(ring_angle_at(state.models.ring(sha), face.ring_x, face.ring_y)))
     else:
-        raise InvalidRequest("give either angle, or ring_x and ring_y")
+        raise InvalidRequest("give either angle, or ring_x and ring_y, or clear")
     product.requested_rotation = angle
     product.ring_marker = ring_marker(state, product)
     session.commit()

@@ -9,6 +9,7 @@ export class GridHandler {
   constructor(app) {
     this.app = app;
     this.state = app.state;
+    this.enabled = true; // grid mode, carried over from scan to scan
   }
 
   /** The grid tool of a scan whose labels `labels` holds (already loaded). */
@@ -22,6 +23,7 @@ export class GridHandler {
       record: (name, rec, before, after) => app.undo.push({ name, rec, gridBefore: before, gridAfter: after }),
       clockwise: (u, v) => app.canvas.yawMap.clockwise(u, v),
     });
+    grid.enabled = this.enabled;
     grid.addEventListener("change", () => this.state.touch("grid"));
     grid.addEventListener("stale", () => {
       app.undo.clear(); // its entries were made on a grid that is gone
@@ -74,6 +76,7 @@ export class GridHandler {
   toggle() {
     const grid = this.state.grid;
     grid.enabled = !grid.enabled;
+    this.enabled = grid.enabled;
     this.state.touch("grid");
     return this.app.queue.event("tools");
   }

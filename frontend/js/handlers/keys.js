@@ -2,6 +2,7 @@
 // the help remaps an action to the next key pressed (saved for the labeller on the server).
 
 import { KeyMap, keyFromEvent, prettyKey } from "../keymap.js";
+import { actionName } from "../ui.js";
 
 const OVERLAY_ACTIONS = new Set(["view.help", "label.deselect", "orient.ring", "orient.mode"]); // keys that work over an overlay
 
@@ -12,7 +13,16 @@ export class KeyHandler {
     this.state = app.state;
     document.addEventListener("keydown", (ev) => this._onKey(ev));
     document.addEventListener("click", (ev) => this._onClick(ev));
-    document.querySelector("#keymap-reset").addEventListener("click", () => app.run(() => this.save(new KeyMap())));
+    document.querySelector("#keymap-reset").addEventListener("click", () => app.run(() => this.reset()));
+    const search = document.querySelector("#help-search");
+    search.addEventListener("input", () => this.state.touch("remapping")); // the help re-renders, filtered
+    search.addEventListener("keydown", (ev) => {
+      if (ev.key !== "Escape") return;
+      if (search.value) search.value = "";
+      else this.state.set({ help: false });
+      search.blur();
+      this.state.touch("remapping");
+    });
   }
 
   _onClick(ev) {
@@ -50,12 +60,23 @@ export class KeyHandler {
     const next = new KeyMap(this.state.keymap.toJSON());
     const displaced = next.remap(action, key);
     await this.save(next);
-    const moved = displaced ? `; ${displaced} now on ${prettyKey(next.keyFor(displaced))}` : "";
-    this.app.notify(`${action} on ${prettyKey(key)}${moved}`, "ok");
+    this.app.notify(remapMessage(action, key, displaced, displaced && next.keyFor(displaced)), "ok", 6000);
+  }
+
+  async reset() {
+    const changed = Object.entries(new KeyMap().toJSON()).filter(([a, k]) => this.state.keymap.keyFor(a) !== k).length;
+    await this.save(new KeyMap());
+    this.app.notify(changed ? `key map reset to the defaults (${changed} key${changed === 1 ? "" : "s"} changed back)` : "key map reset: it already was the defaults", "ok");
   }
 
   async save(keymap) {
     await this.app.api.put("/api/me/keymap", { keymap: keymap.toJSON() });
     this.state.set({ keymap });
   }
+}
+
+/** A remap in words: "Accept all is now g; Generate / refresh suggestions moved to a". */
+export function remapMessage(action, key, displaced, displacedKey) {
+  const moved = displaced ? `; ${actionName(displaced)} moved to ${prettyKey(displacedKey)}` : "";
+  return `${actionName(action)} is now ${prettyKey(key)}${moved}`;
 }

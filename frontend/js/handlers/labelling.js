@@ -27,6 +27,7 @@ export class LabellingHandler {
       "label.kind": () => this.state.set({ kind: this.state.kind === "pick" ? "place" : "pick" }),
       "edit.undo": () => this.undo(),
       "edit.redo": () => this.redo(),
+      "edit.redo_alt": () => this.redo(),
     };
   }
 
@@ -80,6 +81,7 @@ export class LabellingHandler {
   async undo() {
     const entry = this.app.undo.undo();
     if (!entry) throw new Error("nothing to undo");
+    if (entry.undo) return entry.undo(); // an entry that is not a label change (a product's face)
     await this.state.labels.restore(entry.rec.after, entry.rec.before);
     await this.state.grid.setState(entry.gridBefore);
     this.app.notify(`undid ${entry.name}`, "info");
@@ -88,6 +90,7 @@ export class LabellingHandler {
   async redo() {
     const entry = this.app.undo.redo();
     if (!entry) throw new Error("nothing to redo");
+    if (entry.redo) return entry.redo();
     await this.state.labels.restore(entry.rec.before, entry.rec.after);
     await this.state.grid.setState(entry.gridAfter);
     this.app.notify(`redid ${entry.name}`, "info");
