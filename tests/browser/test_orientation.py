@@ -1,6 +1,6 @@
-"""Auto-orientation from the labeller's side: a modelled product without a chosen face gets its ring
-view offered, the chosen face is shown (on the ring and in the side panel) and changed with one key
-and one click; switched off, nothing about orientation gets in the way."""
+"""Auto-orientation from the labeller's side: the ring view opens on demand (never by itself), the
+chosen face is shown (on the ring and in the side panel) and chosen or changed with one key, one
+click and Enter; switched off, nothing about orientation gets in the way."""
 
 from __future__ import annotations
 
@@ -42,19 +42,20 @@ def _centre(page, selector: str) -> tuple[float, float]:
     return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
 
 
-def test_the_ring_is_offered_and_the_face_is_changed_with_one_key_and_one_click(
-    live_server, browser
-):
+def test_the_face_is_chosen_and_changed_with_one_key_one_click_and_enter(live_server, browser):
     product_id = modelled_product(live_server)
     tray = upload_tray(live_server, product_id=product_id)
     page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
     lab = Labeller(page)
 
-    # no face chosen yet: the ring view is offered without being asked for
-    page.wait_for_selector("#ring:not([hidden])")
+    # no face chosen yet: the panel says so, the tray stays in view until the labeller asks
+    page.wait_for_selector("#face:not([hidden])")
+    assert page.locator("#ring").is_hidden()
+    lab.press("f")
     page.wait_for_function(RING_LOADED)
     _click_ring(lab, 0.5, 0.1)
-    page.wait_for_selector("#ring", state="hidden")  # the click chose the face and closed the view
+    lab.press("Enter")  # confirms the previewed side
+    page.wait_for_selector("#ring", state="hidden")  # chosen, and the view closed
     first = _rotation(live_server, product_id)
     assert first is not None
     page.wait_for_selector("#face:not([hidden]) .face-dot:not([hidden])")
@@ -64,14 +65,15 @@ def test_the_ring_is_offered_and_the_face_is_changed_with_one_key_and_one_click(
     lab.press("f")
     page.wait_for_function(RING_LOADED)
     clicked = _click_ring(lab, 0.5, 0.9)
+    lab.press("Enter")
     page.wait_for_selector("#ring", state="hidden")
     second = _rotation(live_server, product_id)
     assert abs(math.remainder(second - first, math.tau)) > math.radians(90)
-    assert lab.actions == 3
+    assert lab.actions == 6
     assert f"{round(math.degrees(second)):d}°" in page.text_content("#face .face-text")
 
     # the ring marks the chosen face (the server's marker, on the ray through the click), also after a
-    # reload (not offered again)
+    # reload
     page.reload()
     page.wait_for_function(SHOWN_AND_SETTLED)
     page.wait_for_selector("#face .face-dot:not([hidden])")
@@ -102,9 +104,9 @@ def test_with_auto_orientation_off_nothing_about_orientation_gets_in_the_way(liv
         ),
     )
     lab = Labeller(page)
-    page.wait_for_selector("#ring:not([hidden])")
-    lab.press("A")  # auto-orientation off, right from the offered ring view
-    page.wait_for_selector("#ring", state="hidden")
+    page.wait_for_selector("#face:not([hidden])")  # asks for a face in the panel, not in the way
+    assert page.locator("#ring").is_hidden()
+    lab.press("A")  # auto-orientation off
     page.wait_for_selector("#face", state="hidden")
     for cell in SEED_CELLS:  # the canvas takes clicks at once: labels and grid as usual
         lab.click_pixel(*pixel_of(tray, cell))
@@ -127,9 +129,7 @@ def test_a_face_chosen_by_another_labeller_shows_up_live(live_server, browser):
     product_id = modelled_product(live_server)
     tray = upload_tray(live_server, product_id=product_id)
     page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
-    page.wait_for_selector("#ring:not([hidden])")
-    page.keyboard.press("Escape")  # later: this labeller leaves the face to someone else
-    page.wait_for_selector("#ring", state="hidden")
+    page.wait_for_selector("#face:not([hidden])")  # this labeller leaves the face to someone else
 
     chosen = live_server.admin.put(f"/api/products/{product_id}/face", json={"angle": 1.0}).json()
     assert chosen["ring_marker"] is not None  # the server marks the face for every browser

@@ -28,10 +28,12 @@ def test_remapped_key_is_saved_and_works_after_a_reload(live_server, browser):
     lab.press("?")
     page.wait_for_selector("#help:not([hidden])")
     help_actions = page.eval_on_selector_all(
-        "#help-table tr", "rows => rows.map(r => r.dataset.actionRow)"
+        "#help-table tr[data-action-row]", "rows => rows.map(r => r.dataset.actionRow)"
     )
     buttons = set(
-        page.eval_on_selector_all("#toolbar [data-action]", "bs => bs.map(b => b.dataset.action)")
+        page.eval_on_selector_all(
+            "#toolbar [data-action], #scanbar [data-action]", "bs => bs.map(b => b.dataset.action)"
+        )
     )
     assert len(help_actions) >= 40
     assert set(help_actions) - {"label.delete_alt", "edit.redo_alt"} <= buttons

@@ -75,9 +75,11 @@ def test_screenshot_of_the_annotator_for_the_readme(live_server, browser, tmp_pa
     tray = upload_tray(live_server, spec, product_id=modelled_product(live_server))
     page = open_annotator(browser, live_server, live_server.labeller("ana"), tray.scan_id, scale=1)
     lab = Labeller(page)
+    lab.press("f")  # the ring view, on demand
     page.wait_for_function("document.querySelector('#ring img.ring').naturalWidth > 0")
-    box = page.locator("#ring img.ring").bounding_box()  # auto-orientation offers the ring view
+    box = page.locator("#ring img.ring").bounding_box()
     page.mouse.click(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.1)
+    page.keyboard.press("Enter")  # confirm the previewed side
     page.wait_for_selector("#face .face-dot:not([hidden])")  # the face chosen, shown in the panel
     seed_and_wait(lab, tray)
     lab.click_pixel(*pixel_of(tray, (1, 1)))
