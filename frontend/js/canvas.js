@@ -37,6 +37,66 @@ function strokeReadable(ctx, colour, width, dash = []) {
   ctx.setLineDash([]);
 }
 
+const BODY_PX = 44; // CSS pixels of a mark's body sprite (shape, cross, selection ring, halo)
+const ARROW_BOX = 2 * (ARROW_PX + 8); // CSS pixels of an arrow sprite, centred on the label
+const ARROW_STEP = Math.PI / 90; // arrow sprites are drawn every 2 degrees
+
+/** A mark's shape (circle: pick, square: place) of radius r around (x, y), as the current path. */
+function shapePath(ctx, kind, x, y, r) {
+  ctx.beginPath();
+  if (kind === "place") ctx.rect(x - r, y - r, 2 * r, 2 * r);
+  else ctx.arc(x, y, r, 0, 2 * Math.PI);
+}
+
+/** The body of a mark centred in a BODY_PX square: fill, readable outline, cross, selection ring. */
+function drawBodySprite(ctx, kind, style, rejected, selected) {
+  const c = BODY_PX / 2;
+  const r = kind === "place" ? 8 : 9;
+  if (selected) {
+    shapePath(ctx, kind, c, c, r + 6);
+    strokeReadable(ctx, SELECTED, 3.5);
+  }
+  shapePath(ctx, kind, c, c, r);
+  ctx.fillStyle = style.fill;
+  ctx.fill();
+  strokeReadable(ctx, style.stroke, 2.5, style.dash);
+  if (rejected) {
+    const h = r + 3;
+    ctx.beginPath();
+    ctx.moveTo(c - h, c - h);
+    ctx.lineTo(c + h, c + h);
+    ctx.moveTo(c + h, c - h);
+    ctx.lineTo(c - h, c + h);
+    ctx.lineCap = "round";
+    strokeReadable(ctx, style.stroke, 3);
+  }
+}
+
+/** An arrow from the mark's edge out to ARROW_PX at image angle `angle`, centred in an ARROW_BOX square. */
+function drawArrowSprite(ctx, style, angle) {
+  const c = ARROW_BOX / 2;
+  ctx.translate(c, c);
+  ctx.rotate(angle);
+  ctx.beginPath();
+  ctx.moveTo(9, 0); // from the mark's edge: the body covers the rest
+  ctx.lineTo(ARROW_PX, 0);
+  strokeReadable(ctx, style.stroke, 2.5);
+  ctx.beginPath();
+  ctx.moveTo(ARROW_PX + 2, 0);
+  ctx.lineTo(ARROW_PX - 7, -5);
+  ctx.lineTo(ARROW_PX - 7, 5);
+  ctx.closePath();
+  ctx.lineJoin = "round";
+  ctx.lineWidth = 5;
+  ctx.strokeStyle = HALO;
+  ctx.stroke();
+  ctx.lineWidth = 2.5;
+  ctx.strokeStyle = OUTLINE;
+  ctx.stroke();
+  ctx.fillStyle = style.stroke;
+  ctx.fill();
+}
+
 /**
  * Intents reported to the owner (all coordinates image pixels):
  * onPlace({u, v, yaw, dragged}), onSelect(ids, additive) -> the new selection (a Set),
@@ -291,29 +351,46 @@ export class AnnotatorCanvas {
     this._gestureOverlay(g);
   }
 
+  /**
+   * One label's mark: its body (shape, state, selection ring) and its arrow are sprites drawn once
+   * per look and device pixel ratio, then blitted (the arrow turned), so 300 labels cost 600 blits
+   * instead of thousands of halo/outline/colour strokes.
+   */
   _marker(label, selected, outcome) {
     const ctx = this.ctx;
-    const style = STYLE[label.status] ?? STYLE.accepted;
+    const dpr = window.devicePixelRatio || 1;
+    const status = label.status in STYLE ? label.status : "accepted";
     const s = this._toScreen(label);
     const angle = this.yawMap.toImage(label.u, label.v, label.yaw);
-    const tip = arrowTip({ ...label, yaw: angle }, this._toScreen, ARROW_PX);
-    const r = label.kind === "place" ? 8 : 9;
-    ctx.save();
-    if (selected) this._selectionRing(label, s, r);
-    this._shape(label, s, r);
-    ctx.fillStyle = style.fill;
-    ctx.fill();
-    strokeReadable(ctx, style.stroke, 2.5, style.dash);
-    this._arrow(s, tip, angle, style.stroke);
-    if (label.status === "rejected") this._cross(s, r + 3, style.stroke);
+    const step = Math.round(wrapAngle(angle) / ARROW_STEP);
+    const arrow = this._sprite(`arrow:${status}:${step}`, dpr, ARROW_BOX, ARROW_BOX, (c) =>
+      drawArrowSprite(c, STYLE[status], step * ARROW_STEP),
+    );
+    const body = this._sprite(`body:${status}:${label.kind}:${selected}`, dpr, BODY_PX, BODY_PX, (c) =>
+      drawBodySprite(c, label.kind, STYLE[status], status === "rejected", selected),
+    );
+    // blitted without rotation (a turned blit is ten times slower on a software canvas), on whole
+    // device pixels (crisp)
+    const at = (x, size) => Math.round((x - size / 2) * dpr) / dpr;
+    ctx.drawImage(body, at(s.x, BODY_PX), at(s.y, BODY_PX), BODY_PX, BODY_PX);
+    ctx.drawImage(arrow, at(s.x, ARROW_BOX), at(s.y, ARROW_BOX), ARROW_BOX, ARROW_BOX);
     if (outcome) this._outcome(s, outcome);
-    ctx.restore();
   }
 
-  /** A thick yellow ring, dark on both sides, around a selected label. */
-  _selectionRing(label, s, r) {
-    this._shape(label, s, r + 6);
-    strokeReadable(this.ctx, SELECTED, 3.5);
+  /** A cached bitmap of w x h CSS pixels at `dpr`, drawn by `draw(ctx)` in CSS pixels. */
+  _sprite(key, dpr, w, h, draw) {
+    this._sprites ??= new Map();
+    const full = `${key}@${dpr}`;
+    let sprite = this._sprites.get(full);
+    if (!sprite) {
+      const off = new OffscreenCanvas(Math.ceil(w * dpr), Math.ceil(h * dpr));
+      const c = off.getContext("2d");
+      c.scale(dpr, dpr);
+      draw(c);
+      sprite = off.transferToImageBitmap(); // a bitmap blits without a snapshot of a canvas each time
+      this._sprites.set(full, sprite);
+    }
+    return sprite;
   }
 
   /** The label the region list points at: a wide dashed ring. */
@@ -324,36 +401,6 @@ export class AnnotatorCanvas {
     this.ctx.arc(s.x, s.y, 20, 0, 2 * Math.PI);
     strokeReadable(this.ctx, "#f0abfc", 2.5, [6, 4]);
     this.ctx.restore();
-  }
-
-  _arrow(s, tip, a, colour) {
-    const ctx = this.ctx;
-    ctx.beginPath();
-    ctx.moveTo(s.x, s.y);
-    ctx.lineTo(tip.x, tip.y);
-    strokeReadable(ctx, colour, 2.5);
-    ctx.beginPath();
-    ctx.moveTo(tip.x, tip.y);
-    ctx.lineTo(tip.x - 8 * Math.cos(a - 0.5), tip.y - 8 * Math.sin(a - 0.5));
-    ctx.lineTo(tip.x - 8 * Math.cos(a + 0.5), tip.y - 8 * Math.sin(a + 0.5));
-    ctx.closePath();
-    ctx.lineWidth = 2;
-    ctx.strokeStyle = OUTLINE;
-    ctx.stroke();
-    ctx.fillStyle = colour;
-    ctx.fill();
-  }
-
-  /** A rejected label is crossed out across its whole mark. */
-  _cross(s, h, colour) {
-    const ctx = this.ctx;
-    ctx.beginPath();
-    ctx.moveTo(s.x - h, s.y - h);
-    ctx.lineTo(s.x + h, s.y + h);
-    ctx.moveTo(s.x + h, s.y - h);
-    ctx.lineTo(s.x - h, s.y + h);
-    ctx.lineCap = "round";
-    strokeReadable(ctx, colour, 3);
   }
 
   /** The robot's outcome beside the label: a green tick or a red cross. */
@@ -394,13 +441,6 @@ export class AnnotatorCanvas {
       else this.ctx.lineTo(s.x, s.y);
     });
     this.ctx.closePath();
-  }
-
-  _shape(label, s, r) {
-    const ctx = this.ctx;
-    ctx.beginPath();
-    if (label.kind === "place") ctx.rect(s.x - r, s.y - r, 2 * r, 2 * r);
-    else ctx.arc(s.x, s.y, r, 0, 2 * Math.PI);
   }
 
   _gestureOverlay(g) {

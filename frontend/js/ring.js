@@ -63,8 +63,8 @@ function drawSide(canvas, img, mark) {
   const cx = (w - 1) / 2;
   const cy = (h - 1) / 2;
   const angle = Math.atan2(mark.y - cy, mark.x - cx);
-  const band = 0.36 * Math.min(w, h); // the middle of the ring's band of sides, from the centre
-  const zoom = size / (0.32 * Math.min(w, h));
+  const band = 0.33 * Math.min(w, h); // the middle of the ring's band of sides, from the centre
+  const zoom = size / (0.28 * Math.min(w, h));
   ctx.save();
   ctx.translate(size / 2, size / 2);
   ctx.rotate(-angle - Math.PI / 2);
