@@ -17,6 +17,7 @@ from tests.browser.browser_support import (
     Labeller,
     modelled_product,
     open_annotator,
+    print_actions,
     seed_and_wait,
     server_labels,
     upload_tray,
@@ -326,4 +327,59 @@ def test_ring_view_opens_on_demand_previews_asks_and_is_undone(live_server, brow
     page.wait_for_function(SHOWN_AND_SETTLED)
     page.wait_for_timeout(300)
     assert page.locator("#ring").is_hidden()
+    assert page.js_errors == []
+
+
+def test_hand_labelling_12_products_takes_13_actions_once_grid_mode_is_off(live_server, browser):
+    """Grid mode carries over: a labeller who labels by hand switches it off once, and each tray
+    after that is 12 clicks and Enter."""
+    first = upload_tray(live_server)
+    second = upload_tray(live_server, cell="cell-B")
+    third = upload_tray(live_server, cell="cell-C")
+    page = open_annotator(browser, live_server, live_server.labeller())
+    lab = Labeller(page)
+    lab.press("G")  # once, on the first tray
+    for tray, following in [(first, second), (second, third)]:
+        assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
+        before = lab.actions
+        for product in tray.truth.products:
+            lab.click_pixel(float(product.pixel[0]), float(product.pixel[1]))
+        lab.settle()
+        lab.press("Enter")
+        page.wait_for_function(f"document.body.dataset.scan === '{following.scan_id}'")
+        lab.settle()
+        accepted = [
+            x for x in server_labels(live_server, tray.scan_id) if x["status"] == "accepted"
+        ]
+        assert len(accepted) == 12
+        assert lab.actions - before == 13  # 12 clicks and Enter
+    print_actions(lab, "two 3x4 trays by hand, grid mode off once")
+    assert lab.actions == 1 + 13 + 13
+    assert page.js_errors == []
+
+
+def test_region_list_shows_the_robots_outcome_per_label_with_its_reason(fresh_server, browser):
+    server = fresh_server  # the job claimed below must be this test's
+    tray = upload_tray(server)
+    page = open_annotator(browser, server, server.labeller(), tray.scan_id)
+    lab = Labeller(page)
+    lab.press("G")  # grid off: three plain labels
+    for product in tray.truth.products[:3]:
+        lab.click_pixel(float(product.pixel[0]), float(product.pixel[1]))
+    lab.settle()
+    lab.press("Enter")
+    page.wait_for_function("document.body.dataset.scan === ''")
+    job = server.admin.post("/api/jobs/claim", json={"worker": "arm", "lease_seconds": 30}).json()
+    results = [
+        {"label_id": p["label_id"], "success": i != 1, "error": None if i != 1 else "lost suction"}
+        for i, p in enumerate(job["picks"])
+    ]
+    body = {"worker": "arm", "results": results}
+    assert server.admin.post(f"/api/jobs/{job['id']}/complete", json=body).status_code == 200
+    page.click(f'#recent button[data-open-scan="{tray.scan_id}"]')
+    page.wait_for_function(f"document.body.dataset.scan === '{tray.scan_id}'")
+    failed = page.locator('#regions li[data-outcome="failed"]')
+    failed.wait_for()
+    assert failed.count() == 1 and "✗ lost suction" in failed.inner_text()
+    assert page.locator('#regions li[data-outcome="ok"]').count() == 2
     assert page.js_errors == []
