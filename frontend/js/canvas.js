@@ -1,6 +1,7 @@
 // The canvas view: draws the scan, the depth overlay and the labels (thin renderer, redraws
 // batched into one animation frame), and turns pointer input into labelling intents.
 
+import { drawBadge } from "./arrival.js";
 import { YawMapper } from "./camera2d.js";
 import { ViewTransform } from "./view.js";
 import { hitTest, arrowTip, yawFromDrag, selectInBox, selectInPolygon, wrapAngle } from "./geometry2d.js";
@@ -239,12 +240,13 @@ export class AnnotatorCanvas {
 
   _marker(label, selected, outcome) {
     const ctx = this.ctx;
-    const style = STYLE[label.status] ?? STYLE.accepted;
+    const style = label.look?.style ?? STYLE[label.status] ?? STYLE.accepted; // look: a suggestion on arrival (arrival.js)
     const s = this._toScreen(label);
     const angle = this.yawMap.toImage(label.u, label.v, label.yaw);
     const tip = arrowTip({ ...label, yaw: angle }, this._toScreen, ARROW_PX);
     const r = label.kind === "place" ? 8 : 9;
     ctx.save();
+    if (label.look) ctx.globalAlpha = label.look.alpha;
     if (selected) {
       ctx.lineWidth = 6;
       ctx.strokeStyle = "rgba(255,255,255,0.85)";
@@ -288,6 +290,7 @@ export class AnnotatorCanvas {
       ctx.strokeText(mark, s.x + 10, s.y - 10);
       ctx.fillText(mark, s.x + 10, s.y - 10);
     }
+    if (label.look) drawBadge(ctx, label.look, s);
     ctx.restore();
   }
 

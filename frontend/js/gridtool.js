@@ -3,9 +3,12 @@
 // The grid being edited lives on the scan (PUT /api/scans/{id}/grid), versioned: every write names
 // the version it was based on, and when another browser wrote first the tool takes that grid over
 // (and the labels with it) instead of overwriting it. No copy is kept in the browser.
+// Suggestions on arrival (arrival.js) are suggested labels too: the grid's own suggestions
+// supersede those at their sites, and leave the others where they are.
 
 import * as gm from "./gridmath.js";
 import { ApiError } from "./api.js";
+import { isOfferLabel } from "./arrival.js";
 import { freshSuggestions, minSpacing, wrapAngle } from "./geometry2d.js";
 
 export const AUTO_SEEDS = 3; // suggestions appear by themselves after this many seeds
@@ -54,6 +57,11 @@ export class GridTool extends EventTarget {
 
   suggested() {
     return this.store.list().filter((l) => l.status === "suggested");
+  }
+
+  /** The suggested labels the grid made (not those offered on arrival). */
+  gridSuggested() {
+    return this.suggested().filter((l) => !isOfferLabel(l));
   }
 
   /** Called after every manual label; refreshes the suggestions once there are enough seeds. */
@@ -149,7 +157,10 @@ export class GridTool extends EventTarget {
     this._emit();
   }
 
-  /** Replace the suggested labels by the response's suggestions (cells already labelled are skipped). */
+  /**
+   * Replace the grid's suggested labels by the response's suggestions (cells already labelled are
+   * skipped); a suggestion offered on arrival at the site of a new grid suggestion goes with them.
+   */
   async _show(res, name, yawOffset = this.yawOffset) {
     const before = this.state();
     if (!(await this._commit(res.grid, yawOffset))) return;
@@ -161,6 +172,8 @@ export class GridTool extends EventTarget {
     const kept = this.store.list().filter((l) => l.status !== "suggested");
     const radius = Math.max(4, 0.45 * Math.min(minSpacing(this.suggestions), 200));
     const fresh = freshSuggestions(this.suggestions, kept, radius);
+    const offered = this.suggested().filter(isOfferLabel);
+    const superseded = offered.filter((l) => fresh.some((s) => Math.hypot(s.u - l.u, s.v - l.v) < radius));
     const create = fresh.map((s) => ({
       kind: this.kind(),
       u: s.u,
@@ -170,7 +183,8 @@ export class GridTool extends EventTarget {
       source: "grid",
       grid_index: s.index,
     }));
-    const rec = await this.store.change({ remove: this.suggested().map((l) => l.id), create });
+    const remove = [...this.gridSuggested(), ...superseded].map((l) => l.id);
+    const rec = await this.store.change({ remove, create });
     this.record(name, rec, before, this.state());
     this._emit();
   }
@@ -238,7 +252,7 @@ export class GridTool extends EventTarget {
     this.yawOffset = saved?.yaw_offset ?? 0;
     this.warnings = [];
     this.notice = null;
-    this.suggestions = this.suggested().map((l) => ({ u: l.u, v: l.v, yaw: l.yaw, index: l.grid_index }));
+    this.suggestions = this.gridSuggested().map((l) => ({ u: l.u, v: l.v, yaw: l.yaw, index: l.grid_index }));
   }
 
   _emit() {

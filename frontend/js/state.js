@@ -11,6 +11,7 @@ const FIELDS = {
   shown: null, // id of the scan fully shown (image, labels, grid), or null
   labels: null, // LabelStore of the open scan
   grid: null, // GridTool of the open scan
+  arrival: null, // ArrivalSuggestions of the open scan (suggestions before any click)
   selection: new Set(), // ids of the selected labels (replaced, never changed in place)
   kind: "pick", // kind of the labels placed next
   orient: true, // auto-orientation on

@@ -8,7 +8,7 @@ const SHORT = {
   "grid.grow_1": "Step1 +", "grid.shrink_1": "Step1 −", "grid.grow_2": "Step2 +", "grid.shrink_2": "Step2 −",
   "grid.add_col": "Col +", "grid.remove_col": "Col −", "grid.add_row": "Row +", "grid.remove_row": "Row −",
   "grid.next": "Next", "grid.prev": "Prev", "grid.accept": "Accept", "grid.reject": "Reject",
-  "grid.accept_all": "Accept all", "grid.reject_all": "Reject all", "grid.save_template": "Save tmpl",
+  "grid.accept_all": "Accept all", "grid.accept_all_low": "Accept all + ?", "grid.reject_all": "Reject all", "grid.save_template": "Save tmpl",
   "grid.load_template": "Load tmpl", "grid.clear": "Clear", "grid.mode": "Grid mode",
   "label.delete": "Delete", "label.delete_alt": "Delete", "label.rotate_cw": "Turn ⟳",
   "label.rotate_ccw": "Turn ⟲", "label.kind": "Pick/Place", "label.deselect": "Deselect",

@@ -2,6 +2,7 @@
 // and one animation frame renders all of it (and the canvas) at once. Views only read the state; a
 // click on something they draw carries a data- attribute that the input handler acts on.
 
+import { renderArrivalLegend } from "./arrival.js";
 import { prettyKey } from "./keymap.js";
 import { renderHelp, renderToolbar } from "./ui.js";
 
@@ -16,6 +17,7 @@ const PARTS = {
   shown: ["scan"],
   labels: ["status", "canvas"],
   grid: ["status"],
+  arrival: ["status", "canvas", "arrival"],
   selection: ["status", "canvas"],
   kind: ["status"],
   orient: ["status", "face"],
@@ -101,18 +103,24 @@ export class Views {
     const more = warnings.length > 1 ? ` (+${warnings.length - 1} more)` : "";
     $("#grid-warnings").textContent = warnings.length ? `⚠ ${warnings[0]}${more}` : "";
     $("#grid-warnings").title = warnings.join("\n");
-    $("#grid-notice").textContent = g && grid.notice ? grid.notice : "";
+    const notices = [g && grid.notice, this.state.arrival?.noticeText()].filter(Boolean);
+    $("#grid-notice").textContent = notices.join(" · ");
+    $("#grid-notice").dataset.arrival = this.state.arrival?.status ?? "";
   }
 
   _canvas() {
     const { scan, selection, depth } = this.state;
     const c = this.canvas;
-    c.labels = this.state.labelList();
+    c.labels = this.state.arrival ? this.state.arrival.decorate(this.state.labelList()) : this.state.labelList();
     c.selection = selection;
     c.outcomes = new Map((scan?.job?.results ?? []).filter((r) => r.label_id != null).map((r) => [r.label_id, r]));
     c.showDepth = depth && Boolean(c.depth);
     $("#view").dataset.depth = c.showDepth ? "on" : "off";
     c.drawNow();
+  }
+
+  _arrival() {
+    renderArrivalLegend($("#arrival-legend"), this.state.arrival, this.state.labelList(), this.state.keymap);
   }
 
   _face() {

@@ -47,7 +47,8 @@ export class LabellingHandler {
     this.app.canvas.defaultYaw = yaw;
     this.app.selection.clear();
     const label = { kind: this.state.kind, u, v, yaw, status: "accepted", source: "manual" };
-    await this.change("place label", { create: [label] });
+    const remove = this.state.arrival?.replacedBy({ u, v }) ?? []; // one site, one label
+    await this.change("place label", { create: [label], remove });
     await this.state.grid.onManualLabel();
   }
 

@@ -144,7 +144,7 @@ export class QueueHandler {
       this._asking = false;
       if (!choice || String(this.state.scan?.id) !== String(scan.id)) return; // the scan object may be refreshed meanwhile
       this.app.run(async () => {
-        if (choice === "accept") await this.app.actions["grid.accept_all"]();
+        if (choice === "accept") await this.app.actions["grid.accept_all_low"](); // all, low-confidence too
         await this.send();
       });
     });
