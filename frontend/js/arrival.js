@@ -46,8 +46,9 @@ export function nearest(offers, p, radius) {
 
 /**
  * Which offers to place as suggested labels among the scan's labels: per source, none when one of
- * its offers is already a label (placed before, e.g. before a reload); else those whose site no
- * label and no better-scored offer of another source holds.
+ * its offers is already a label (placed before, e.g. before a reload; an offer at the very point
+ * of another source's tells nothing); else those whose site no label and no better-scored offer
+ * of another source holds.
  * @param {Array<{u, v, yaw, score, source}>} offers
  * @param {Array<{u, v, source, grid_index}>} labels
  * @returns {Array} the offers to place, best score first
@@ -58,7 +59,9 @@ export function planOffers(offers, labels) {
   const radius = new Map();
   for (const [source, list] of bySource) {
     radius.set(source, siteRadius(list));
-    if (labels.some((l) => isOfferLabel(l) && nearest(list, l, MATCH_PX))) placedBefore.add(source);
+    const others = offers.filter((o) => o.source !== source);
+    const own = (l) => isOfferLabel(l) && nearest(list, l, MATCH_PX) && !nearest(others, l, MATCH_PX);
+    if (labels.some(own)) placedBefore.add(source);
   }
   const taken = [];
   const chosen = [];
