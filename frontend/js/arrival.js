@@ -102,24 +102,36 @@ export function offerLook(info) {
     (low ? ` · low confidence (< ${HIGH_CONFIDENCE}): the first "accept all" leaves it` : "");
   return {
     style: low
-      ? { stroke: colour, fill: "rgba(0,0,0,0)", dash: [2, 4] }
-      : { stroke: colour, fill: colour === "#a78bfa" ? "rgba(167,139,250,0.18)" : "rgba(244,114,182,0.18)", dash: [4, 3] },
-    alpha: low ? 0.6 : 1,
+      ? { stroke: colour, fill: "rgba(0,0,0,0)", dash: [3, 3] } // hollow
+      : { stroke: colour, fill: colour === "#a78bfa" ? "rgba(167,139,250,0.30)" : "rgba(244,114,182,0.30)", dash: [] },
+    alpha: low ? 0.75 : 1, // dimmer
     badge: low ? "?" : info.source === "repeat" ? "R" : "M",
+    badgeFill: low ? "#fbbf24" : colour, // amber: look again
     colour,
+    low,
     tip,
   };
 }
 
 /** Draw an offer's badge (its source letter, or "?" when low) beside its marker; `s` screen px. */
 export function drawBadge(ctx, look, s) {
+  const x = s.x - 14;
+  const y = s.y - 13;
   ctx.save();
-  ctx.font = "bold 11px system-ui, sans-serif";
-  ctx.lineWidth = 3;
-  ctx.strokeStyle = "#000";
-  ctx.fillStyle = look.colour;
-  ctx.strokeText(look.badge, s.x - 17, s.y - 9);
-  ctx.fillText(look.badge, s.x - 17, s.y - 9);
+  ctx.globalAlpha = 1;
+  ctx.setLineDash([]);
+  ctx.beginPath();
+  ctx.arc(x, y, 7, 0, 2 * Math.PI);
+  ctx.fillStyle = look.badgeFill;
+  ctx.fill();
+  ctx.lineWidth = 1.5;
+  ctx.strokeStyle = "#111827";
+  ctx.stroke();
+  ctx.font = "bold 10px system-ui, sans-serif";
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.fillStyle = "#111827";
+  ctx.fillText(look.badge, x, y + 0.5);
   ctx.restore();
 }
 
