@@ -238,6 +238,12 @@ export class ArrivalSuggestions extends EventTarget {
     return `no suggestions on arrival: ${this.reason}`;
   }
 
+  /** What kind of notice noticeText() is: "pending", "different" (another product on the tray), "none", or "". */
+  noticeKind() {
+    if (this.status === "none") return this.reason === NO_PRODUCT_REASON ? "different" : "none";
+    return this.status === "pending" ? "pending" : "";
+  }
+
   /** Counts of the offer labels now suggested, by source and confidence: [{source, high, low}]. */
   summary(labels) {
     const rows = new Map();

@@ -105,7 +105,7 @@ export class Views {
     $("#grid-warnings").title = warnings.join("\n");
     const notices = [g && grid.notice, this.state.arrival?.noticeText()].filter(Boolean);
     $("#grid-notice").textContent = notices.join(" · ");
-    $("#grid-notice").dataset.arrival = this.state.arrival?.status ?? "";
+    $("#grid-notice").dataset.arrival = this.state.arrival?.noticeKind() ?? "";
   }
 
   _canvas() {

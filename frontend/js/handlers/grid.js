@@ -74,10 +74,15 @@ export class GridHandler {
     };
   }
 
-  /** A scan's suggestions were computed or posted: show them if it is open (and refresh its labels first). */
+  /**
+   * A scan's suggestions were computed or posted: show them if it is open (and refresh its labels
+   * first). On (re)connecting ("hello"), ask again: an event may have been missed meanwhile.
+   */
   onLive(event) {
     const arrival = this.state.arrival;
-    if (event.type !== "suggestions.ready" || !arrival || String(event.scan_id) !== String(arrival.scan.id)) return;
+    if (!arrival || arrival.status === null) return;
+    const here = event.type === "suggestions.ready" && String(event.scan_id) === String(arrival.scan.id);
+    if (!here && event.type !== "hello") return;
     this.app.run(async () => {
       await arrival.store.refresh(); // another tab may have placed them already
       await this.loadArrival(arrival, true);
