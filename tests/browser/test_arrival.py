@@ -16,6 +16,7 @@ import pytest
 from pickgrid.sim.tray import TraySpec
 from tests.browser.browser_support import (
     SEED_CELLS,
+    SHOWN_AND_SETTLED,
     Labeller,
     UploadedTray,
     match_to_truth,
@@ -357,3 +358,39 @@ def test_a_click_replaces_the_offer_at_its_site_and_grid_suggestions_supersede_o
     sources = {s["source"] for s in page.evaluate(SUGGESTIONS)}
     assert sources == {"grid"}  # at every offer's site a grid suggestion took over, no duplicate
     assert page.js_errors == []
+
+
+def test_while_pending_a_quiet_line_says_suggestions_are_coming(live_server, browser):
+    _, tray = repeat_tray(live_server, replace(SOAP, seed=81))
+    context = browser.new_context(viewport={"width": 1400, "height": 860})
+    page = context.new_page()
+    computed = []  # empty: the page is answered as while the computation still runs
+
+    def answer(route):
+        if computed:
+            route.continue_()
+        else:
+            route.fulfill(json={"status": "pending", "reason": None, "suggestions": []})
+
+    page.route(f"**/api/scans/{tray.scan_id}/suggestions", answer)
+    try:
+        page.goto(f"{live_server.url}/?token={live_server.labeller()}#scan={tray.scan_id}")
+        page.wait_for_function(SHOWN_AND_SETTLED, timeout=20_000)
+        assert page.inner_text("#grid-notice") == "suggestions coming…"
+        assert page.evaluate(SUGGESTIONS) == []
+        # a model posts for this scan: the event makes the page ask again, and all arrive
+        computed.append(True)
+        body = {
+            "model_version": "m1",
+            "suggestions": [{"u": 5.0, "v": 5.0, "yaw": 0.0, "score": 0.9}],
+        }
+        assert (
+            robot(live_server).post(f"/api/scans/{tray.scan_id}/predictions", json=body).status_code
+            == 201
+        )
+        page.wait_for_function(f"{SUGGESTIONS}.some((s) => s.source === 'repeat')", timeout=30_000)
+        page.wait_for_function("window.pickgridTest.settled()")
+        assert {s["source"] for s in page.evaluate(SUGGESTIONS)} == {"repeat", "model:m1"}
+        assert page.inner_text("#grid-notice") == ""
+    finally:
+        context.close()
