@@ -155,7 +155,10 @@ export class ArrivalSuggestions extends EventTarget {
     this.radius = new Map(); // source -> site radius of its offers (image pixels)
   }
 
-  /** Ask the server and place the offers not yet on the scan. @returns {Promise<number>} placed now */
+  /**
+   * Ask the server and place the offers not yet on the scan (an open pick scan; a submitted one or a
+   * place task only shows the notice). @returns {Promise<number>} how many were placed now
+   */
   async load() {
     const res = await this.api.get(`/api/scans/${this.scan.id}/suggestions`);
     if (!this.isCurrent()) return 0;
@@ -164,7 +167,8 @@ export class ArrivalSuggestions extends EventTarget {
     this.offers = (res.suggestions ?? []).map((s) => ({ ...s, source: s.source ?? "repeat" }));
     this.radius = new Map([...groupBy(this.offers, (o) => o.source)].map(([k, list]) => [k, siteRadius(list)]));
     this._remember(this.store.list());
-    const made = this.scan.status === "new" || this.scan.status === undefined ? await this._place() : 0;
+    const open = this.scan.status === "new" || this.scan.status === undefined;
+    const made = open && this.scan.kind !== "place" ? await this._place() : 0; // offers are picks
     this._emit();
     return made;
   }

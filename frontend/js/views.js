@@ -11,11 +11,11 @@ const $ = (sel) => document.querySelector(sel);
 /** Which parts of the page each state field shows up in. */
 const PARTS = {
   me: ["user"],
-  keymap: ["keys", "face"],
+  keymap: ["keys", "face", "arrival"],
   remapping: ["keys"],
   scan: ["scan", "canvas", "face"],
   shown: ["scan"],
-  labels: ["status", "canvas"],
+  labels: ["status", "canvas", "arrival"],
   grid: ["status"],
   arrival: ["status", "canvas", "arrival"],
   selection: ["status", "canvas"],

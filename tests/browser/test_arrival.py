@@ -174,12 +174,14 @@ def test_low_confidence_suggestions_wait_for_a_second_accept_all(live_server, an
     lab.settle()
     left = page.evaluate(SUGGESTIONS)
     assert len(left) == low and all(s["low"] for s in left)
+    assert f"model det-7: {low} ({low} low ?)" in page.inner_text("#arrival-legend")
     lab.press("Enter")  # low ones still pending: the dialog is right to ask
     page.wait_for_selector("#submit-dialog", state="visible")
     lab.press("Escape")
     lab.press("a")
     lab.settle()
     assert page.evaluate(SUGGESTIONS) == []
+    assert page.inner_text("#arrival-legend") == ""
     statuses = [x["status"] for x in server_labels(live_server, tray.scan_id)]
     assert statuses == ["accepted"] * len(products)
     assert page.js_errors == []

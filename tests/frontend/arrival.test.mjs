@@ -160,3 +160,10 @@ test("grid suggestions supersede suggestions on arrival at their sites and leave
   await tool.suggest(); // again: the grid's own suggestions are replaced, the other offer stays
   assert.deepEqual(server.list().filter((r) => r.status === "suggested").map((r) => [r.u, r.v]).sort(), [[103, 298], [900, 900]]);
 });
+
+test("a place task gets no pick suggestions placed on it", async () => {
+  const server = new FakeServer({ status: "ready", reason: null, suggestions: [offer(100, 100, 0.9)] });
+  const tab = await openTab(server, { id: SCAN, status: "new", kind: "place" });
+  assert.equal(await tab.arrival.load(), 0);
+  assert.equal(server.list().length, 0);
+});
