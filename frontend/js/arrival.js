@@ -14,6 +14,8 @@ export const HIGH_CONFIDENCE = 0.6; // pickgrid.repeat.HIGH_CONFIDENCE: `a` take
 export const MATCH_PX = 1; // a label this close to an offer (image pixels) is that offer, not moved
 export const POLL_MS = 15_000; // while pending, ask again this often (in case a live event was missed)
 const NO_PRODUCT_REASON = "the scan does not show this product";
+/** Reasons that say nothing about this tray (nothing learned yet): the legend line, not the notice. */
+const QUIET_REASONS = [/has no accepted labels on earlier scans$/, /^no accepted labels on earlier scans$/, /^the scan names no product$/, /^nothing to offer$/];
 
 /** True for a label made from an offer: source "grid" without a grid cell. */
 export function isOfferLabel(label) {
@@ -231,10 +233,20 @@ export class ArrivalSuggestions extends EventTarget {
     });
   }
 
-  /** The one line for the notice area: pending, none with its reason, or null. */
+  /** True when there is nothing on arrival only because nothing was learned yet (a first tray). */
+  _quiet() {
+    return this.status === "none" && (!this.reason || QUIET_REASONS.some((re) => re.test(this.reason)));
+  }
+
+  /** The quiet line of a first tray ("nothing learned yet"), for the legend; else null. */
+  quietText() {
+    return this._quiet() && this.reason ? `no suggestions on arrival: ${this.reason}` : null;
+  }
+
+  /** The one line for the notice area: pending, none with a reason about this tray, or null. */
   noticeText() {
     if (this.status === "pending") return "suggestions coming…";
-    if (this.status !== "none" || !this.reason) return null;
+    if (this.status !== "none" || this._quiet()) return null;
     const product = this.scan.product?.name;
     if (this.reason === NO_PRODUCT_REASON && product) {
       return `products look different from earlier trays of ${product}: no suggestions on arrival`;
@@ -244,7 +256,7 @@ export class ArrivalSuggestions extends EventTarget {
 
   /** What kind of notice noticeText() is: "pending", "different" (another product on the tray), "none", or "". */
   noticeKind() {
-    if (this.status === "none") return this.reason === NO_PRODUCT_REASON ? "different" : "none";
+    if (this.status === "none" && !this._quiet()) return this.reason === NO_PRODUCT_REASON ? "different" : "none";
     return this.status === "pending" ? "pending" : "";
   }
 
@@ -277,6 +289,13 @@ export function renderArrivalLegend(root, arrival, labels, keymap) {
   const rows = arrival?.summary(labels) ?? [];
   root.replaceChildren();
   root.title = "";
+  const quiet = arrival?.quietText();
+  if (!rows.length && quiet) {
+    const span = document.createElement("span");
+    span.className = "arrival-hint";
+    span.textContent = quiet;
+    root.append(span);
+  }
   if (!rows.length) return;
   const key = (action) => prettyKeyOf(keymap, action);
   for (const row of rows) {

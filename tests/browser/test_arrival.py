@@ -226,7 +226,8 @@ def test_suggestions_computed_after_the_scan_was_opened_arrive_live(live_server,
     assert settled_status(live_server, second.scan_id)["status"] == "none"  # nothing learned yet
     page = annotator(live_server, live_server.labeller(), second.scan_id)
     assert page.evaluate(SUGGESTIONS) == []
-    assert "has no accepted labels on earlier scans" in page.inner_text("#grid-notice")
+    assert "has no accepted labels on earlier scans" in page.inner_text("#arrival-legend")
+    assert page.inner_text("#grid-notice") == ""  # a first tray: nothing to warn about
 
     label_all(live_server, first)  # meanwhile another labeller finishes the first tray
     assert live_server.admin.post(f"/api/scans/{first.scan_id}/submit").status_code == 201
@@ -236,7 +237,7 @@ def test_suggestions_computed_after_the_scan_was_opened_arrive_live(live_server,
     assert {s["source"] for s in shown} == {"repeat"}
     assert len(on_products(second, shown)) == len(second.truth.products) == len(shown)
     assert page.evaluate(ARRIVAL)["status"] == "ready"
-    assert page.inner_text("#grid-notice") == ""
+    assert f"on arrival: {len(shown)}" in page.inner_text("#arrival-legend")
     assert page.js_errors == []
 
 

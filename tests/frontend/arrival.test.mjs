@@ -115,17 +115,22 @@ test("a scan already submitted only shows what is offered; a late answer for a s
   assert.equal(left.status, null);
 });
 
-test("the notice says pending quietly, and why there is nothing", async () => {
+test("the notice says pending quietly, and why this tray gets nothing; a first tray only says so in the legend", async () => {
+  const none = (reason) => ({ status: "none", reason, suggestions: [] });
+  const first = "product 'Soap' has no accepted labels on earlier scans";
   const cases = [
-    [{ status: "pending", reason: null, suggestions: [] }, "suggestions coming…"],
-    [{ status: "none", reason: "the scan does not show this product", suggestions: [] }, "products look different from earlier trays of Soap: no suggestions on arrival"],
-    [{ status: "none", reason: "the scan names no product", suggestions: [] }, "no suggestions on arrival: the scan names no product"],
-    [{ status: "ready", reason: null, suggestions: [offer(1, 1, 1)] }, null],
+    [{ status: "pending", reason: null, suggestions: [] }, "suggestions coming…", null],
+    [none("the scan does not show this product"), "products look different from earlier trays of Soap: no suggestions on arrival", null],
+    [none("the suggestions could not be computed (3 attempts)"), "no suggestions on arrival: the suggestions could not be computed (3 attempts)", null],
+    [none(first), null, `no suggestions on arrival: ${first}`],
+    [none("the scan names no product"), null, "no suggestions on arrival: the scan names no product"],
+    [{ status: "ready", reason: null, suggestions: [offer(1, 1, 1)] }, null, null],
   ];
-  for (const [offered, text] of cases) {
+  for (const [offered, notice, quiet] of cases) {
     const tab = await openTab(new FakeServer(offered));
     await tab.arrival.load();
-    assert.equal(tab.arrival.noticeText(), text);
+    assert.equal(tab.arrival.noticeText(), notice);
+    assert.equal(tab.arrival.quietText(), quiet);
   }
 });
 
