@@ -131,12 +131,13 @@ export function askName(root, { title, value }) {
  * Ask what to do with `count` unreviewed suggestions before a submit, in the dialog `root` (buttons
  * data-choice accept / asis / back). While it is open it takes every key press, so none reaches the
  * key bindings underneath: `keys.accept` accepts all and submits, `keys.asis` submits as is, Esc goes back.
- * @param {{count: number, keys: {accept: string, asis: string}}} o
+ * @param {{count: number, low?: number, keys: {accept: string, asis: string}}} o  low: how many of
+ *   them are of low confidence (suggestions on arrival)
  * @returns {Promise<"accept"|"asis"|null>} null: go back
  */
-export function askSubmit(root, { count, keys }) {
+export function askSubmit(root, { count, low = 0, keys }) {
   root.querySelector(".submit-count").textContent =
-    `${count} suggestion${count === 1 ? " is" : "s are"} not reviewed yet`;
+    `${count} suggestion${count === 1 ? " is" : "s are"} not reviewed yet` + (low ? ` (${low} of low confidence)` : "");
   for (const kbd of root.querySelectorAll("kbd[data-key]")) kbd.textContent = prettyKey(keys[kbd.dataset.key]);
   root.hidden = false;
   return new Promise((resolve) => {

@@ -177,6 +177,9 @@ def test_low_confidence_suggestions_wait_for_a_second_accept_all(live_server, an
     assert f"model det-7: {low} ({low} low ?)" in page.inner_text("#arrival-legend")
     lab.press("Enter")  # low ones still pending: the dialog is right to ask
     page.wait_for_selector("#submit-dialog", state="visible")
+    assert page.inner_text("#submit-dialog .submit-count") == (
+        f"{low} suggestions are not reviewed yet ({low} of low confidence)"
+    )
     lab.press("Escape")
     lab.press("a")
     lab.settle()

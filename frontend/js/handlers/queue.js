@@ -135,12 +135,14 @@ export class QueueHandler {
   async submit() {
     const { scan, labels, keymap } = this.state;
     await labels.idle();
-    const unreviewed = labels.list().filter((l) => l.status === "suggested").length;
+    const suggested = labels.list().filter((l) => l.status === "suggested");
+    const unreviewed = suggested.length;
+    const low = suggested.filter((l) => this.state.arrival?.isLow(l)).length;
     if (!unreviewed) return this.send();
     if (this._asking) return;
     this._asking = true;
     const keys = { accept: keymap.keyFor("grid.accept_all"), asis: keymap.keyFor("scan.submit") };
-    askSubmit(document.querySelector("#submit-dialog"), { count: unreviewed, keys }).then((choice) => {
+    askSubmit(document.querySelector("#submit-dialog"), { count: unreviewed, low, keys }).then((choice) => {
       this._asking = false;
       if (!choice || String(this.state.scan?.id) !== String(scan.id)) return; // the scan object may be refreshed meanwhile
       this.app.run(async () => {
