@@ -133,6 +133,8 @@ def test_a_repeat_tray_is_suggested_before_any_click_and_submitted_in_two_action
     lab.press("Enter")
     scan = submitted_job(live_server, tray.scan_id)
     assert lab.actions == 2
+    page.wait_for_function("window.pickgridTest.scanId() === null")  # no other scan waits
+    assert page.evaluate(ARRIVAL) is None and page.inner_text("#arrival-legend") == ""
     assert page.locator("#submit-dialog").is_hidden()  # nothing was left to ask about
     labels = server_labels(live_server, tray.scan_id)
     assert {x["status"] for x in labels} == {"accepted"}

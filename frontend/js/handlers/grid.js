@@ -18,6 +18,9 @@ export class GridHandler {
     this.app = app;
     this.state = app.state;
     setInterval(() => this._poll(), POLL_MS);
+    app.state.addEventListener("change", (ev) => {
+      if (ev.detail.keys.has("scan") && !this.state.scan && this.state.arrival) this.state.set({ arrival: null }); // no scan: nothing offered
+    });
     app.canvas.canvas.addEventListener("pointermove", (ev) => this._hover(ev));
   }
 
