@@ -1,6 +1,7 @@
 // The canvas view: draws the scan, the depth overlay and the labels (thin renderer, redraws
 // batched into one animation frame), and turns pointer input into labelling intents.
 
+import { drawBadge } from "./arrival.js";
 import { YawMapper } from "./camera2d.js";
 import { ViewTransform } from "./view.js";
 import { hitTest, arrowTip, yawFromDrag, selectInBox, selectInPolygon, wrapAngle } from "./geometry2d.js";
@@ -360,20 +361,26 @@ export class AnnotatorCanvas {
     const ctx = this.ctx;
     const dpr = window.devicePixelRatio || 1;
     const status = label.status in STYLE ? label.status : "accepted";
+    const look = label.look; // a suggestion on arrival or from a model (arrival.js): its own colours
+    const style = look?.style ?? STYLE[status];
+    const styleKey = look ? `${look.colour}:${look.low ? "low" : "high"}` : status;
     const s = this._toScreen(label);
     const angle = this.yawMap.toImage(label.u, label.v, label.yaw);
     const step = Math.round(wrapAngle(angle) / ARROW_STEP);
-    const arrow = this._sprite(`arrow:${status}:${step}`, dpr, ARROW_BOX, ARROW_BOX, (c) =>
-      drawArrowSprite(c, STYLE[status], step * ARROW_STEP),
+    const arrow = this._sprite(`arrow:${styleKey}:${step}`, dpr, ARROW_BOX, ARROW_BOX, (c) =>
+      drawArrowSprite(c, style, step * ARROW_STEP),
     );
-    const body = this._sprite(`body:${status}:${label.kind}:${selected}`, dpr, BODY_PX, BODY_PX, (c) =>
-      drawBodySprite(c, label.kind, STYLE[status], status === "rejected", selected),
+    const body = this._sprite(`body:${styleKey}:${label.kind}:${selected}`, dpr, BODY_PX, BODY_PX, (c) =>
+      drawBodySprite(c, label.kind, style, status === "rejected", selected),
     );
     // blitted without rotation (a turned blit is ten times slower on a software canvas), on whole
     // device pixels (crisp)
     const at = (x, size) => Math.round((x - size / 2) * dpr) / dpr;
+    if (look) ctx.globalAlpha = look.alpha;
     ctx.drawImage(body, at(s.x, BODY_PX), at(s.y, BODY_PX), BODY_PX, BODY_PX);
     ctx.drawImage(arrow, at(s.x, ARROW_BOX), at(s.y, ARROW_BOX), ARROW_BOX, ARROW_BOX);
+    ctx.globalAlpha = 1;
+    if (look) drawBadge(ctx, look, s);
     if (outcome) this._outcome(s, outcome);
   }
 

@@ -8,7 +8,7 @@ const SHORT = {
   "grid.grow_1": "Step1 +", "grid.shrink_1": "Step1 −", "grid.grow_2": "Step2 +", "grid.shrink_2": "Step2 −",
   "grid.add_col": "Col +", "grid.remove_col": "Col −", "grid.add_row": "Row +", "grid.remove_row": "Row −",
   "grid.next": "Next", "grid.prev": "Prev", "grid.accept": "Accept", "grid.reject": "Reject",
-  "grid.accept_all": "Accept all", "grid.reject_all": "Reject all", "grid.save_template": "Save tmpl",
+  "grid.accept_all": "Accept all", "grid.accept_all_low": "Accept all + ?", "grid.reject_all": "Reject all", "grid.save_template": "Save tmpl",
   "grid.load_template": "Load tmpl", "grid.clear": "Clear", "grid.mode": "Grid mode",
   "label.delete": "Delete", "label.delete_alt": "Delete", "label.rotate_cw": "Turn ⟳",
   "label.rotate_ccw": "Turn ⟲", "label.kind": "Pick/Place", "label.deselect": "Deselect",
@@ -226,12 +226,13 @@ export function askName(root, { title, value }) {
  * Ask what to do with `count` unreviewed suggestions before a submit, in the dialog `root` (buttons
  * data-choice accept / asis / back). While it is open it takes every key press, so none reaches the
  * key bindings underneath: `keys.accept` accepts all and submits, `keys.asis` submits as is, Esc goes back.
- * @param {{count: number, keys: {accept: string, asis: string}}} o
+ * @param {{count: number, low?: number, keys: {accept: string, asis: string}}} o  low: how many of
+ *   them are of low confidence (suggestions on arrival)
  * @returns {Promise<"accept"|"asis"|null>} null: go back
  */
-export function askSubmit(root, { count, keys }) {
+export function askSubmit(root, { count, low = 0, keys }) {
   root.querySelector(".submit-count").textContent =
-    `${count} suggestion${count === 1 ? " is" : "s are"} not reviewed yet`;
+    `${count} suggestion${count === 1 ? " is" : "s are"} not reviewed yet` + (low ? ` (${low} of low confidence)` : "");
   for (const kbd of root.querySelectorAll("kbd[data-key]")) kbd.textContent = prettyKey(keys[kbd.dataset.key]);
   root.hidden = false;
   return new Promise((resolve) => {

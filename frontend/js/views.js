@@ -2,6 +2,7 @@
 // and one animation frame renders all of it (and the canvas) at once. Views only read the state; a
 // click on something they draw carries a data- attribute that the input handler acts on.
 
+import { renderArrivalLegend } from "./arrival.js";
 import { gridOverlay } from "./gridoverlay.js";
 import { warningsInDoubt } from "./gridwarnings.js";
 import { prettyKey } from "./keymap.js";
@@ -12,12 +13,13 @@ const $ = (sel) => document.querySelector(sel);
 /** Which parts of the page each state field shows up in. */
 const PARTS = {
   me: ["user"],
-  keymap: ["keys", "face", "toggles"],
+  keymap: ["keys", "face", "toggles", "arrival"],
   remapping: ["keys", "toggles"],
   scan: ["scan", "canvas", "face", "regions"],
   shown: ["scan"],
-  labels: ["status", "canvas", "regions"],
+  labels: ["status", "canvas", "regions", "arrival"],
   grid: ["status", "canvas", "toggles"],
+  arrival: ["status", "canvas", "arrival"],
   selection: ["status", "canvas", "regions"],
   kind: ["status", "toggles"],
   orient: ["status", "face", "toggles"],
@@ -107,13 +109,15 @@ export class Views {
     $("#grid-warnings").replaceChildren(
       ...warnings.map((w) => Object.assign(document.createElement("li"), { textContent: `⚠ ${w}` })),
     );
-    $("#grid-notice").textContent = g && grid.notice ? grid.notice : "";
+    const notices = [g && grid.notice, this.state.arrival?.noticeText()].filter(Boolean);
+    $("#grid-notice").textContent = notices.join(" · ");
+    $("#grid-notice").dataset.arrival = this.state.arrival?.noticeKind() ?? "";
   }
 
   _canvas() {
     const { scan, selection, depth } = this.state;
     const c = this.canvas;
-    c.labels = this.state.labelList();
+    c.labels = this.state.arrival ? this.state.arrival.decorate(this.state.labelList()) : this.state.labelList();
     c.selection = selection;
     c.outcomes = this._outcomes();
     c.showDepth = depth && Boolean(c.depth);
@@ -145,6 +149,10 @@ export class Views {
       "view.depth": on(depth),
       "orient.mode": on(orient),
     });
+  }
+
+  _arrival() {
+    renderArrivalLegend($("#arrival-legend"), this.state.arrival, this.state.labelList(), this.state.keymap);
   }
 
   _face() {
