@@ -74,8 +74,9 @@ for _p in (ROOT, ROOT / "backend"):
     if str(_p) not in sys.path:
         sys.path.insert(0, str(_p))
 
-from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan  # noqa: E402
 from tests.served import serve_process  # noqa: E402
+
+from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan  # noqa: E402
 
 TOLERANCE_M = 0.02  # metres: a label is right within this of its product's top-face centre
 REACH = 0.6  # of the smaller product pitch: a label this near a product is moved, not replaced
