@@ -146,9 +146,14 @@ class TrayPlan:
         )
 
 
-def tray_pose(spec: TraySpec, repeat: int, hex_: bool, rng: np.random.Generator) -> TraySpec:
+def tray_pose(
+    spec: TraySpec, repeat: int, hex_: bool, rng: np.random.Generator, hard: bool = False
+) -> TraySpec:
     """A pose for a product's `repeat`-th tray: the first straight and full, later ones turned
-    anywhere, shifted by up to 4 cm, with 1-3 products missing; hex adds a row, shifted by half."""
+    anywhere, shifted by up to 4 cm, with 1-3 products missing; hex adds a row, shifted by half.
+    `hard` (later trays only): products jittered by 5 mm and 0.3 rad, camera tilted up to 0.2 rad,
+    20-40% of the depth missing, image noise 8."""
+    hard = hard and repeat > 0
     rows = spec.rows + (1 if hex_ else 0)
     cells = [(i, j) for i in range(rows) for j in range(spec.cols)]
     k = 0 if repeat == 0 else int(rng.integers(1, 4))
@@ -161,9 +166,11 @@ def tray_pose(spec: TraySpec, repeat: int, hex_: bool, rng: np.random.Generator)
         offset=(0.0, 0.0) if repeat == 0 else tuple(float(x) for x in rng.uniform(-0.04, 0.04, 2)),
         missing=missing,
         camera_height=0.8,
-        camera_tilt=float(rng.uniform(0.0, 0.06)),
-        jitter=0.002,
-        yaw_jitter=0.05,
+        camera_tilt=float(rng.uniform(0.0, 0.2 if hard else 0.06)),
+        jitter=0.005 if hard else 0.002,
+        yaw_jitter=0.3 if hard else 0.05,
+        hole_fraction=float(rng.uniform(0.2, 0.4)) if hard else 0.0,
+        image_noise=8.0 if hard else 2.0,
         seed=int(rng.integers(0, 2**31)),
     )
 
@@ -178,7 +185,7 @@ def in_view(scan: TrayScan) -> bool:
 
 
 def tray_sequence(
-    n: int, seed: int = 0, products: tuple[str, ...] = tuple(PRODUCTS)
+    n: int, seed: int = 0, products: tuple[str, ...] = tuple(PRODUCTS), hard: bool = False
 ) -> list[TrayPlan]:
     """`n` trays taking `products` in turn; the last can tray of the sequence is hex-packed (when
     a product has more than one tray). Poses are redrawn until every product is well in view."""
@@ -193,7 +200,7 @@ def tray_sequence(
         seen[name] = repeat + 1
         hex_ = name == hex_product and repeat == counts[name] - 1 and repeat > 0
         for _ in range(50):
-            scan = render_tray_scan(tray_pose(PRODUCTS[name], repeat, hex_, rng))
+            scan = render_tray_scan(tray_pose(PRODUCTS[name], repeat, hex_, rng, hard))
             if in_view(scan):
                 break
         else:
@@ -696,12 +703,17 @@ def main() -> None:
     parser.add_argument("--conditions", nargs="+", choices=CONDITIONS, default=list(CONDITIONS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="write the per-tray detail here")
+    parser.add_argument(
+        "--hard",
+        action="store_true",
+        help="later trays: 5 mm and 0.3 rad jitter, tilt up to 0.2 rad, 20-40%% depth holes, noise 8",
+    )
     parser.add_argument("--quiet", action="store_true", help="no per-tray lines")
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
 
     started = time.perf_counter()
-    plans = tray_sequence(args.trays, args.seed)
+    plans = tray_sequence(args.trays, args.seed, hard=args.hard)
     results: dict[str, list[TrayResult]] = {}
     with (
         tempfile.TemporaryDirectory(prefix="pickgrid-labeller-") as tmp,
@@ -724,7 +736,7 @@ def main() -> None:
     print(
         f"\nKLM: click {KLM_CLICK:.1f} s (P {KLM_P} + press/release {2 * KLM_B:.1f}), drag "
         f"{KLM_DRAG:.1f} s (P + B + P + B), key {KLM_K} s, M {KLM_M} s; {len(plans)} trays, "
-        f"seed {args.seed}; wall {time.perf_counter() - started:.0f} s, load average "
+        f"seed {args.seed}{'; hard poses' if args.hard else ''}; wall {time.perf_counter() - started:.0f} s, load average "
         f"{os.getloadavg()[0]:.1f}"
     )
     print(
