@@ -19,8 +19,9 @@ least the UI lets it do. Conditions:
 - grid: the documented few-click path: three seeds (two neighbours in one row, one in the next),
   then fixes, `a` (accept all), Enter.
 - arrival: suggestions on arrival: the first tray of each product as in "grid" (so the product has
-  accepted labels), every later tray: review what is offered, fixes, `a` (twice when correct
-  low-confidence suggestions must be taken too), Enter.
+  accepted labels), every later tray: review what is offered, fixes, `a` (accepts all but the
+  low-confidence suggestions; Ctrl+a instead when right low-confidence ones must be taken too),
+  Enter (and Enter once more, "submit as is", when wrong low-confidence ones were left).
 
 Each condition labels its own products: in hand and grid every tray is uploaded under a product of
 its own (same size), so pickgrid has no earlier labels to offer and these conditions are the tool as
@@ -37,8 +38,8 @@ KLM: P (point) 1.1 s, B (press or release a button) 0.1 s, so a click is P + BB 
 is P + B + P + B = 2.4 s (point at the label, press, point at the product, release); K (key) 0.28 s
 (average typist); M (mental preparation) 1.35 s. Placement of M: before each click that locates a
 product (a hand label, a seed, an added product), before each fix (a select-and-reject is one fix:
-one M for the click and the key), once for the review of the suggestions (before the first `a`),
-before a second `a` (a decision about the low-confidence ones) and before Enter. No homing (H): one
+one M for the click and the key), once for the review of the suggestions (before `a`), once more
+before taking low-confidence ones too (Ctrl+a) or submitting without them, and before Enter. No homing (H): one
 hand on the mouse, one on the keys. System response time (R) is not modelled (measured wall
 seconds per tray are in the JSON). KLM time is a model of an expert without errors, not a human
 study: it does not charge for visual search over the suggestions beyond one M for the review.
@@ -419,6 +420,10 @@ class Annotator:
     def labels(self) -> list[dict]:
         return self.page.evaluate("window.pickgridTest.labels()")
 
+    def suggestions(self) -> list[dict]:
+        """The suggested labels with their source, score and low-confidence mark."""
+        return self.page.evaluate("window.pickgridTest.suggestions()")
+
     def selection(self) -> list[int]:
         return self.page.evaluate("window.pickgridTest.selection()")
 
@@ -445,14 +450,27 @@ def apply_fix(lab: Annotator, fix: Fix) -> None:
         lab.press("x" if fix.status == "suggested" else "Delete")
 
 
-def fix_until_right(lab: Annotator, scan: TrayScan) -> dict[str, Any]:
+def low_confidence(lab: Annotator) -> set[int]:
+    """Ids of the suggested labels the page marks as low confidence (offers scored below 0.6)."""
+    return {s["id"] for s in lab.suggestions() if s.get("low")}
+
+
+def fix_until_right(lab: Annotator, scan: TrayScan, leave_low: bool = False) -> dict[str, Any]:
     """Apply fixes one at a time, re-reading the page after each, until none is left; the
-    assessment of the page's labels before the first fix."""
+    assessment of the page's labels before the first fix. With `leave_low`, wrong low-confidence
+    suggestions are left alone while no right one is among them (the first `a` leaves them all,
+    and submitting "as is" costs one key where rejecting costs a click and a key each)."""
     fixes, first = assess(scan, lab.labels())
     for _ in range(MAX_FIXES):
-        if not fixes:
+        todo = fixes
+        if leave_low and fixes:
+            low = low_confidence(lab)
+            wrong_low = {f.label_id for f in fixes if f.label_id in low and f.kind == "remove"}
+            if not low - wrong_low:  # no right low-confidence one: leave the wrong ones
+                todo = [f for f in fixes if f.label_id not in wrong_low]
+        if not todo:
             return first
-        apply_fix(lab, fixes[0])
+        apply_fix(lab, todo[0])
         fixes, _ = assess(scan, lab.labels())
     raise RuntimeError(f"still {len(fixes)} fixes to make after {MAX_FIXES}: {fixes[:3]}")
 
@@ -483,18 +501,24 @@ def label_by_hand(lab: Annotator, plan: TrayPlan) -> None:
         lab.click(float(p.pixel[0]), float(p.pixel[1]))
 
 
-def review_and_accept(lab: Annotator, scan: TrayScan, take_low: bool = False) -> dict[str, Any]:
-    """Review what is offered (one M), fix what is wrong, accept the rest (`a`, or `a` twice when
-    `take_low` and low-confidence suggestions are left after the first)."""
-    offered = [lab_ for lab_ in lab.labels() if lab_["status"] == "suggested"]
-    if offered:
-        lab.think("review suggestions")
-    before = fix_until_right(lab, scan)
+def review_and_accept(lab: Annotator, scan: TrayScan, on_arrival: bool = False) -> dict[str, Any]:
+    """Review what is offered (one M), fix what is wrong, accept the rest: `a` takes every
+    suggestion but those of low confidence; when right low-confidence ones are left, Ctrl+a takes
+    everything instead (one M more: they were checked). On arrival, wrong low-confidence ones are
+    left for the first `a` to leave (see fix_until_right)."""
     if any(x["status"] == "suggested" for x in lab.labels()):
+        lab.think("review suggestions")
+    before = fix_until_right(lab, scan, leave_low=on_arrival)
+    suggested = {x["id"] for x in lab.labels() if x["status"] == "suggested"}
+    if not suggested:
+        return before
+    low = low_confidence(lab)
+    wrong = {f.label_id for f in assess(scan, lab.labels())[0]}
+    if low and not low <= wrong:  # right low-confidence ones: take everything
+        lab.think("take the low-confidence ones too")
+        lab.press("Control+a")
+    else:
         lab.press("a")
-        if take_low and any(x["status"] == "suggested" for x in lab.labels()):
-            lab.think("take the low-confidence ones too")
-            lab.press("a")
     return before
 
 
@@ -508,7 +532,7 @@ def label_with_grid(lab: Annotator, plan: TrayPlan) -> dict[str, Any]:
 def label_on_arrival(lab: Annotator, plan: TrayPlan) -> dict[str, Any]:
     if plan.repeat == 0:
         return label_with_grid(lab, plan)
-    return review_and_accept(lab, plan.scan, take_low=True)
+    return review_and_accept(lab, plan.scan, on_arrival=True)
 
 
 @dataclass
@@ -530,7 +554,8 @@ class TrayResult:
     wall_seconds: float
     ok: bool
     worst_mm: float | None
-    offered: dict[str, Any]
+    offered: dict[str, Any]  # the page's labels assessed before any fix (after the seeds in grid)
+    arrival: dict[str, Any]  # suggestions on arrival as the page had them: status, offers, low
     log: list[str]
 
 
@@ -564,22 +589,24 @@ class Session:
             self.page.evaluate("window.pickgridTest.dispatch('scan.skip')")
             self.page.wait_for_function(shown, timeout=30_000)
 
-    def wait_offered(self, scan_id: int) -> None:
-        """Until the scan's suggestions on arrival are computed (the page shows them live)."""
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            r = _ok(self.server.admin.get(f"/api/scans/{scan_id}/suggestions"))
-            if r["status"] != "pending":
-                break
-            time.sleep(0.1)
-        self.page.wait_for_timeout(200)  # the live event reaching the page
-        self.page.wait_for_function(SETTLED, timeout=30_000)
+    def wait_offered(self) -> None:
+        """Until the page has the scan's suggestions on arrival (ready or none) and shows them."""
+        done = (
+            "(() => { const a = window.pickgridTest.arrival(); return a !== null && "
+            "(a.status === 'ready' || a.status === 'none') && window.pickgridTest.settled(); })()"
+        )
+        self.page.wait_for_function(done, timeout=60_000)
 
     def label(self, plan: TrayPlan) -> TrayResult:
         scan_id = upload(self.server, plan, self.product_for(plan))
         self.open(scan_id)
-        if self.condition == "arrival":
-            self.wait_offered(scan_id)
+        self.wait_offered()  # in hand and grid: none (the product has nothing earlier)
+        arrival = self.page.evaluate("window.pickgridTest.arrival()")
+        arrival = {
+            "status": arrival["status"],
+            "offers": len(arrival["offers"]),
+            "low": sum(o["score"] < HIGH_CONFIDENCE for o in arrival["offers"]),
+        }
         lab = Annotator(self.page)
         started = time.perf_counter()
         if self.condition == "hand":
@@ -592,6 +619,9 @@ class Session:
         right_before_submit, _ = judge_accepted(plan.scan, lab.labels())
         lab.think("submit")
         lab.press("Enter")
+        if self.page.evaluate("document.querySelector('#submit-dialog').hidden === false"):
+            lab.think("submit as is")  # wrong low-confidence suggestions left: not sent
+            lab.press("Enter")
         self.page.wait_for_function("window.pickgridTest.scanId() === null", timeout=30_000)
         lab.settle()
         wall = time.perf_counter() - started
@@ -607,7 +637,7 @@ class Session:
             klm_seconds=round(e.klm_seconds, 2), wall_seconds=round(wall, 2),
             ok=ok and right_before_submit and scan.get("job") is not None,
             worst_mm=None if worst is None else round(1000 * worst, 1),
-            offered=offered, log=e.log,
+            offered=offered, arrival=arrival, log=e.log,
         )  # fmt: skip
 
     def close(self) -> None:
