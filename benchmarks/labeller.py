@@ -409,8 +409,9 @@ class Annotator:
         self.settle()
 
     def press(self, key: str) -> None:
+        """A key, or a chord ("Control+a": two keys, as KLM counts a shifted keystroke)."""
         self.page.keyboard.press(key)
-        self.effort.keys += 1
+        self.effort.keys += 1 + key.count("+")
         self.effort.log.append(f"key({key})")
         self.settle()
 
@@ -694,10 +695,16 @@ def repeat_summary(results: dict[str, list[TrayResult]]) -> str:
     if not arrival:
         return ""
     clean = [r for r in arrival if r.fixes == 0]
+    sure = [r for r in clean if r.arrival.get("low", 0) == 0]
+    unsure = [r for r in clean if r.arrival.get("low", 0) > 0]
+
+    def actions(rs: list[TrayResult]) -> str:
+        return f"{len(rs)}, actions {', '.join(str(r.actions) for r in rs) or '-'}"
+
     lines = [
         f"Repeat trays (arrival, 2nd and later of a product): {len(arrival)}; needing no fix: "
-        f"{len(clean)}, their actions: {', '.join(str(r.actions) for r in clean) or '-'} "
-        f"(max {max((r.actions for r in clean), default=0)}; goal <= 2)."
+        f"{len(clean)} (every offer confident: {actions(sure)}; with right low-confidence offers "
+        f"taken by Ctrl+a: {actions(unsure)}); goal <= 2 actions when nothing is wrong."
     ]
     hand = {r.tray: r for r in results.get("hand", [])}
     same = [hand[r.tray] for r in arrival if r.tray in hand]

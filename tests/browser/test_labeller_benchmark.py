@@ -101,3 +101,19 @@ def test_wrong_labels_are_fixed_in_the_ui_by_a_drag_and_a_delete(fresh_server, b
         assert ok and worst < TOLERANCE_M
     finally:
         session.close()
+
+
+@pytest.mark.browser
+def test_a_repeat_tray_takes_review_a_and_enter(fresh_server, browser):
+    """Suggestions on arrival: the first tray of cans with the grid tool (3 seeds, `a`, Enter),
+    the second (hex-packed, turned, shifted, products missing) offered whole on arrival."""
+    first, repeat = run_condition(
+        browser, fresh_server, "arrival", tray_sequence(2, seed=0, products=("cans",))
+    )
+
+    assert first.arrival["status"] == "none" and (first.clicks, first.keys) == (3, 2), first.log
+    assert repeat.arrival["status"] == "ready" and repeat.arrival["offers"] >= repeat.labels
+    assert repeat.log == ["M(review suggestions)", "key(a)", "M(submit)", "key(Enter)"]
+    assert (repeat.actions, repeat.mental) == (2, 2)
+    assert repeat.klm_seconds == pytest.approx(2 * (KLM_M + KLM_K), abs=0.01)
+    assert first.ok and repeat.ok, (first, repeat)
