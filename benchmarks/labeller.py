@@ -133,11 +133,6 @@ class TrayPlan:
     repeat: int  # 0 for the product's first tray
     scan: TrayScan
 
-    @property
-    def visible(self) -> list[Any]:
-        """The products a labeller can label on this scan (all of them, by construction)."""
-        return self.scan.products
-
     def describe(self) -> str:
         s = self.scan.spec
         return (
@@ -451,6 +446,10 @@ def apply_fix(lab: Annotator, fix: Fix) -> None:
         lab.press("x" if fix.status == "suggested" else "Delete")
 
 
+class Stuck(RuntimeError):
+    """The oracle's fixes do not converge: the tray is submitted as it is and counted wrong."""
+
+
 def low_confidence(lab: Annotator) -> set[int]:
     """Ids of the suggested labels the page marks as low confidence (offers scored below 0.6)."""
     return {s["id"] for s in lab.suggestions() if s.get("low")}
@@ -473,7 +472,7 @@ def fix_until_right(lab: Annotator, scan: TrayScan, leave_low: bool = False) -> 
             return first
         apply_fix(lab, todo[0])
         fixes, _ = assess(scan, lab.labels())
-    raise RuntimeError(f"still {len(fixes)} fixes to make after {MAX_FIXES}: {fixes[:3]}")
+    raise Stuck(f"still {len(fixes)} fixes to make after {MAX_FIXES}: {fixes[:3]}")
 
 
 def seed_cells(scan: TrayScan) -> list[tuple[float, float]]:
@@ -557,6 +556,7 @@ class TrayResult:
     worst_mm: float | None
     offered: dict[str, Any]  # the page's labels assessed before any fix (after the seeds in grid)
     arrival: dict[str, Any]  # suggestions on arrival as the page had them: status, offers, low
+    page_errors: list[str]  # uncaught script errors of the page while on this tray
     log: list[str]
 
 
@@ -568,6 +568,7 @@ class Session:
         self.token = new_labeller(server, condition)
         self.page: Any = None
         self.products: dict[str, int] = {}
+        self.errors: list[str] = []  # uncaught errors of the page's scripts
 
     def product_for(self, plan: TrayPlan) -> int:
         if self.condition != "arrival":  # a product of its own: nothing earlier to offer
@@ -583,6 +584,7 @@ class Session:
         if self.page is None:
             context = self.browser.new_context(viewport={"width": 1400, "height": 860})
             self.page = context.new_page()
+            self.page.on("pageerror", lambda exc: self.errors.append(str(exc)))
             self.page.goto(f"{self.server.url}/?token={self.token}")
         try:
             self.page.wait_for_function(shown, timeout=30_000)
@@ -600,6 +602,7 @@ class Session:
 
     def label(self, plan: TrayPlan) -> TrayResult:
         scan_id = upload(self.server, plan, self.product_for(plan))
+        errors_before = len(self.errors)
         self.open(scan_id)
         self.wait_offered()  # in hand and grid: none (the product has nothing earlier)
         arrival = self.page.evaluate("window.pickgridTest.arrival()")
@@ -610,13 +613,16 @@ class Session:
         }
         lab = Annotator(self.page)
         started = time.perf_counter()
-        if self.condition == "hand":
-            label_by_hand(lab, plan)
-            offered: dict[str, Any] = {}
-        elif self.condition == "grid":
-            offered = label_with_grid(lab, plan)
-        else:
-            offered = label_on_arrival(lab, plan)
+        offered: dict[str, Any] = {}
+        try:
+            if self.condition == "hand":
+                label_by_hand(lab, plan)
+            elif self.condition == "grid":
+                offered = label_with_grid(lab, plan)
+            else:
+                offered = label_on_arrival(lab, plan)
+        except Stuck as exc:
+            lab.effort.log.append(f"STUCK: {exc}")
         right_before_submit, _ = judge_accepted(plan.scan, lab.labels())
         lab.think("submit")
         lab.press("Enter")
@@ -638,7 +644,7 @@ class Session:
             klm_seconds=round(e.klm_seconds, 2), wall_seconds=round(wall, 2),
             ok=ok and right_before_submit and scan.get("job") is not None,
             worst_mm=None if worst is None else round(1000 * worst, 1),
-            offered=offered, arrival=arrival, log=e.log,
+            offered=offered, arrival=arrival, page_errors=self.errors[errors_before:], log=e.log,
         )  # fmt: skip
 
     def close(self) -> None:
@@ -722,7 +728,9 @@ def detail(results: dict[str, list[TrayResult]]) -> str:
     lines = []
     for rs in results.values():
         for r in rs:
-            mark = "" if r.ok else "  ** NOT RIGHT **"
+            mark = ("" if r.ok else "  ** NOT RIGHT **") + (
+                f"  page errors: {r.page_errors}" if r.page_errors else ""
+            )
             lines.append(
                 f"{r.condition:8s} tray {r.tray:2d} {r.pose:55s} {r.labels:2d} labels "
                 f"{r.actions:2d} actions ({r.fixes} fixes) {r.klm_seconds:5.1f} s{mark}"
@@ -731,6 +739,10 @@ def detail(results: dict[str, list[TrayResult]]) -> str:
 
 
 def launch_browser(pw: Any) -> Any:
+    if not Path(CHROMIUM).exists():
+        raise SystemExit(
+            f"{CHROMIUM} is missing: apt-get install chromium (or set PICKGRID_CHROMIUM)"
+        )
     return pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
 
 

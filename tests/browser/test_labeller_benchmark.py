@@ -68,6 +68,7 @@ def test_hand_trays_cost_one_click_per_product_and_enter(fresh_server, browser, 
         assert r.mental == n + 1  # one per product located, one before Enter
         assert r.klm_seconds == pytest.approx(n * (KLM_M + KLM_CLICK) + KLM_M + KLM_K, abs=0.01)
         assert r.ok and r.worst_mm < 1000 * TOLERANCE_M, r  # judged on the server's labels
+        assert r.page_errors == []
 
 
 @pytest.mark.browser
@@ -117,3 +118,4 @@ def test_a_repeat_tray_takes_review_a_and_enter(fresh_server, browser):
     assert (repeat.actions, repeat.mental) == (2, 2)
     assert repeat.klm_seconds == pytest.approx(2 * (KLM_M + KLM_K), abs=0.01)
     assert first.ok and repeat.ok, (first, repeat)
+    assert first.page_errors == repeat.page_errors == []
