@@ -46,8 +46,9 @@ export function nearest(offers, p, radius) {
 
 /**
  * Which offers to place as suggested labels among the scan's labels: per source, none when one of
- * its offers is already a label (placed before, e.g. before a reload); else those whose site no
- * label and no better-scored offer of another source holds.
+ * its offers is already a label (placed before, e.g. before a reload; an offer at the very point
+ * of another source's tells nothing); else those whose site no label and no better-scored offer
+ * of another source holds.
  * @param {Array<{u, v, yaw, score, source}>} offers
  * @param {Array<{u, v, source, grid_index}>} labels
  * @returns {Array} the offers to place, best score first
@@ -58,7 +59,9 @@ export function planOffers(offers, labels) {
   const radius = new Map();
   for (const [source, list] of bySource) {
     radius.set(source, siteRadius(list));
-    if (labels.some((l) => isOfferLabel(l) && nearest(list, l, MATCH_PX))) placedBefore.add(source);
+    const others = offers.filter((o) => o.source !== source);
+    const own = (l) => isOfferLabel(l) && nearest(list, l, MATCH_PX) && !nearest(others, l, MATCH_PX);
+    if (labels.some(own)) placedBefore.add(source);
   }
   const taken = [];
   const chosen = [];
@@ -99,24 +102,36 @@ export function offerLook(info) {
     (low ? ` · low confidence (< ${HIGH_CONFIDENCE}): the first "accept all" leaves it` : "");
   return {
     style: low
-      ? { stroke: colour, fill: "rgba(0,0,0,0)", dash: [2, 4] }
-      : { stroke: colour, fill: colour === "#a78bfa" ? "rgba(167,139,250,0.18)" : "rgba(244,114,182,0.18)", dash: [4, 3] },
-    alpha: low ? 0.6 : 1,
+      ? { stroke: colour, fill: "rgba(0,0,0,0)", dash: [3, 3] } // hollow
+      : { stroke: colour, fill: colour === "#a78bfa" ? "rgba(167,139,250,0.30)" : "rgba(244,114,182,0.30)", dash: [] },
+    alpha: low ? 0.75 : 1, // dimmer
     badge: low ? "?" : info.source === "repeat" ? "R" : "M",
+    badgeFill: low ? "#fbbf24" : colour, // amber: look again
     colour,
+    low,
     tip,
   };
 }
 
 /** Draw an offer's badge (its source letter, or "?" when low) beside its marker; `s` screen px. */
 export function drawBadge(ctx, look, s) {
+  const x = s.x - 14;
+  const y = s.y - 13;
   ctx.save();
-  ctx.font = "bold 11px system-ui, sans-serif";
-  ctx.lineWidth = 3;
-  ctx.strokeStyle = "#000";
-  ctx.fillStyle = look.colour;
-  ctx.strokeText(look.badge, s.x - 17, s.y - 9);
-  ctx.fillText(look.badge, s.x - 17, s.y - 9);
+  ctx.globalAlpha = 1;
+  ctx.setLineDash([]);
+  ctx.beginPath();
+  ctx.arc(x, y, 7, 0, 2 * Math.PI);
+  ctx.fillStyle = look.badgeFill;
+  ctx.fill();
+  ctx.lineWidth = 1.5;
+  ctx.strokeStyle = "#111827";
+  ctx.stroke();
+  ctx.font = "bold 10px system-ui, sans-serif";
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.fillStyle = "#111827";
+  ctx.fillText(look.badge, x, y + 0.5);
   ctx.restore();
 }
 
@@ -221,6 +236,12 @@ export class ArrivalSuggestions extends EventTarget {
       return `products look different from earlier trays of ${product}: no suggestions on arrival`;
     }
     return `no suggestions on arrival: ${this.reason}`;
+  }
+
+  /** What kind of notice noticeText() is: "pending", "different" (another product on the tray), "none", or "". */
+  noticeKind() {
+    if (this.status === "none") return this.reason === NO_PRODUCT_REASON ? "different" : "none";
+    return this.status === "pending" ? "pending" : "";
   }
 
   /** Counts of the offer labels now suggested, by source and confidence: [{source, high, low}]. */
