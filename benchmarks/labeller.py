@@ -560,6 +560,22 @@ class TrayResult:
     log: list[str]
 
 
+def offered_on_arrival(scan: TrayScan, arrival: dict[str, Any]) -> dict[str, Any]:
+    """What was offered on arrival: status, offers, low-confidence ones, and the high-confidence
+    ones more than 2 cm from every product (top-face distance)."""
+    offers = arrival["offers"]
+    high = np.array([[o["u"], o["v"]] for o in offers if o["score"] >= HIGH_CONFIDENCE])
+    truth = np.array([p.centre_world[:2] for p in scan.products])
+    points = top_face_points(scan, high.reshape(-1, 2))
+    nearest = np.linalg.norm(points[:, None] - truth[None], axis=2).min(axis=1)
+    return {
+        "status": arrival["status"],
+        "offers": len(offers),
+        "low": len(offers) - len(high),
+        "high_off": int(np.sum(nearest > TOLERANCE_M)),
+    }
+
+
 class Session:
     """One condition's labeller at one browser page, taking the trays one after another."""
 
@@ -605,12 +621,7 @@ class Session:
         errors_before = len(self.errors)
         self.open(scan_id)
         self.wait_offered()  # in hand and grid: none (the product has nothing earlier)
-        arrival = self.page.evaluate("window.pickgridTest.arrival()")
-        arrival = {
-            "status": arrival["status"],
-            "offers": len(arrival["offers"]),
-            "low": sum(o["score"] < HIGH_CONFIDENCE for o in arrival["offers"]),
-        }
+        arrival = offered_on_arrival(plan.scan, self.page.evaluate("window.pickgridTest.arrival()"))
         lab = Annotator(self.page)
         started = time.perf_counter()
         offered: dict[str, Any] = {}
@@ -712,6 +723,9 @@ def repeat_summary(results: dict[str, list[TrayResult]]) -> str:
         f"{len(clean)} (every offer confident: {actions(sure)}; with right low-confidence offers "
         f"taken by Ctrl+a: {actions(unsure)}); goal <= 2 actions when nothing is wrong."
     ]
+    high = sum(r.arrival.get("offers", 0) - r.arrival.get("low", 0) for r in arrival)
+    off = sum(r.arrival.get("high_off", 0) for r in arrival)
+    lines.append(f"High-confidence offers: {high}, more than 2 cm from every product: {off}.")
     hand = {r.tray: r for r in results.get("hand", [])}
     same = [hand[r.tray] for r in arrival if r.tray in hand]
     if same:
