@@ -33,6 +33,7 @@ pitch) gets a click (add; in grid mode that seed refreshes the suggestions, so a
 with no product gets selected by a click and rejected (`x`, suggestions) or deleted (`Delete`); a
 label within reach but more than 2 cm off is dragged onto its product. The tray is done when every
 product has exactly one accepted label within 2 cm, checked again after submit through the API.
+Only positions are judged, not the pick yaw.
 
 KLM: P (point) 1.1 s, B (press or release a button) 0.1 s, so a click is P + BB = 1.3 s and a drag
 is P + B + P + B = 2.4 s (point at the label, press, point at the product, release); K (key) 0.28 s
@@ -579,8 +580,11 @@ def offered_on_arrival(scan: TrayScan, arrival: dict[str, Any]) -> dict[str, Any
 class Session:
     """One condition's labeller at one browser page, taking the trays one after another."""
 
-    def __init__(self, browser: Any, server: Server, condition: str) -> None:
+    def __init__(
+        self, browser: Any, server: Server, condition: str, shots: Path | None = None
+    ) -> None:
         self.browser, self.server, self.condition = browser, server, condition
+        self.shots = shots  # a screenshot per tray just before submit goes here
         self.token = new_labeller(server, condition)
         self.page: Any = None
         self.products: dict[str, int] = {}
@@ -635,6 +639,9 @@ class Session:
         except Stuck as exc:
             lab.effort.log.append(f"STUCK: {exc}")
         right_before_submit, _ = judge_accepted(plan.scan, lab.labels())
+        if self.shots is not None:
+            self.shots.mkdir(parents=True, exist_ok=True)
+            self.page.screenshot(path=str(self.shots / f"{self.condition}-{plan.number:02d}.png"))
         lab.think("submit")
         lab.press("Enter")
         if self.page.evaluate("document.querySelector('#submit-dialog').hidden === false"):
@@ -664,9 +671,9 @@ class Session:
 
 
 def run_condition(
-    browser: Any, server: Server, condition: str, plans: list[TrayPlan]
+    browser: Any, server: Server, condition: str, plans: list[TrayPlan], shots: Path | None = None
 ) -> list[TrayResult]:
-    session = Session(browser, server, condition)
+    session = Session(browser, server, condition, shots)
     try:
         return [session.label(plan) for plan in plans]
     finally:
@@ -771,6 +778,7 @@ def main() -> None:
         action="store_true",
         help="later trays: 5 mm and 0.3 rad jitter, tilt up to 0.2 rad, 20-40%% depth holes, noise 8",
     )
+    parser.add_argument("--screenshots", type=Path, help="a PNG per tray before submit, here")
     parser.add_argument("--quiet", action="store_true", help="no per-tray lines")
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
@@ -786,7 +794,9 @@ def main() -> None:
         browser = launch_browser(pw)
         try:
             for condition in args.conditions:
-                results[condition] = run_condition(browser, server, condition, plans)
+                results[condition] = run_condition(
+                    browser, server, condition, plans, args.screenshots
+                )
                 if not args.quiet:
                     print(detail({condition: results[condition]}), flush=True)
         finally:
