@@ -69,6 +69,8 @@ from typing import Any
 import cv2
 import httpx
 import numpy as np
+from playwright.sync_api import TimeoutError as PageTimeout
+from playwright.sync_api import sync_playwright
 from scipy.optimize import linear_sum_assignment
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -608,7 +610,7 @@ class Session:
             self.page.goto(f"{self.server.url}/?token={self.token}")
         try:
             self.page.wait_for_function(shown, timeout=30_000)
-        except Exception:  # the live event was missed: ask the queue (not a labeller action)
+        except PageTimeout:  # the live event was missed: ask the queue (not a labeller action)
             self.page.evaluate("window.pickgridTest.dispatch('scan.skip')")
             self.page.wait_for_function(shown, timeout=30_000)
 
@@ -781,7 +783,6 @@ def main() -> None:
     parser.add_argument("--screenshots", type=Path, help="a PNG per tray before submit, here")
     parser.add_argument("--quiet", action="store_true", help="no per-tray lines")
     args = parser.parse_args()
-    from playwright.sync_api import sync_playwright
 
     started = time.perf_counter()
     plans = tray_sequence(args.trays, args.seed, hard=args.hard)
