@@ -16,6 +16,7 @@ import pytest
 from pickgrid.sim.tray import TraySpec
 from tests.browser.browser_support import (
     SEED_CELLS,
+    SHOWN_AND_SETTLED,
     Labeller,
     UploadedTray,
     match_to_truth,
@@ -173,12 +174,17 @@ def test_low_confidence_suggestions_wait_for_a_second_accept_all(live_server, an
     lab.settle()
     left = page.evaluate(SUGGESTIONS)
     assert len(left) == low and all(s["low"] for s in left)
+    assert f"model det-7: {low} ({low} low ?)" in page.inner_text("#arrival-legend")
     lab.press("Enter")  # low ones still pending: the dialog is right to ask
     page.wait_for_selector("#submit-dialog", state="visible")
+    assert page.inner_text("#submit-dialog .submit-count") == (
+        f"{low} suggestions are not reviewed yet ({low} of low confidence)"
+    )
     lab.press("Escape")
     lab.press("a")
     lab.settle()
     assert page.evaluate(SUGGESTIONS) == []
+    assert page.inner_text("#arrival-legend") == ""
     statuses = [x["status"] for x in server_labels(live_server, tray.scan_id)]
     assert statuses == ["accepted"] * len(products)
     assert page.js_errors == []
@@ -223,7 +229,8 @@ def test_suggestions_computed_after_the_scan_was_opened_arrive_live(live_server,
     assert settled_status(live_server, second.scan_id)["status"] == "none"  # nothing learned yet
     page = annotator(live_server, live_server.labeller(), second.scan_id)
     assert page.evaluate(SUGGESTIONS) == []
-    assert "has no accepted labels on earlier scans" in page.inner_text("#grid-notice")
+    assert "has no accepted labels on earlier scans" in page.inner_text("#arrival-legend")
+    assert page.inner_text("#grid-notice") == ""  # a first tray: nothing to warn about
 
     label_all(live_server, first)  # meanwhile another labeller finishes the first tray
     assert live_server.admin.post(f"/api/scans/{first.scan_id}/submit").status_code == 201
@@ -233,7 +240,7 @@ def test_suggestions_computed_after_the_scan_was_opened_arrive_live(live_server,
     assert {s["source"] for s in shown} == {"repeat"}
     assert len(on_products(second, shown)) == len(second.truth.products) == len(shown)
     assert page.evaluate(ARRIVAL)["status"] == "ready"
-    assert page.inner_text("#grid-notice") == ""
+    assert f"on arrival: {len(shown)}" in page.inner_text("#arrival-legend")
     assert page.js_errors == []
 
 
@@ -357,3 +364,39 @@ def test_a_click_replaces_the_offer_at_its_site_and_grid_suggestions_supersede_o
     sources = {s["source"] for s in page.evaluate(SUGGESTIONS)}
     assert sources == {"grid"}  # at every offer's site a grid suggestion took over, no duplicate
     assert page.js_errors == []
+
+
+def test_while_pending_a_quiet_line_says_suggestions_are_coming(live_server, browser):
+    _, tray = repeat_tray(live_server, replace(SOAP, seed=81))
+    context = browser.new_context(viewport={"width": 1400, "height": 860})
+    page = context.new_page()
+    computed = []  # empty: the page is answered as while the computation still runs
+
+    def answer(route):
+        if computed:
+            route.continue_()
+        else:
+            route.fulfill(json={"status": "pending", "reason": None, "suggestions": []})
+
+    page.route(f"**/api/scans/{tray.scan_id}/suggestions", answer)
+    try:
+        page.goto(f"{live_server.url}/?token={live_server.labeller()}#scan={tray.scan_id}")
+        page.wait_for_function(SHOWN_AND_SETTLED, timeout=20_000)
+        assert page.inner_text("#grid-notice") == "suggestions coming…"
+        assert page.evaluate(SUGGESTIONS) == []
+        # a model posts for this scan: the event makes the page ask again, and all arrive
+        computed.append(True)
+        body = {
+            "model_version": "m1",
+            "suggestions": [{"u": 5.0, "v": 5.0, "yaw": 0.0, "score": 0.9}],
+        }
+        assert (
+            robot(live_server).post(f"/api/scans/{tray.scan_id}/predictions", json=body).status_code
+            == 201
+        )
+        page.wait_for_function(f"{SUGGESTIONS}.some((s) => s.source === 'repeat')", timeout=30_000)
+        page.wait_for_function("window.pickgridTest.settled()")
+        assert {s["source"] for s in page.evaluate(SUGGESTIONS)} == {"repeat", "model:m1"}
+        assert page.inner_text("#grid-notice") == ""
+    finally:
+        context.close()
