@@ -262,6 +262,16 @@ class JobUpdatedEvent(BaseModel):
     error: str | None = None
 
 
+class ScanReopenedEvent(BaseModel):
+    """A labeller took a submitted scan back before any robot claimed it: its job `job_id` left
+    the queue (the next submit makes the scan's one job again)."""
+
+    type: Literal["scan.reopened"] = "scan.reopened"
+    scan_id: int
+    job_id: int
+    by: str
+
+
 class ModelProgressEvent(BaseModel):
     type: Literal["model.progress"] = "model.progress"
     product_id: int
@@ -291,6 +301,7 @@ Event = Annotated[
     | ScanCreatedEvent
     | LabelsChangedEvent
     | JobUpdatedEvent
+    | ScanReopenedEvent
     | ModelProgressEvent
     | ProductUpdatedEvent
     | SuggestionsReadyEvent,

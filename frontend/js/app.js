@@ -3,7 +3,7 @@
 // labeller action is an entry of ACTIONS (keymap.js), reachable by its key (remappable) and its
 // button; actions run one after another, and an action's error becomes a toast.
 
-import { Api, ApiError, describeDetail } from "./api.js";
+import { Api, errorText } from "./api.js";
 import { AnnotatorCanvas } from "./canvas.js";
 import { GridHandler } from "./handlers/grid.js";
 import { KeyHandler } from "./handlers/keys.js";
@@ -83,11 +83,20 @@ class App {
     });
   }
 
-  /** Run one labeller action after the previous ones, reporting its error. */
+  /**
+   * Run one labeller action after the previous ones, reporting its error. An action runs only on
+   * the scan it was made on: when another scan is open by its turn (the one before submitted or
+   * skipped), it is dropped, never applied to the new scan.
+   */
   run(fn) {
     this.queue.worked = true;
     this.state.set({ queued: this.state.queued + 1 });
-    const job = this._queue.then(fn);
+    const madeOn = String(this.state.scan?.id ?? "");
+    const job = this._queue.then(() => {
+      if (String(this.state.scan?.id ?? "") === madeOn) return fn();
+      this._dropped(madeOn);
+      return undefined;
+    });
     this._queue = job
       .catch((err) => this.notifyError(err))
       .finally(() => this.state.set({ queued: this.state.queued - 1 }));
@@ -109,8 +118,18 @@ class App {
   }
 
   notifyError(err) {
-    const text = err instanceof ApiError ? `${err.status || "network"}: ${describeDetail(err.detail)}` : err.message;
-    this.notify(text, "error");
+    this.notify(errorText(err), "error");
+  }
+
+  /** Say (once per burst) that key presses made on scan `scanId` were dropped when it closed. */
+  _dropped(scanId) {
+    this._droppedCount = (this._droppedCount ?? 0) + 1;
+    clearTimeout(this._droppedTimer);
+    this._droppedTimer = setTimeout(() => {
+      const n = this._droppedCount;
+      this._droppedCount = 0;
+      this.notify(`${n} action${n === 1 ? "" : "s"} made on scan ${scanId || "—"} not applied: that scan is closed`, "warn");
+    }, 0);
   }
 }
 

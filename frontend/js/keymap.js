@@ -51,6 +51,7 @@ export const ACTIONS = [
   { id: "orient.mode", group: "Orientation", label: "Auto-orientation on/off (on: the ring is offered while no face is chosen)", key: "A" },
   { id: "scan.submit", group: "Scan", label: "Submit and next scan", key: "Enter" },
   { id: "scan.skip", group: "Scan", label: "Skip: another waiting scan (this one comes back last)", key: "N" },
+  { id: "scan.reopen", group: "Scan", label: "Reopen the last submitted scan to correct it (until the robot takes it)", key: "B" },
 ];
 
 export const DEFAULT_KEYMAP = Object.freeze(Object.fromEntries(ACTIONS.map((a) => [a.id, a.key])));

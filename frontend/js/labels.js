@@ -1,25 +1,39 @@
-// The labels of one scan, kept in step with the server. Every change is sent at once (labels are
-// saved as they are made), in order, retried while the network is down, and recorded for undo.
+// The labels of one scan, kept in step with the server. Every change shows at once (a created
+// label under a temporary id "new:<key>" until the server gives it its own) and goes to the
+// server through this scan's Outbox (offline.js): in order, only to this scan, retried while the
+// server cannot be reached, safe to send twice. Changes are recorded for undo.
 
 import { ApiError } from "./api.js";
+import { Outbox, clientKey, describePart } from "./offline.js";
 
-const RETRY_MS = [500, 1000, 2000, 4000, 8000];
 const FIELDS = ["kind", "u", "v", "yaw", "status", "source", "grid_index"];
+const ECHO_MS = 30_000; // how long a labels.changed of our own write is expected
+const MAX_ECHOES = 200;
 
 const pick = (label) => Object.fromEntries(FIELDS.filter((f) => label[f] !== undefined && label[f] !== null).map((f) => [f, label[f]]));
+const isTemp = (id) => typeof id === "string" && id.startsWith("new:");
+const echoKey = (action, ids) => `${action}:${ids.map(String).sort().join(",")}`;
 
 export class LabelStore extends EventTarget {
-  /** @param {{api, scanId, onError: (err) => void, onOffline: (waiting: number) => void}} options */
-  constructor({ api, scanId, onError, onOffline }) {
+  /**
+   * @param {{api, scanId, onError: (err) => void, onOffline: (waiting: number) => void, retryMs?: number[]}} options
+   *   onError: a refusal of a change whose action had already finished (it was made offline)
+   */
+  constructor({ api, scanId, onError, onOffline, retryMs }) {
     super();
     this.api = api;
     this.scanId = scanId;
     this.onError = onError ?? (() => {});
     this.onOffline = onOffline ?? (() => {});
     this.labels = new Map();
-    this._aliases = new Map(); // id of a deleted-then-restored label -> its new id
-    this._chain = Promise.resolve();
-    this.pending = 0;
+    this._aliases = new Map(); // temporary id, or id of a deleted-then-restored label -> its new id
+    this._echoes = []; // {key, at}: labels.changed events our own writes will cause
+    this._reload = false; // a refusal happened: take the server's labels once nothing waits
+    this.outbox = new Outbox({ scanId, retryMs });
+    this.outbox.addEventListener("change", () => {
+      this.onOffline(this.outbox.offline ? this.outbox.size : 0);
+      this._emit();
+    });
   }
 
   list() {
@@ -35,29 +49,56 @@ export class LabelStore extends EventTarget {
     return id;
   }
 
+  /** Requests not yet answered (for "settled"). */
+  get pending() {
+    return this.outbox.busy;
+  }
+
+  /** Changes waiting for the server while it cannot be reached (0 online). */
+  get waiting() {
+    return this.outbox.offline ? this.outbox.size : 0;
+  }
+
   async load() {
     const rows = await this.api.get(`/api/scans/${this.scanId}/labels`);
     this.labels = new Map(rows.map((l) => [l.id, l]));
     this._emit();
   }
 
-  /** Reload from the server once nothing of ours is in flight (another labeller changed something). */
+  /** Take the server's labels once every change of ours has landed (someone else changed them). */
   refresh() {
-    return this._enqueue(() => this.load());
-  }
-
-  /** Wait for every change sent so far. */
-  idle() {
-    return this._chain;
+    this.outbox.retryNow();
+    return this.outbox.push({ what: "reload", visible: false, retry: false, send: () => this.load() }).done;
   }
 
   /**
-   * Apply one change: create new labels, update fields of existing ones, remove some.
-   * Local state changes at once (except the ids of created labels); the server follows in order.
-   * @param {{create?: object[], update?: object[], remove?: Array}} change
-   * @returns {Promise<{before: Array, after: Array}>} the undo record
+   * A labels.changed event for this scan: reload unless it is the echo of a write of ours (so a
+   * second tab of the same labeller, or anyone else, is seen at once).
+   * @param {{action: string, label_ids: number[]}} event
    */
-  change({ create = [], update = [], remove = [] }) {
+  remoteChange(event) {
+    return this.outbox.push({
+      what: "reload",
+      visible: false,
+      retry: false,
+      send: () => (this._takeEcho(echoKey(event.action, event.label_ids ?? [])) ? null : this.load()),
+    }).done;
+  }
+
+  /** Resolves when every change has landed, or as soon as the server is found unreachable. */
+  idle() {
+    return this.outbox.idle();
+  }
+
+  /**
+   * Apply one change: create new labels, update fields of existing ones, remove some. The labels
+   * here change at once; the server follows in order (updates, removals, then creates).
+   * @param {{create?: object[], update?: object[], remove?: Array}} change
+   * @param {string} [name] what the labeller did, for the list of waiting changes
+   * @returns {Promise<{before: Array, after: Array}>} the undo record, once the server has it or
+   *   the server is found unreachable (the change then waits in the outbox); rejects on a refusal
+   */
+  change({ create = [], update = [], remove = [] }, name = "") {
     const before = [];
     const after = [];
     const updates = [];
@@ -79,85 +120,137 @@ export class LabelStore extends EventTarget {
       this.labels.delete(cur.id);
       removed.push(cur.id);
     }
+    const created = create.map(({ was, ...item }) => {
+      const key = clientKey();
+      const local = { ...item, id: `new:${key}`, scan_id: this.scanId };
+      if (was !== undefined) this._aliases.set(was, local.id);
+      this.labels.set(local.id, local);
+      const record = { ...local };
+      before.push(null);
+      after.push(record);
+      return { item: { ...pick(item), client_key: key }, local, record };
+    });
     this._emit();
-    return this._enqueue(async () => {
-      if (updates.length) await this._send(() => this.api.patch("/api/labels", { labels: updates }));
-      if (removed.length) await this._send(() => this.api.post("/api/labels/delete", { ids: removed }));
-      if (create.length) {
-        const made = await this._send(() =>
-          create.length === 1
-            ? this.api.post(`/api/scans/${this.scanId}/labels`, create[0]).then((l) => [l])
-            : this.api.post(`/api/scans/${this.scanId}/labels/bulk`, { labels: create }),
-        );
-        for (const l of made) {
-          this.labels.set(l.id, l);
-          before.push(null);
-          after.push({ ...l });
-        }
-        this._emit();
-      }
+    const ctx = { answered: false };
+    const prefix = name ? `${name}: ` : "";
+    const entries = [];
+    if (updates.length) {
+      entries.push(this._push(`${prefix}${describePart("update", updates)}`, ctx, () => this._sendUpdates(updates)));
+    }
+    if (removed.length) {
+      entries.push(this._push(`${prefix}${describePart("remove", removed)}`, ctx, () => this._sendRemove(removed)));
+    }
+    if (created.length) {
+      const items = created.map((c) => c.local);
+      entries.push(this._push(`${prefix}${describePart("create", items)}`, ctx, () => this._sendCreate(created)));
+    }
+    return this.outbox.settled(entries).then(() => {
+      ctx.answered = true;
       return { before, after };
     });
   }
 
   /** Bring the labels from the `from` states to the `to` states of an undo record. */
-  restore(from, to) {
+  restore(from, to, name = "") {
     const create = [];
     const update = [];
     const remove = [];
-    const restoredFrom = [];
     for (let i = 0; i < from.length; i++) {
       const a = from[i];
       const b = to[i];
       if (a && !b) remove.push(a.id);
-      else if (!a && b) {
-        create.push(pick(b));
-        restoredFrom.push(b.id);
-      } else if (a && b) {
-        update.push({ id: a.id, u: b.u, v: b.v, yaw: b.yaw, status: b.status });
-      }
+      else if (!a && b) create.push({ ...pick(b), was: b.id });
+      else if (a && b) update.push({ id: a.id, u: b.u, v: b.v, yaw: b.yaw, status: b.status });
     }
-    const createdBefore = new Set(this.labels.keys());
-    return this.change({ create, update, remove }).then((record) => {
-      const made = record.after.filter((l) => l && !createdBefore.has(l.id));
-      made.forEach((l, i) => this._aliases.set(restoredFrom[i], l.id));
-      return record;
-    });
+    return this.change({ create, update, remove }, name);
   }
 
-  _enqueue(fn) {
-    this.pending += 1;
-    this._emit();
-    const run = this._chain.then(fn);
-    this._chain = run.catch(() => {}).finally(() => {
-      this.pending -= 1;
-      this._emit();
-    });
-    return run;
-  }
-
-  /** Send one request; retry while offline; on a server error reload the server's truth and rethrow. */
-  async _send(fn) {
-    for (let attempt = 0; ; attempt++) {
-      try {
-        const result = await fn();
-        if (attempt > 0) this.onOffline(0);
-        return result;
-      } catch (err) {
-        if (err instanceof ApiError && err.offline) {
-          this.onOffline(this.pending);
-          await new Promise((r) => setTimeout(r, RETRY_MS[Math.min(attempt, RETRY_MS.length - 1)]));
-          continue;
-        }
-        this.onError(err);
+  /** Queue one request; a refusal reloads the server's labels once nothing else waits. */
+  _push(what, ctx, send) {
+    const entry = this.outbox.push({
+      what,
+      send: async (attempt) => {
         try {
-          await this.load();
-        } catch {
-          /* the reload failing is reported by the next change */
+          return await send(attempt);
+        } catch (err) {
+          if (!(err instanceof ApiError && err.offline)) this._refused(err, ctx);
+          throw err;
         }
-        throw err;
-      }
+      },
+    });
+    return entry;
+  }
+
+  _refused(err, ctx) {
+    if (ctx.answered) this.onError(err); // its action is long done: say it here
+    if (this._reload) return;
+    this._reload = true;
+    this.outbox.push({
+      what: "reload",
+      visible: false,
+      retry: false,
+      send: () => {
+        this._reload = false;
+        return this.load();
+      },
+    });
+  }
+
+  async _sendUpdates(updates) {
+    const labels = updates.map((u) => ({ ...u, id: this.resolve(u.id) })).filter((u) => !isTemp(u.id));
+    if (!labels.length) return; // their creation was refused
+    this._expectEcho("updated", labels.map((l) => l.id));
+    await this.api.patch("/api/labels", { labels });
+  }
+
+  /** Delete; labels already gone on the server (a retry whose first try landed) count as deleted. */
+  async _sendRemove(removed) {
+    let ids = removed.map((id) => this.resolve(id)).filter((id) => !isTemp(id));
+    if (!ids.length) return;
+    try {
+      this._expectEcho("deleted", ids);
+      await this.api.post("/api/labels/delete", { ids });
+    } catch (err) {
+      if (!(err instanceof ApiError && err.status === 404)) throw err;
+      const there = new Set((await this.api.get(`/api/scans/${this.scanId}/labels`)).map((l) => l.id));
+      ids = ids.filter((id) => there.has(id));
+      if (!ids.length) return;
+      this._expectEcho("deleted", ids);
+      await this.api.post("/api/labels/delete", { ids });
     }
+  }
+
+  /** Create (each with its client key, so a retry returns the same labels) and take the server's ids. */
+  async _sendCreate(created) {
+    const items = created.map((c) => c.item);
+    const made =
+      items.length === 1
+        ? [await this.api.post(`/api/scans/${this.scanId}/labels`, items[0])]
+        : await this.api.post(`/api/scans/${this.scanId}/labels/bulk`, { labels: items });
+    this._expectEcho("created", made.map((l) => l.id));
+    made.forEach((label, i) => {
+      const { local, record } = created[i];
+      this._aliases.set(local.id, label.id);
+      record.id = label.id;
+      const now = this.labels.get(local.id);
+      if (!now) return; // deleted meanwhile: that delete is queued behind and resolves to label.id
+      this.labels.delete(local.id);
+      this.labels.set(label.id, now === local ? label : { ...label, ...pick(now), id: label.id });
+    });
+    this._emit();
+  }
+
+  _expectEcho(action, ids) {
+    const now = Date.now();
+    this._echoes = this._echoes.filter((e) => now - e.at < ECHO_MS).slice(-MAX_ECHOES);
+    this._echoes.push({ key: echoKey(action, ids), at: now });
+  }
+
+  _takeEcho(key) {
+    const i = this._echoes.findIndex((e) => e.key === key);
+    if (i < 0) return false;
+    this._echoes.splice(i, 1);
+    return true;
   }
 
   _emit() {

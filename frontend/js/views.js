@@ -3,6 +3,8 @@
 // click on something they draw carries a data- attribute that the input handler acts on.
 
 import { prettyKey } from "./keymap.js";
+import { renderOutbox } from "./offline.js";
+import { outcomeText, outcomesOf, renderRecent } from "./submissions.js";
 import { renderHelp, renderToolbar } from "./ui.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -14,7 +16,7 @@ const PARTS = {
   remapping: ["keys"],
   scan: ["scan", "canvas", "face"],
   shown: ["scan"],
-  labels: ["status", "canvas"],
+  labels: ["status", "canvas", "offline"],
   grid: ["status"],
   selection: ["status", "canvas"],
   kind: ["status"],
@@ -74,10 +76,7 @@ export class Views {
     $("#scan-info").textContent = scan && shown !== null
       ? `scan ${scan.id} · cell ${scan.cell ?? "—"} · ${scan.product?.name ?? "no product"} · ${scan.kind} task · ${scan.status}`
       : "no scan";
-    const job = scan?.job;
-    const results = job?.results ?? [];
-    const ok = results.filter((r) => r.success).length;
-    $("#outcome").textContent = job ? `robot: ${job.status}${results.length ? `, ${ok}/${results.length} picks ok` : ""}` : "";
+    $("#outcome").textContent = outcomeText(scan?.job);
     document.body.dataset.scan = shown === null ? "" : String(shown);
   }
 
@@ -109,7 +108,7 @@ export class Views {
     const c = this.canvas;
     c.labels = this.state.labelList();
     c.selection = selection;
-    c.outcomes = new Map((scan?.job?.results ?? []).filter((r) => r.label_id != null).map((r) => [r.label_id, r]));
+    c.outcomes = outcomesOf(scan, c.labels);
     c.showDepth = depth && Boolean(c.depth);
     $("#view").dataset.depth = c.showDepth ? "on" : "off";
     c.drawNow();
@@ -121,17 +120,7 @@ export class Views {
   }
 
   _recent() {
-    $("#recent").replaceChildren(
-      ...this.state.recent.map((r) => {
-        const li = document.createElement("li");
-        const b = document.createElement("button");
-        b.type = "button";
-        b.dataset.openScan = String(r.scan_id);
-        b.textContent = `scan ${r.scan_id}: ${r.status}${r.total ? ` ${r.ok}/${r.total} ok` : ""}`;
-        li.append(b);
-        return li;
-      }),
-    );
+    renderRecent($("#recent"), this.state.recent);
   }
 
   _queue() {
@@ -146,9 +135,8 @@ export class Views {
   }
 
   _offline() {
-    const waiting = this.state.offline;
-    $("#offline").hidden = waiting === 0;
-    $("#offline").textContent = `connection lost: ${waiting} change(s) waiting, retrying…`;
+    const outbox = this.state.labels?.outbox;
+    renderOutbox($("#offline"), { scanId: outbox?.scanId, offline: Boolean(outbox?.offline), entries: outbox?.list() ?? [] });
   }
 
   _help() {

@@ -32,6 +32,7 @@ from pickgrid.api.routes import (
     labels,
     metrics,
     products,
+    review,
     scans,
     suggestions,
     users,
@@ -93,6 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         ws,
         metrics,
         apm,
+        review,
     ):
         app.include_router(module.router)
     # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from

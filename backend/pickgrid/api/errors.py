@@ -1,6 +1,6 @@
 """Every subsystem's errors become HTTP responses here, and only here.
 
-    StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409 (StaleVersion adds `current`)
+    StoreError.NotFound -> 404     StoreError.Conflict / LeaseLost -> 409 (StaleVersion adds `current`, a Conflict its `info`)
     StoreError.Invalid -> 422      StoreError.Forbidden -> 403
     BlobError.StorageFull -> 507 (the disk is full; nothing was kept)
     RequestValidationError -> 422 with at most MAX_ERRORS entries, none echoing more than a short input
@@ -102,7 +102,7 @@ def install_error_handlers(app: FastAPI) -> None:
                 status_code=409, content={"detail": str(exc), "current": exc.current}
             )
         if isinstance(exc, Conflict):
-            return _json(409, str(exc))
+            return JSONResponse(status_code=409, content={**exc.info, "detail": str(exc)})
         if isinstance(exc, Invalid):
             return _json(422, str(exc))
         if isinstance(exc, Forbidden):

@@ -120,6 +120,10 @@ class LabelIn(Strict):
         | None
     ) = None
     position: Annotated[list[Finite], Field(min_length=3, max_length=3)] | None = None
+    # the client's key of this label: sending the same create again returns the label it made
+    client_key: (
+        Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")] | None
+    ) = None
 
 
 class LabelsIn(Strict):

@@ -22,11 +22,14 @@ def _changed(state: AppState, user: User, action: str, rows: list[Label]) -> Non
 def create(
     state: AppState, session: Session, user: User, scan_id: int, items: list[dict[str, Any]]
 ) -> list[Label]:
+    """Labels for `items` in order; an item whose client_key the scan has gets that label again."""
     scan = scans.scan_for_editing(session, scan_id, user)
-    created = labels.create_labels(session, scan, items, user.id)
+    result, created = labels.create_labels(session, scan, items, user.id)
     session.commit()
-    notify.labels_changed(state.hub, scan_id, "created", [label.id for label in created], user.name)
-    return created
+    if created:
+        ids = [label.id for label in created]
+        notify.labels_changed(state.hub, scan_id, "created", ids, user.name)
+    return result
 
 
 def patch(

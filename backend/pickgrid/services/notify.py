@@ -59,6 +59,10 @@ def job_updated(
     _publish(hub, event)
 
 
+def scan_reopened(hub: Hub, scan_id: int, job_id: int, by: str) -> None:
+    _publish(hub, contract.ScanReopenedEvent(scan_id=scan_id, job_id=job_id, by=by))
+
+
 def jobs_swept(hub: Hub, changes: Iterable[JobChange]) -> None:
     """`job.updated` for each job whose lease ran out (back in the queue, or failed)."""
     for change in changes:

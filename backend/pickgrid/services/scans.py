@@ -1,4 +1,5 @@
-"""Scan uploads: decode and check both images, then write the blobs and the row together or neither."""
+"""Scan uploads (decode and check both images, then write the blobs and the row together or
+neither), and a labeller's own review: reopen a submitted scan, their submissions, the queue count."""
 
 from __future__ import annotations
 
@@ -6,16 +7,17 @@ import numpy as np
 from fastapi import UploadFile
 from sqlalchemy.orm import Session
 
-from pickgrid.api import schemas
+from pickgrid.api import review_schemas, schemas
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import UploadError
 from pickgrid.api.forms import check_same_size
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
+from pickgrid.api.views import scan_out
 from pickgrid.geometry import CameraModel
 from pickgrid.services import notify
-from pickgrid.store import scans, suggestions
+from pickgrid.store import review, scans, suggestions
 from pickgrid.store.blobs import BlobWriter
-from pickgrid.store.models import User
+from pickgrid.store.models import JobStatus, User
 
 
 def _product_id(raw: int | str | None) -> int | None:
@@ -77,3 +79,53 @@ def upload(
     if compute_suggestions and state.repeat is not None:
         state.repeat.submit(scan.id)  # in the background: the upload does not wait for it
     return schemas.ScanCreated(id=scan.id, width=scan.width, height=scan.height)
+
+
+def reopen(state: AppState, session: Session, user: User, scan_id: int) -> schemas.ScanOut:
+    """Give a submitted scan back to its labeller (its job leaves the queue); `scan.reopened`."""
+    reopened = review.reopen(session, scan_id, user, state.settings.labeller_lease_seconds)
+    out = scan_out(session, reopened.scan)
+    session.commit()
+    notify.scan_reopened(state.hub, scan_id, reopened.withdrawn_job_id, user.name)
+    return out
+
+
+def submissions(session: Session, user: User, limit: int) -> list[review_schemas.SubmissionOut]:
+    return [_submission_out(s) for s in review.recent_submissions(session, user.id, limit)]
+
+
+def _submission_out(s: review.Submission) -> review_schemas.SubmissionOut:
+    job = s.job
+    return review_schemas.SubmissionOut(
+        scan_id=s.scan_id,
+        submitted_at=s.submitted_at,
+        picks=s.picks,
+        job_id=job.id if job else None,
+        job_status=job.status if job else None,
+        outcome=_outcome(s),
+        succeeded=s.succeeded,
+        failed=s.failed,
+        error=(job.error if job and job.error else "; ".join(s.reasons)) or None,
+        taken_at=job.claimed_at if job else None,
+        worker=job.worker if job else None,
+        reopenable=review.reopenable(job),
+    )
+
+
+def _outcome(s: review.Submission) -> review_schemas.Outcome:
+    """The submission in one word: a done job whose picks all failed is `failed`, not done."""
+    job = s.job
+    if job is None:
+        return "reopened"
+    if job.status == JobStatus.queued.value:
+        return "waiting"
+    if job.status == JobStatus.running.value:
+        return "running"
+    if job.status == JobStatus.failed.value or (s.failed and not s.succeeded):
+        return "failed"
+    return "partly failed" if s.failed else "succeeded"
+
+
+def queue_count(session: Session, user: User) -> review_schemas.QueueOut:
+    waiting, mine = review.count_available(session, user.id)
+    return review_schemas.QueueOut(waiting=waiting, mine=mine)

@@ -25,7 +25,12 @@ class NotFound(StoreError):
 
 
 class Conflict(StoreError):
-    """The row exists but its state forbids the change."""
+    """The row exists but its state forbids the change; `info` adds fields to the 409 body (who
+    submitted the scan and when, when the robot took it) so that a client can say it in words."""
+
+    def __init__(self, message: str, info: dict[str, Any] | None = None) -> None:
+        super().__init__(message)
+        self.info = info or {}
 
 
 class LeaseLost(Conflict):

@@ -22,10 +22,11 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import ColumnElement, case, func, select, update
+from sqlalchemy import ColumnElement, case, delete, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from pickgrid.store import events
 from pickgrid.store.errors import Conflict, Invalid, LeaseLost, NotFound
 from pickgrid.store.models import Job, JobStatus, PickResult, Scan, ScanStatus, User, utcnow
 from pickgrid.store.users import acting_worker, check_not_halted
@@ -69,7 +70,7 @@ def submit(session: Session, scan: Scan, payload: dict[str, Any], max_attempts: 
         .execution_options(synchronize_session=False)
     )
     if won is None or job_for_scan(session, scan.id) is not None:
-        raise Conflict(f"scan {scan.id} was already submitted")
+        raise already_submitted(session, scan.id)
     session.expire(scan)
     job = Job(
         scan_id=scan.id, payload=payload, max_attempts=max_attempts, status=JobStatus.queued.value
@@ -80,6 +81,62 @@ def submit(session: Session, scan: Scan, payload: dict[str, Any], max_attempts: 
     except IntegrityError as exc:  # pragma: no cover - the UPDATE above already serialises
         raise Conflict(f"scan {scan.id} was already submitted") from exc
     return job
+
+
+def already_submitted(session: Session, scan_id: int) -> Conflict:
+    """The 409 of a second submit, saying who submitted the scan and when (UTC; `info` has both)."""
+    last = events.last_of(session, "scan.submitted", scan_id)
+    if last is None:
+        return Conflict(f"scan {scan_id} was already submitted")
+    event, name = last
+    who = name or "someone"
+    return Conflict(
+        f"scan {scan_id} was already submitted by {who} at {event.at:%H:%M} UTC",
+        {"reason": "submitted", "submitted_by": who, "submitted_at": event.at.isoformat()},
+    )
+
+
+def withdraw(session: Session, scan_id: int) -> Job:
+    """Take the scan's job out of the queue before any worker claimed it; the job as it was.
+
+    One conditional ``DELETE ... WHERE status = 'queued' AND attempts = 0 RETURNING id``: a claim at
+    the same moment either locked the row first (the DELETE then finds it running and removes
+    nothing) or finds it gone, so the job is either claimed or withdrawn, never both. Conflict (with
+    `info.taken_at`) once a worker has taken it, even if its lease later ran out.
+    """
+    job = job_for_scan(session, scan_id)
+    if job is None:
+        raise Conflict(f"scan {scan_id} has no job to take back", {"reason": "no_job"})
+    gone = session.scalar(
+        delete(Job)
+        .where(Job.id == job.id, Job.status == JobStatus.queued.value, Job.attempts == 0)
+        .returning(Job.id)
+        .execution_options(synchronize_session=False)
+    )
+    if gone is None:
+        session.expire(job)
+        now_job = job_for_scan(session, scan_id)
+        if now_job is None:  # withdrawn a moment ago by a reopen of its own
+            raise Conflict(f"scan {scan_id} was just reopened", {"reason": "no_job"})
+        raise _taken(now_job)
+    session.expunge(job)
+    return job
+
+
+def _taken(job: Job) -> Conflict:
+    at = job.claimed_at or job.finished_at or job.created_at
+    verb = "took" if job.status in (JobStatus.running.value, JobStatus.queued.value) else "finished"
+    by = f" ({job.worker})" if job.worker else ""
+    return Conflict(
+        f"the robot{by} already {verb} scan {job.scan_id} at {at:%H:%M} UTC: "
+        "it can no longer be reopened",
+        {
+            "reason": "taken",
+            "taken_at": at.isoformat(),
+            "worker": job.worker,
+            "job_status": job.status,
+        },
+    )
 
 
 def sweep_expired(session: Session, now: datetime | None = None) -> list[JobChange]:

@@ -6,6 +6,7 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from pickgrid.store import events
@@ -36,16 +37,34 @@ def list_labels(session: Session, scan_id: int) -> list[Label]:
     return list(session.scalars(select(Label).where(Label.scan_id == scan_id).order_by(Label.id)))
 
 
+def labels_by_key(session: Session, scan_id: int, keys: Sequence[str]) -> dict[str, Label]:
+    """The scan's labels created with these client keys, by key."""
+    if not keys:
+        return {}
+    rows = session.scalars(
+        select(Label).where(Label.scan_id == scan_id, Label.client_key.in_(list(keys)))
+    )
+    return {label.client_key: label for label in rows if label.client_key is not None}
+
+
 def create_labels(
     session: Session, scan: Scan, items: Sequence[dict[str, Any]], user_id: int | None
-) -> list[Label]:
-    """Create labels from dicts with kind, u, v, yaw and optional status, source, grid_index, position.
+) -> tuple[list[Label], list[Label]]:
+    """Create labels from dicts with kind, u, v, yaw and optional status, source, grid_index,
+    position, client_key; returns (every item's label in order, the ones made now).
 
-    A manual label defaults to `accepted`, a grid label to `suggested`.
+    A manual label defaults to `accepted`, a grid label to `suggested`. An item whose `client_key`
+    this scan already has gets that label back (a create sent again after its answer was lost).
     """
     _check_editable(scan)
+    known = labels_by_key(session, scan.id, [i["client_key"] for i in items if i.get("client_key")])
+    result: list[Label] = []
     created = []
     for item in items:
+        key = item.get("client_key")
+        if key and key in known:
+            result.append(known[key])
+            continue
         _check_inside(scan, item["u"], item["v"])
         source = item.get("source") or LabelSource.manual.value
         default_status = (
@@ -61,11 +80,18 @@ def create_labels(
             source=source,
             grid_index=item.get("grid_index"),
             position=item.get("position"),
+            client_key=key,
             created_by=user_id,
         )
         session.add(label)
         created.append(label)
-    session.flush()
+        result.append(label)
+        if key:
+            known[key] = label  # the same key twice in one request: one label
+    try:
+        session.flush()
+    except IntegrityError as exc:  # the same key sent twice at once: the first one made it
+        raise Conflict(f"a label of scan {scan.id} with this client key is being created") from exc
     for label in created:
         events.record(
             session,
@@ -77,7 +103,7 @@ def create_labels(
             source=label.source,
             status=label.status,
         )
-    return created
+    return result, created
 
 
 def patch_labels(

@@ -198,9 +198,13 @@ class Label(Base):
     source: Mapped[str] = mapped_column(String(16))
     grid_index: Mapped[list[Any] | None] = mapped_column(JSON, nullable=True)
     position: Mapped[list[Any] | None] = mapped_column(JSON, nullable=True)
+    # the browser's own key for a label it created: a create sent twice makes one label
+    client_key: Mapped[str | None] = mapped_column(String(64), nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    __table_args__ = (UniqueConstraint("scan_id", "client_key", name="uq_labels_scan_client_key"),)
 
 
 class GridTemplate(Base):

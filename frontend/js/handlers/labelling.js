@@ -53,7 +53,7 @@ export class LabellingHandler {
 
   /** Apply a label change and record it for undo (the grid tool stays as it is). */
   async change(name, change) {
-    const rec = await this.state.labels.change(change);
+    const rec = await this.state.labels.change(change, name);
     const grid = this.state.grid.state();
     this.app.undo.push({ name, rec, gridBefore: grid, gridAfter: grid });
     return rec;
@@ -80,7 +80,7 @@ export class LabellingHandler {
   async undo() {
     const entry = this.app.undo.undo();
     if (!entry) throw new Error("nothing to undo");
-    await this.state.labels.restore(entry.rec.after, entry.rec.before);
+    await this.state.labels.restore(entry.rec.after, entry.rec.before, `undo ${entry.name}`);
     await this.state.grid.setState(entry.gridBefore);
     this.app.notify(`undid ${entry.name}`, "info");
   }
@@ -88,7 +88,7 @@ export class LabellingHandler {
   async redo() {
     const entry = this.app.undo.redo();
     if (!entry) throw new Error("nothing to redo");
-    await this.state.labels.restore(entry.rec.before, entry.rec.after);
+    await this.state.labels.restore(entry.rec.before, entry.rec.after, `redo ${entry.name}`);
     await this.state.grid.setState(entry.gridAfter);
     this.app.notify(`redid ${entry.name}`, "info");
   }

@@ -1,6 +1,8 @@
 // The labelling queue and the scan's lease: take the next scan, open one by id (a reload, a recent
-// submission), skip, submit, renew the lease while the labeller works, tell the server when a scan is
-// shown and left; the robot's outcomes of recent submissions as they come in.
+// submission), skip, submit, reopen the last submitted scan, renew the lease while the labeller
+// works, tell the server when a scan is shown and left; the labeller's own recent submissions (kept
+// on the server) with the robot's outcomes as they come in. While label changes wait for an
+// unreachable server, submitting and changing scans are refused (the changes belong to this scan).
 
 import { ApiError } from "../api.js";
 import { YawMapper } from "../camera2d.js";
@@ -11,7 +13,7 @@ import { askSubmit } from "../ui.js";
 
 export const LEASE_RENEW_MS = 120_000; // the scan's lease is renewed this often while the labeller works on it
 const RECENT = 8; // recent submissions listed
-const FINISHED = ["succeeded", "failed", "done", "completed"];
+const FINISHED = ["succeeded", "failed", "partly failed"];
 
 export class QueueHandler {
   /** @param {App} app */
@@ -24,25 +26,39 @@ export class QueueHandler {
     this._asking = false; // the unreviewed-suggestions question is open
     this._leasedAt = 0; // Date.now() of the last lease (the server's lease lasts 10 minutes)
     setInterval(() => this.renewLease().catch((err) => app.notifyError(err)), LEASE_RENEW_MS / 4);
-    window.addEventListener("beforeunload", () => this.leave(true));
+    this._submitting = null; // id of the scan this page is submitting right now
+    window.addEventListener("beforeunload", (ev) => {
+      if (this.state.labels?.outbox.size) {
+        ev.preventDefault(); // changes still waiting for the server would be lost
+        ev.returnValue = "";
+      }
+      this.leave(true);
+    });
+    this.loadRecent();
   }
 
   actions() {
     return {
       "scan.submit": () => this.submit(),
       "scan.skip": () => this.skip(),
+      "scan.reopen": () => this.reopenLast(),
     };
   }
 
   onLive(event) {
     const scan = this.state.scan;
     const here = scan && String(event.scan_id) === String(scan.id);
-    if (event.type === "scan.created") {
+    if (event.type === "scan.created" || event.type === "scan.reopened") {
       this.updateQueueCount();
-      if (!scan) this.app.run(() => this.nextScan());
-    } else if (event.type === "labels.changed" && here && event.by !== this.state.me.name) {
-      const by = event.by ?? "someone else";
-      this.state.labels.refresh().then(() => this.app.notify(`labels changed by ${by}`, "info")).catch(() => {});
+      if (event.type === "scan.reopened") this.loadRecent();
+      if (!scan && event.type === "scan.created") this.app.run(() => this.nextScan());
+    } else if (event.type === "labels.changed" && here) {
+      // every change but the echo of this page's own writes: another labeller's, or this
+      // labeller's in another tab, so that no tab shows a stale scan
+      const other = event.by !== this.state.me.name;
+      const shown = this.state.labels.remoteChange(event);
+      if (other) shown.then(() => this.app.notify(`labels changed by ${event.by ?? "someone else"}`, "info")).catch(() => {});
+      else shown.catch(() => {});
     } else if (event.type === "job.updated") {
       this._onJob(event).catch((err) => this.app.notifyError(err));
     }
@@ -63,7 +79,25 @@ export class QueueHandler {
 
   /** Lease scan `id` and show it; on 409 (someone else holds it) say so and stay. */
   async openScanById(id) {
+    if (this.state.scan && String(this.state.scan.id) !== String(id)) await this._refuseWhileWaiting("open another scan");
     await this.openScan(await this.api.post(`/api/scans/${id}/lease`, {}));
+  }
+
+  /**
+   * Reopen the labeller's last submitted scan while no robot has taken its job: its job leaves
+   * the queue, the scan opens with its labels, and the next submit sends it again (the scan being
+   * worked on now stays leased and comes back after).
+   */
+  async reopenLast() {
+    await this._refuseWhileWaiting("reopen the last scan");
+    await this.loadRecent();
+    const last = this.state.recent[0];
+    if (!last) throw new Error("nothing submitted yet to reopen");
+    if (last.outcome === "reopened") return this.openScanById(last.scan_id);
+    const scan = await this.api.post(`/api/scans/${last.scan_id}/reopen`, {});
+    await this.openScan(scan);
+    await this.loadRecent();
+    this.app.notify(`scan ${scan.id} reopened: it left the robot's queue; correct it and submit again`, "ok", 6000);
   }
 
   /** After a reload: lease the scan in the URL again. @returns {Promise<boolean>} false: take the queue's next */
@@ -95,6 +129,7 @@ export class QueueHandler {
       onError: (err) => app.notifyError(err),
       onOffline: (waiting) => state.set({ offline: waiting }),
     });
+    labels.outbox.addEventListener("change", () => state.touch("offline"));
     labels.addEventListener("change", () => state.touch("labels"));
     await labels.load();
     state.set({ scan, kind: scan.kind === "place" ? "place" : "pick", labels, selection: new Set(), depth: false });
@@ -103,7 +138,6 @@ export class QueueHandler {
     app.undo.clear();
     app.canvas.depth = null;
     app.canvas.setImage(image);
-    this._recentEntry(scan);
     if (app.ring.open) app.ring.hide();
     this._leasedAt = Date.now();
     this.worked = false;
@@ -116,7 +150,7 @@ export class QueueHandler {
   async skip() {
     const current = this.state.scan;
     if (!current) return this.nextScan();
-    await this.state.labels.idle(); // the changes made here land while the scan is still ours
+    await this._refuseWhileWaiting("skip"); // the changes made here land while the scan is still ours
     this.skipped.pass(current.id);
     await this.api.post(`/api/scans/${current.id}/release`, {});
     const scan = await this._takeFromQueue();
@@ -134,7 +168,7 @@ export class QueueHandler {
    */
   async submit() {
     const { scan, labels, keymap } = this.state;
-    await labels.idle();
+    await this._refuseWhileWaiting("submit");
     const unreviewed = labels.list().filter((l) => l.status === "suggested").length;
     if (!unreviewed) return this.send();
     if (this._asking) return;
@@ -153,12 +187,40 @@ export class QueueHandler {
   /** Send the accepted labels to the robot and move on to the next scan. */
   async send() {
     const { scan, labels } = this.state;
-    await labels.idle();
+    await this._refuseWhileWaiting("submit");
     const n = labels.list().filter((l) => l.status === "accepted").length;
-    const res = await this.api.post(`/api/scans/${scan.id}/submit`, {});
-    this.app.notify(`sent ${n} label(s) to the robot (job ${res.job_id})`, "ok");
-    this._recentEntry({ ...scan, job: { id: res.job_id, status: "queued", results: [] } });
+    this._submitting = scan.id;
+    try {
+      const res = await this.api.post(`/api/scans/${scan.id}/submit`, {});
+      this.app.notify(`sent ${n} label(s) to the robot (job ${res.job_id})`, "ok");
+    } finally {
+      this._submitting = null;
+    }
+    await this.loadRecent();
     await this.nextScan();
+  }
+
+  /**
+   * Wait for this scan's label changes to land; refuse (throw, in words) while some still wait
+   * for a server that cannot be reached: they belong to this scan and must land on it first.
+   */
+  async _refuseWhileWaiting(what) {
+    const labels = this.state.labels;
+    if (!labels) return;
+    await labels.idle();
+    const n = labels.waiting;
+    if (n) {
+      throw new Error(`cannot ${what} now: ${n} change${n === 1 ? "" : "s"} to scan ${labels.scanId} still wait for the server (connection lost). They are kept and sent when it is back; ${what} then.`);
+    }
+  }
+
+  /** The labeller's own recent submissions from the server (they survive a reload). */
+  async loadRecent() {
+    try {
+      this.state.set({ recent: await this.api.get(`/api/me/submissions?limit=${RECENT}`) });
+    } catch {
+      /* informational only; the next event or submit tries again */
+    }
   }
 
   /** Keep the scan's lease while the labeller works on it; an idle page lets it run out. */
@@ -191,10 +253,11 @@ export class QueueHandler {
     await this.api.post(`/api/scans/${scan.id}/events`, body, { keepalive: unloading }).catch(() => {});
   }
 
+  /** How many scans this labeller could take next (not those other labellers hold). */
   async updateQueueCount() {
     try {
-      const waiting = await this.api.get("/api/scans?status=new");
-      this.state.set({ waiting: waiting.length });
+      const queue = await this.api.get("/api/queue");
+      this.state.set({ waiting: queue.waiting });
     } catch {
       /* informational only */
     }
@@ -219,32 +282,22 @@ export class QueueHandler {
 
   async _onJob(event) {
     const scan = await this.api.get(`/api/scans/${event.scan_id}`);
-    const entry = this._recentEntry(scan);
-    if (entry && FINISHED.includes(scan.job?.status)) {
-      this.app.notify(`scan ${scan.id}: robot ${entry.ok}/${entry.total} picks ok`, entry.ok === entry.total ? "ok" : "warn");
+    const entry = this.state.recent.find((r) => String(r.scan_id) === String(scan.id));
+    if (entry) {
+      await this.loadRecent();
+      const now = this.state.recent.find((r) => String(r.scan_id) === String(scan.id));
+      if (now && FINISHED.includes(now.outcome) && now.outcome !== entry.outcome) {
+        const why = now.error ? `: ${now.error}` : "";
+        this.app.notify(`scan ${scan.id}: robot ${now.outcome}, ${now.succeeded}/${now.picks} picks ok${why}`, now.outcome === "succeeded" ? "ok" : "warn", 8000);
+      }
     }
-    if (this.state.scan && String(scan.id) === String(this.state.scan.id)) this.state.set({ scan });
-  }
-
-  /** Add or refresh the scan's entry among the recent submissions; null when it has no job yet. */
-  _recentEntry(scan) {
-    const recent = [...this.state.recent];
-    let i = recent.findIndex((r) => String(r.scan_id) === String(scan.id));
-    if (i < 0) {
-      if (!scan.job) return null;
-      recent.unshift({ scan_id: scan.id });
-      i = 0;
+    const open = this.state.scan;
+    if (!open || String(scan.id) !== String(open.id)) return;
+    this.state.set({ scan });
+    if (scan.status !== "new" && open.status === "new" && String(this._submitting) !== String(scan.id)) {
+      // submitted elsewhere (this labeller's other tab, or an admin): this page must not go on editing it
+      this.app.notify(`scan ${scan.id} was submitted elsewhere (another tab, or an admin): here is the next scan`, "warn", 10000);
+      this.app.run(() => this.nextScan());
     }
-    const results = scan.job?.results ?? [];
-    const entry = {
-      ...recent[i],
-      job_id: scan.job?.id,
-      status: scan.job?.status ?? "queued",
-      ok: results.filter((r) => r.success).length,
-      total: results.length,
-    };
-    recent[i] = entry;
-    this.state.set({ recent: recent.slice(0, RECENT) });
-    return entry;
   }
 }

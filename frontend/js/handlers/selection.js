@@ -62,10 +62,11 @@ export class SelectionHandler {
     this.select([sugs[next].id], false);
   }
 
-  /** Labels that were deleted (here or elsewhere) leave the selection. */
+  /** Labels that were deleted (here or elsewhere) leave the selection; a new label's temporary id becomes its own. */
   _dropGone() {
     const labels = this.state.labels;
-    const kept = [...this.state.selection].filter((id) => labels?.labels.has(id));
-    if (kept.length !== this.state.selection.size) this.state.set({ selection: new Set(kept) });
+    const ids = [...this.state.selection];
+    const kept = ids.map((id) => labels?.resolve(id) ?? id).filter((id) => labels?.labels.has(id));
+    if (kept.length !== ids.length || kept.some((id, i) => id !== ids[i])) this.state.set({ selection: new Set(kept) });
   }
 }
