@@ -43,9 +43,12 @@ class Served:
 
 
 @contextlib.contextmanager
-def serve_process(env: dict[str, str], *extra: str, log: Path | None = None) -> Iterator[Served]:
-    """`pickgrid serve --host 127.0.0.1 --port <free> *extra` with `env`, output to `log` (or none)."""
-    port = free_port()
+def serve_process(
+    env: dict[str, str], *extra: str, log: Path | None = None, port: int | None = None
+) -> Iterator[Served]:
+    """`pickgrid serve --host 127.0.0.1 --port <port or a free one> *extra` with `env`, output to
+    `log` (or none); a given port lets a test stop a server and start it again at one address."""
+    port = port or free_port()
     args = [str(PICKGRID), "serve", "--host", "127.0.0.1", "--port", str(port), *extra]
     with contextlib.ExitStack() as files:
         out = files.enter_context(log.open("wb")) if log else subprocess.DEVNULL

@@ -86,15 +86,15 @@ class App {
   /**
    * Run one labeller action after the previous ones, reporting its error. An action runs only on
    * the scan it was made on: when another scan is open by its turn (the one before submitted or
-   * skipped), it is dropped, never applied to the new scan.
+   * skipped), it is dropped, never applied to the new scan (`silent`: without saying so).
    */
-  run(fn) {
+  run(fn, { silent = false } = {}) {
     this.queue.worked = true;
     this.state.set({ queued: this.state.queued + 1 });
     const madeOn = String(this.state.scan?.id ?? "");
     const job = this._queue.then(() => {
       if (String(this.state.scan?.id ?? "") === madeOn) return fn();
-      this._dropped(madeOn);
+      if (!silent) this._dropped(madeOn);
       return undefined;
     });
     this._queue = job

@@ -4,13 +4,17 @@
 
 import { clockTime } from "./api.js";
 
-/** One line for a submission: "scan 12 · 10:42 · failed 0/12: suction lost". */
+/** One line for a submission: "scan 12 · 10:42 · failed 0/12 ok: suction lost". */
 export function submissionText(s) {
-  const when = clockTime(s.submitted_at);
-  const tally = s.succeeded + s.failed ? ` ${s.succeeded}/${s.picks || s.succeeded + s.failed} ok` : ` ${s.picks} picks`;
+  const head = `scan ${s.scan_id} · ${clockTime(s.submitted_at)} · `;
+  if (s.outcome === "reopened") return `${head}reopened`;
+  if (s.outcome === "waiting") return `${head}waiting, ${s.picks} pick${s.picks === 1 ? "" : "s"}`;
+  if (s.outcome === "running") {
+    return `${head}robot at work${s.taken_at ? ` since ${clockTime(s.taken_at)}` : ""}, ${s.picks} picks`;
+  }
+  const total = s.picks || s.succeeded + s.failed;
   const why = s.error && s.outcome !== "succeeded" ? `: ${s.error}` : "";
-  const taken = s.outcome === "running" && s.taken_at ? ` (robot took it at ${clockTime(s.taken_at)})` : "";
-  return `scan ${s.scan_id} · ${when} · ${s.outcome}${tally}${taken}${why}`;
+  return `${head}${s.outcome} ${s.succeeded}/${total} ok${why}`;
 }
 
 /** Fill the recent-submissions list `root` (<ul>); each entry opens its scan (data-open-scan). */

@@ -91,7 +91,11 @@ def test_server_errors_are_shown_to_the_labeller(live_server, browser):
     page = open_annotator(browser, live_server, live_server.labeller(), tray.scan_id)
     Labeller(page).press("Enter")  # submit with no accepted labels: the server says 409
     alert = page.wait_for_selector(".toast.error")
-    assert alert.text_content().startswith("409")
+    text = alert.text_content()  # in words (issue 12), not a raw status code
+    assert (
+        text
+        == f"could not submit the scan: scan {tray.scan_id} has no accepted pick labels to submit"
+    )
     assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)  # still here
 
 

@@ -26,7 +26,7 @@ export class QueueHandler {
     this._asking = false; // the unreviewed-suggestions question is open
     this._leasedAt = 0; // Date.now() of the last lease (the server's lease lasts 10 minutes)
     setInterval(() => this.renewLease().catch((err) => app.notifyError(err)), LEASE_RENEW_MS / 4);
-    this._submitting = null; // id of the scan this page is submitting right now
+    this._sent = new Set(); // ids of the scans this page submitted (their job.updated is no surprise)
     window.addEventListener("beforeunload", (ev) => {
       if (this.state.labels?.outbox.size) {
         ev.preventDefault(); // changes still waiting for the server would be lost
@@ -95,6 +95,7 @@ export class QueueHandler {
     if (!last) throw new Error("nothing submitted yet to reopen");
     if (last.outcome === "reopened") return this.openScanById(last.scan_id);
     const scan = await this.api.post(`/api/scans/${last.scan_id}/reopen`, {});
+    this._sent.delete(String(scan.id)); // a later submit elsewhere is news again
     await this.openScan(scan);
     await this.loadRecent();
     this.app.notify(`scan ${scan.id} reopened: it left the robot's queue; correct it and submit again`, "ok", 6000);
@@ -189,12 +190,13 @@ export class QueueHandler {
     const { scan, labels } = this.state;
     await this._refuseWhileWaiting("submit");
     const n = labels.list().filter((l) => l.status === "accepted").length;
-    this._submitting = scan.id;
+    this._sent.add(String(scan.id));
     try {
       const res = await this.api.post(`/api/scans/${scan.id}/submit`, {});
       this.app.notify(`sent ${n} label(s) to the robot (job ${res.job_id})`, "ok");
-    } finally {
-      this._submitting = null;
+    } catch (err) {
+      this._sent.delete(String(scan.id));
+      throw err;
     }
     await this.loadRecent();
     await this.nextScan();
@@ -294,10 +296,10 @@ export class QueueHandler {
     const open = this.state.scan;
     if (!open || String(scan.id) !== String(open.id)) return;
     this.state.set({ scan });
-    if (scan.status !== "new" && open.status === "new" && String(this._submitting) !== String(scan.id)) {
+    if (scan.status !== "new" && open.status === "new" && !this._sent.has(String(scan.id))) {
       // submitted elsewhere (this labeller's other tab, or an admin): this page must not go on editing it
       this.app.notify(`scan ${scan.id} was submitted elsewhere (another tab, or an admin): here is the next scan`, "warn", 10000);
-      this.app.run(() => this.nextScan());
+      this.app.run(() => this.nextScan(), { silent: true });
     }
   }
 }
