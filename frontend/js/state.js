@@ -15,10 +15,10 @@ const FIELDS = {
   kind: "pick", // kind of the labels placed next
   orient: true, // auto-orientation on
   queued: 0, // labeller actions running or waiting their turn
-  recent: [], // recent submissions, newest first: {scan_id, job_id, status, ok, total}
+  recent: [], // the labeller's recent submissions, newest first (GET /api/me/submissions)
   waiting: null, // scans waiting in the queue (null: not known yet)
   live: null, // live events connected (null: connecting)
-  offline: 0, // label changes waiting for the network
+  offline: 0, // label changes waiting while the server cannot be reached (labels.outbox lists them)
   help: false, // help overlay open
   depth: false, // depth overlay shown
 };
