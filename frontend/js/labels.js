@@ -199,24 +199,21 @@ export class LabelStore extends EventTarget {
   async _sendUpdates(updates) {
     const labels = updates.map((u) => ({ ...u, id: this.resolve(u.id) })).filter((u) => !isTemp(u.id));
     if (!labels.length) return; // their creation was refused
-    this._expectEcho("updated", labels.map((l) => l.id));
-    await this.api.patch("/api/labels", { labels });
+    await this._echoed("updated", labels.map((l) => l.id), () => this.api.patch("/api/labels", { labels }));
   }
 
   /** Delete; labels already gone on the server (a retry whose first try landed) count as deleted. */
   async _sendRemove(removed) {
     let ids = removed.map((id) => this.resolve(id)).filter((id) => !isTemp(id));
     if (!ids.length) return;
+    const send = () => this._echoed("deleted", ids, () => this.api.post("/api/labels/delete", { ids }));
     try {
-      this._expectEcho("deleted", ids);
-      await this.api.post("/api/labels/delete", { ids });
+      await send();
     } catch (err) {
       if (!(err instanceof ApiError && err.status === 404)) throw err;
       const there = new Set((await this.api.get(`/api/scans/${this.scanId}/labels`)).map((l) => l.id));
       ids = ids.filter((id) => there.has(id));
-      if (!ids.length) return;
-      this._expectEcho("deleted", ids);
-      await this.api.post("/api/labels/delete", { ids });
+      if (ids.length) await send();
     }
   }
 
@@ -243,7 +240,20 @@ export class LabelStore extends EventTarget {
   _expectEcho(action, ids) {
     const now = Date.now();
     this._echoes = this._echoes.filter((e) => now - e.at < ECHO_MS).slice(-MAX_ECHOES);
-    this._echoes.push({ key: echoKey(action, ids), at: now });
+    const echo = { key: echoKey(action, ids), at: now };
+    this._echoes.push(echo);
+    return echo;
+  }
+
+  /** Send a write whose labels.changed is ours to ignore; a write that fails expects no echo. */
+  async _echoed(action, ids, send) {
+    const echo = this._expectEcho(action, ids);
+    try {
+      return await send();
+    } catch (err) {
+      this._echoes = this._echoes.filter((e) => e !== echo);
+      throw err;
+    }
   }
 
   _takeEcho(key) {

@@ -111,13 +111,13 @@ export class Outbox extends EventTarget {
           await this._backoff(entry.attempts);
           continue;
         }
-        this._entries.shift();
-        if (isNetworkError(err)) this._setOffline(true);
+        this._entries.shift(); // refused, or a reload that failed: the next change goes on
         entry.reject(err);
       }
       this._emit();
     }
     this._running = false;
+    this._setOffline(false); // nothing waits: the next change finds out afresh
     this._emit();
   }
 

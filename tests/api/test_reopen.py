@@ -11,9 +11,12 @@ from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime
 
 import httpx
+from pydantic import TypeAdapter
 
+from pickgrid.contract import Event
 from tests.api import scanfactory as sf
-from tests.conftest import LiveServer
+from tests.api.test_ws import _events_until, run_async
+from tests.conftest import ADMIN_TOKEN, LiveServer
 
 
 def _submitted_scan(lab: httpx.Client, admin: httpx.Client, picks: int = 1) -> tuple[int, int]:
@@ -230,3 +233,25 @@ def test_a_create_sent_twice_with_one_client_key_makes_one_label(server: LiveSer
         other_scan = sf.new_scan(admin)  # a key belongs to one scan
         elsewhere = lab.post(f"/api/scans/{other_scan}/labels", json=body)
         assert elsewhere.status_code == 201 and elsewhere.json()["scan_id"] == other_scan
+
+
+def test_a_reopen_is_announced_on_the_websocket(server: LiveServer) -> None:
+    name = "di-" + uuid.uuid4().hex[:6]
+    token = server.token("labeller", name=name)
+    url = server.url.replace("http", "ws") + f"/api/ws?token={ADMIN_TOKEN}"
+    made: dict[str, int] = {}
+
+    def act() -> None:
+        with server.client() as admin, server.client(token) as lab:
+            made["scan"], made["job"] = _submitted_scan(lab, admin)
+            assert lab.post(f"/api/scans/{made['scan']}/reopen").status_code == 200
+
+    seen = run_async(_events_until(url, {"scan.reopened"}, act))
+    (event,) = [e for e in seen if e["type"] == "scan.reopened"]
+    assert event == {
+        "type": "scan.reopened",
+        "scan_id": made["scan"],
+        "job_id": made["job"],
+        "by": name,
+    }
+    TypeAdapter(Event).validate_python(event)
