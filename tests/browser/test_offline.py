@@ -169,3 +169,33 @@ def test_a_create_whose_answer_was_lost_is_not_made_twice(live_server, browser):
     labels = server_labels(live_server, tray.scan_id)
     assert len(labels) == 1, labels
     assert [x["id"] for x in page.evaluate("window.pickgridTest.labels()")] == [labels[0]["id"]]
+
+
+def test_actions_queued_behind_a_submit_never_run_on_the_next_scan(live_server, browser):
+    first = upload_tray(live_server)
+    second = upload_tray(live_server, cell="cell-B")
+    page = open_annotator(browser, live_server, live_server.labeller())
+    assert page.evaluate("window.pickgridTest.scanId()") == first.scan_id
+    lab = Labeller(page)
+    products = [tuple(map(float, p.pixel)) for p in first.truth.products]
+    lab.click_pixel(*products[0])
+    lab.settle()
+    held = []
+    page.route("**/api/scans/*/submit", held.append)  # the submit waits for its answer ...
+    lab.press("Enter")
+    page.wait_for_function("Number(document.body.dataset.pending) > 0")
+    while not held:
+        page.wait_for_timeout(50)
+    lab.click_pixel(*products[5])  # ... while the labeller goes on pressing and clicking
+    lab.press("Tab")
+    lab.press("+")
+    held[0].continue_()
+    page.wait_for_function(
+        f"window.pickgridTest.scanId() === {second.scan_id} && window.pickgridTest.settled()",
+        timeout=20_000,
+    )
+    page.unroute("**/api/scans/*/submit")
+    assert server_labels(live_server, second.scan_id) == []
+    assert page.evaluate("window.pickgridTest.labels()") == []
+    assert len(server_labels(live_server, first.scan_id)) == 1
+    page.wait_for_selector(f".toast >> text=made on scan {first.scan_id} not applied")
