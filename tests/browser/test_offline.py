@@ -123,6 +123,7 @@ def test_offline_edits_wait_in_order_and_land_on_their_own_scan(restartable, bro
 
     server.start()  # the server is back: every change lands, in order, on the first scan
     page.wait_for_selector(BANNER, state="hidden", timeout=30_000)
+    page.wait_for_selector(f".toast >> text=every change to scan {first.scan_id} is saved")
     lab.settle(timeout=30_000)
     on_server = sorted((round(x["u"]), round(x["v"])) for x in server_labels(live, first.scan_id))
     wanted = sorted((round(u), round(v)) for u, v in (products[0], products[5], products[10]))

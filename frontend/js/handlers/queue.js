@@ -130,7 +130,15 @@ export class QueueHandler {
       onError: (err) => app.notifyError(err),
       onOffline: (waiting) => state.set({ offline: waiting }),
     });
-    labels.outbox.addEventListener("change", () => state.touch("offline"));
+    let parked = false;
+    labels.outbox.addEventListener("change", () => {
+      state.touch("offline");
+      if (labels.outbox.offline) parked = true;
+      else if (parked && labels.outbox.size === 0) {
+        parked = false;
+        app.notify(`connection back: every change to scan ${scan.id} is saved`, "ok");
+      }
+    });
     labels.addEventListener("change", () => state.touch("labels"));
     await labels.load();
     state.set({ scan, kind: scan.kind === "place" ? "place" : "pick", labels, selection: new Set(), depth: false });
