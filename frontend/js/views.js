@@ -6,6 +6,8 @@ import { renderArrivalLegend } from "./arrival.js";
 import { gridOverlay } from "./gridoverlay.js";
 import { warningsInDoubt } from "./gridwarnings.js";
 import { prettyKey } from "./keymap.js";
+import { renderOutbox } from "./offline.js";
+import { outcomeText, outcomesOf, renderRecent } from "./submissions.js";
 import { renderHelp, renderToolbar, showToggles } from "./ui.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -17,7 +19,7 @@ const PARTS = {
   remapping: ["keys", "toggles"],
   scan: ["scan", "canvas", "face", "regions"],
   shown: ["scan"],
-  labels: ["status", "canvas", "regions", "arrival"],
+  labels: ["status", "canvas", "regions", "arrival", "offline"],
   grid: ["status", "canvas", "toggles"],
   arrival: ["status", "canvas", "arrival"],
   selection: ["status", "canvas", "regions"],
@@ -82,10 +84,7 @@ export class Views {
     $("#scan-info").textContent = scan && shown !== null
       ? `scan ${scan.id} · cell ${scan.cell ?? "—"} · ${scan.product?.name ?? "no product"} · ${scan.kind} task · ${scan.status}`
       : "no scan";
-    const job = scan?.job;
-    const results = job?.results ?? [];
-    const ok = results.filter((r) => r.success).length;
-    $("#outcome").textContent = job ? `robot: ${job.status}${results.length ? `, ${ok}/${results.length} picks ok` : ""}` : "";
+    $("#outcome").textContent = outcomeText(scan?.job);
     document.body.dataset.scan = shown === null ? "" : String(shown);
   }
 
@@ -119,7 +118,7 @@ export class Views {
     const c = this.canvas;
     c.labels = this.state.arrival ? this.state.arrival.decorate(this.state.labelList()) : this.state.labelList();
     c.selection = selection;
-    c.outcomes = this._outcomes();
+    c.outcomes = outcomesOf(scan, c.labels);
     c.showDepth = depth && Boolean(c.depth);
     const grid = this.state.grid?.grid ?? null;
     if (this._overlayOf?.[0] !== grid || this._overlayOf?.[1] !== scan?.camera) {
@@ -131,13 +130,8 @@ export class Views {
   }
 
   _regions() {
-    this.regions?.render(this.state.labelList(), this.state.selection, this._outcomes());
-  }
-
-  /** The robot's result per label id, of the open scan's job. */
-  _outcomes() {
-    const results = this.state.scan?.job?.results ?? [];
-    return new Map(results.filter((r) => r.label_id != null).map((r) => [r.label_id, r]));
+    const labels = this.state.labelList();
+    this.regions?.render(labels, this.state.selection, outcomesOf(this.state.scan, labels));
   }
 
   _toggles() {
@@ -161,17 +155,7 @@ export class Views {
   }
 
   _recent() {
-    $("#recent").replaceChildren(
-      ...this.state.recent.map((r) => {
-        const li = document.createElement("li");
-        const b = document.createElement("button");
-        b.type = "button";
-        b.dataset.openScan = String(r.scan_id);
-        b.textContent = `scan ${r.scan_id}: ${r.status}${r.total ? ` ${r.ok}/${r.total} ok` : ""}`;
-        li.append(b);
-        return li;
-      }),
-    );
+    renderRecent($("#recent"), this.state.recent);
   }
 
   _queue() {
@@ -186,9 +170,8 @@ export class Views {
   }
 
   _offline() {
-    const waiting = this.state.offline;
-    $("#offline").hidden = waiting === 0;
-    $("#offline").textContent = `connection lost: ${waiting} change(s) waiting, retrying…`;
+    const outbox = this.state.labels?.outbox;
+    renderOutbox($("#offline"), { scanId: outbox?.scanId, offline: Boolean(outbox?.offline), entries: outbox?.list() ?? [] });
   }
 
   _help() {
