@@ -1,4 +1,4 @@
-"""`pickgrid` command line: serve, migrate, worker, token, export. Logging is configured here only."""
+"""`pickgrid` command line: serve, migrate, worker, demo, token, export. Logging is configured here only."""
 
 from __future__ import annotations
 
@@ -162,6 +162,9 @@ WORKER_OPTIONS = (
     "camera_serial",
     "camera_recording",
     "product_id",
+    "feed_interval",
+    "queue_low",
+    "operator_token",
 )
 CALIBRATION_KEYS = ("camera_pose", "scan_pose", "place_position", "place_yaw")
 
@@ -190,6 +193,22 @@ def _worker(args: argparse.Namespace, _settings: Settings) -> int:
     options.update(_calibration(args.calibration))
     jobs = run_worker(args.server, args.token, args.robot, args.camera, **options)
     logger.info("worker stopped after %s jobs", jobs)
+    return 0
+
+
+def _demo(args: argparse.Namespace, settings: Settings) -> int:
+    from pickgrid.worker.demo_run import DemoOptions, run_demo
+
+    options = DemoOptions(
+        host=args.host,
+        port=args.port,
+        data_dir=settings.data_dir,
+        admin_token=settings.admin_token,
+        feed_interval=args.feed_interval,
+        queue_low=args.queue_low,
+    )
+    jobs = run_demo(options)
+    logger.info("demo stopped after %s jobs", jobs)
     return 0
 
 
@@ -268,7 +287,34 @@ def build_parser() -> argparse.ArgumentParser:
         "--cell-report", dest="cell_report", help="write the simulated cell's truth (JSON)"
     )
     worker.add_argument("--sim-seconds-per-metre", dest="sim_seconds_per_metre", type=float)
+    worker.add_argument(
+        "--feed-interval",
+        dest="feed_interval",
+        type=float,
+        help="sim cell: seconds between looks at the queue; a new tray while it is short",
+    )
+    worker.add_argument(
+        "--queue-low", dest="queue_low", type=int, help="sim cell: feed below this many scans"
+    )
+    worker.add_argument(
+        "--operator-token",
+        dest="operator_token",
+        help="sim cell: a labeller/admin token that sets the product's requested rotation",
+    )
     worker.set_defaults(run=_worker)
+
+    demo = sub.add_parser(
+        "demo", help="the server, the UI and a simulated robot cell that keeps the queue fed"
+    )
+    demo.add_argument("--host", default="127.0.0.1")
+    demo.add_argument("--port", type=int, default=8000)
+    demo.add_argument(
+        "--feed-interval", type=float, default=20.0, help="seconds between new trays (default 20)"
+    )
+    demo.add_argument(
+        "--queue-low", type=int, default=3, help="new trays while fewer scans wait (default 3)"
+    )
+    demo.set_defaults(run=_demo)
 
     export = sub.add_parser("export", help="export labelled data for training")
     export.add_argument("--out", required=True, help="output directory")

@@ -96,6 +96,8 @@ class FakeJobServer:
             return self._jobs(method, parts[2:], request)
         if path == "/api/scans" and method == "POST":
             return self._upload_scan(request)
+        if path == "/api/scans" and method == "GET":
+            return self._list_scans(request)
         if parts[:2] == ["api", "products"]:
             return self._products(method, parts[2:], request)
         if path == "/api/workers/me" and method == "GET":
@@ -161,6 +163,23 @@ class FakeJobServer:
             scan_id = 1000 + len(self.scans)
             self.scans.append({"id": scan_id, "meta": meta, "files": sorted(files)})
         return httpx.Response(201, json={"id": scan_id, "width": 0, "height": 0})
+
+    def _list_scans(self, request: httpx.Request) -> httpx.Response:
+        """The uploaded scans as `GET /api/scans` lists them (a test sets `status`, `leased_to`)."""
+        status, cell = request.url.params.get("status"), request.url.params.get("cell")
+        with self.lock:
+            rows = [
+                {
+                    "id": scan["id"],
+                    "status": scan.get("status", "new"),
+                    "cell": scan["meta"].get("cell"),
+                    "leased_to": scan.get("leased_to"),
+                    "lease_expires_at": scan.get("lease_expires_at"),
+                }
+                for scan in self.scans
+            ]
+        rows = [r for r in rows if status in (None, r["status"]) and cell in (None, r["cell"])]
+        return httpx.Response(200, json=rows)
 
     def _products(self, method: str, rest: list[str], request: httpx.Request) -> httpx.Response:
         if not rest:

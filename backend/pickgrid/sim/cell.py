@@ -127,6 +127,30 @@ def cell_spec(name: str | None) -> CellSpec:
     return CELLS[name]
 
 
+MAX_EMPTY_CELLS = 2  # a varied tray leaves at most this many cells empty
+VARIED_YAW = 0.12  # radians, at most this turn of a varied tray's array
+VARIED_SHIFT = 0.012  # metres, at most this shift of a varied tray's array in x and in y
+
+
+def varied_tray(base: TraySpec, seed: int) -> TraySpec:
+    """`base` as another tray of the same products might come: up to `MAX_EMPTY_CELLS` cells left
+    empty, the array turned by up to `VARIED_YAW` and shifted by up to `VARIED_SHIFT`; `seed` picks
+    which (and the products' own jitter)."""
+    rng = np.random.default_rng(seed)
+    cells = [(i, j) for i in range(base.rows) for j in range(base.cols)]
+    empty = int(rng.integers(0, min(MAX_EMPTY_CELLS, len(cells) - 1) + 1))
+    picked = rng.choice(len(cells), size=empty, replace=False)
+    missing = tuple(sorted({*base.missing, *(cells[int(k)] for k in picked)}))
+    dx, dy = rng.uniform(-VARIED_SHIFT, VARIED_SHIFT, size=2)
+    return replace(
+        base,
+        seed=seed,
+        missing=missing,
+        yaw=float(base.yaw + rng.uniform(-VARIED_YAW, VARIED_YAW)),
+        offset=(float(base.offset[0] + dx), float(base.offset[1] + dy)),
+    )
+
+
 @dataclass
 class View:
     """What a camera saw: rgb (H, W, 3) uint8, depth_raw (H, W) uint16 and the camera (base frame)."""
@@ -169,7 +193,9 @@ class SimCell:
             self.spec.tray.shape, self.spec.print_kind, self.spec.product_size, seed=self.spec.seed
         )
         self._object_scan: inhand.ObjectScanViews | None = None
-        self.tray_number = 0
+        self.tray_number = 0  # the tray in the cell now (1, 2, ...)
+        self._trays_made = 0
+        self._rack: dict[int, tuple[TraySpec, list[ProductTruth]]] = {}  # every tray, by number
         self.products: list[ProductTruth] = []
         self.held: Held | None = None
         self.placements: list[Placement] = []
@@ -182,11 +208,33 @@ class SimCell:
     def refill(self) -> None:
         """A fresh, full tray (a new seed each time, so products sit a little differently)."""
         with self._lock:
-            self.tray_number += 1
-            spec = replace(self.spec.tray, seed=self.spec.seed * 1000 + self.tray_number)
-            self._tray_spec = spec
-            self.products = layout_products(spec, self._tray_camera)
+            self.load_tray(self._new_tray(vary=False))
             logger.info("tray %d refilled with %d products", self.tray_number, len(self.products))
+
+    def add_tray(self) -> int:
+        """A new tray waiting beside the cell (`varied_tray`: some cells empty, the array turned
+        and shifted a little); returns its number. The tray in the cell stays where it is."""
+        with self._lock:
+            number = self._new_tray(vary=True)
+            logger.info("tray %d ready with %d products", number, len(self._rack[number][1]))
+            return number
+
+    def load_tray(self, number: int) -> None:
+        """Bring tray `number` (from `refill` or `add_tray`) into the cell, as it was left."""
+        with self._lock:
+            if number not in self._rack:
+                raise CellError(f"tray {number}: no such tray (made: 1..{self._trays_made})")
+            self.tray_number = number
+            self._tray_spec, self.products = self._rack[number]
+
+    def _new_tray(self, vary: bool) -> int:
+        self._trays_made += 1
+        number = self._trays_made
+        seed = self.spec.seed * 1000 + number
+        base = replace(self.spec.tray, seed=seed)
+        spec = varied_tray(base, seed) if vary else base
+        self._rack[number] = (spec, layout_products(spec, self._tray_camera))
+        return number
 
     @property
     def camera(self) -> CameraModel:
@@ -196,12 +244,18 @@ class SimCell:
             cam.K, cam.depth_scale, self.T_base_tray @ cam.T_world_camera, cam.distortion
         )
 
-    def scan(self) -> View:
-        """A scan of what is left in the tray (camera in the base frame)."""
+    def scan(self, tray: int | None = None) -> View:
+        """A scan of what is left in the tray in the cell, or in tray number `tray` (camera in the
+        base frame)."""
         with self._lock:
-            spec = replace(self._tray_spec, seed=self._tray_spec.seed + 7919 * self._views)
+            if tray is not None and tray not in self._rack:
+                raise CellError(f"tray {tray}: no such tray (made: 1..{self._trays_made})")
+            tray_spec, products = (
+                (self._tray_spec, self.products) if tray is None else self._rack[tray]
+            )
+            spec = replace(tray_spec, seed=tray_spec.seed + 7919 * self._views)
             self._views += 1
-            rgb, depth_raw = render_scene(self._tray_camera, list(self.products), spec)
+            rgb, depth_raw = render_scene(self._tray_camera, list(products), spec)
         return View(rgb, depth_raw, self.camera)
 
     def centres_base(self) -> np.ndarray:

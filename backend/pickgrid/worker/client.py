@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
 from typing import Any, TypeVar
 
 import cv2
@@ -26,6 +27,27 @@ from pickgrid.worker.jobs import Job
 
 M = TypeVar("M", bound=BaseModel)
 PRODUCTS = TypeAdapter(list[contract.ProductOut])
+
+
+class WaitingScan(BaseModel):
+    """The fields of a `GET /api/scans` entry that tell whether a labeller can take the scan."""
+
+    id: Any
+    status: str
+    leased_to: str | None = None
+    lease_expires_at: datetime | None = None
+
+    def takeable(self, now: datetime) -> bool:
+        """New and not held under a live lease by a labeller (`now` aware; a time without a zone
+        is UTC)."""
+        expires = self.lease_expires_at
+        if expires is not None and expires.tzinfo is None:
+            expires = expires.replace(tzinfo=UTC)
+        held = self.leased_to is not None and (expires is None or expires > now)
+        return self.status == "new" and not held
+
+
+WAITING = TypeAdapter(list[WaitingScan])
 
 logger = logging.getLogger(__name__)
 
@@ -174,6 +196,15 @@ class JobClient:
             timeout=UPLOAD_TIMEOUT,
         )
         return _parse(response, contract.ScanCreated)
+
+    def waiting_scans(self, cell: str | None = None) -> list[WaitingScan]:
+        """The scans (of `cell`) that are still new, taken by a labeller or not."""
+        params = {"status": "new", "limit": 1000, **({"cell": cell} if cell else {})}
+        response = self._request("GET", "/api/scans", params=params)
+        try:
+            return WAITING.validate_json(response.content)
+        except ValidationError as exc:
+            raise ServerError(f"GET /api/scans: not a list of scans: {exc}") from exc
 
     def list_products(self) -> list[contract.ProductOut]:
         response = self._request("GET", "/api/products")

@@ -65,6 +65,7 @@ class Worker:
     """Claims and carries out jobs until `stop_event` is set.
 
     on_job_done : optional callback(job, results) after each reported job (the demo refills its tray).
+    on_job_start : optional callback(job) before the first pick (the demo brings the job's tray in).
     """
 
     def __init__(
@@ -74,12 +75,14 @@ class Worker:
         config: WorkerConfig | None = None,
         stop_event: threading.Event | None = None,
         on_job_done: Callable[[Job, list[dict[str, Any]]], None] | None = None,
+        on_job_start: Callable[[Job], None] | None = None,
     ) -> None:
         self.client = client
         self.robot = robot
         self.config = config or WorkerConfig()
         self.stop_event = stop_event or threading.Event()
         self.on_job_done = on_job_done
+        self.on_job_start = on_job_start
         self.runner = PickRunner(robot, client)
         self.jobs_done = 0
         self.arm_blocked = False  # an arm error that software must not clear
@@ -129,6 +132,8 @@ class Worker:
         }
         picks = list(job.picks)
         logger.info("job claimed", extra={**log, "picks": len(picks)})
+        if self.on_job_start is not None:
+            self.on_job_start(job)
         results: list[dict[str, Any]] = []
         arm_error: ArmError | None = None
         halted = "worker stopped"  # why picks not reached are not attempted

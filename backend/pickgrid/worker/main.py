@@ -45,6 +45,9 @@ def run_worker(
         sim_seconds_per_metre (pace of the simulated arm; 0 = instant moves),
         upload_scans (real cameras: upload a scan at start and after each job; default True),
         product_id (the product those scans show),
+        feed_interval (s; sim demo: look at the queue this often and add a tray while it is short;
+        None = off), queue_low (feed while fewer scans than this wait untaken),
+        operator_token (sim demo: a labeller or admin token for the product's requested rotation),
         transport (an httpx transport, for tests).
     """
     if robot not in ROBOTS:
@@ -60,24 +63,35 @@ def run_worker(
         once=bool(options.get("once", False)),
     )
     cell = _cell(robot, camera, options)
-    client = JobClient(server, token, transport=options.get("transport"))
+    transport = options.get("transport")
+    client = JobClient(server, token, transport=transport)
+    operator_token = options.get("operator_token")
+    operator = JobClient(server, operator_token, transport=transport) if operator_token else None
     hardware = build_robot(robot, camera, cell, options)
+    feeder: Any = None
     try:
         with _signals_set(stop_event):
-            feeder = _demo(client, cell, robot, camera, options) or _uploader(
-                client, hardware, camera, options
-            )
+            feeder = _demo(client, cell, robot, camera, {**options, "operator": operator})
+            if feeder is not None and options.get("feed_interval"):
+                feeder.start_feeding(float(options["feed_interval"]), stop_event)
+            feeder = feeder or _uploader(client, hardware, camera, options)
             worker = Worker(
                 client,
                 hardware,
                 config,
                 stop_event,
                 on_job_done=feeder.after_job if feeder else None,
+                on_job_start=getattr(feeder, "before_job", None),
             )
             return worker.run()
     finally:
+        stop_event.set()
+        if hasattr(feeder, "stop_feeding"):
+            feeder.stop_feeding()
         hardware.close()
         client.close()
+        if operator is not None:
+            operator.close()
 
 
 def build_robot(robot: str, camera: str, cell: SimCell | None, options: dict[str, Any]) -> Robot:
@@ -172,9 +186,16 @@ def _demo(
     scans = options.get("demo_scans")
     if scans == 0 and not options.get("cell_report"):
         return None
-    from pickgrid.worker.demo import Demo
+    from pickgrid.worker.demo import QUEUE_LOW, Demo
 
-    demo = Demo(client, cell, scans=scans, report_path=options.get("cell_report"))
+    demo = Demo(
+        client,
+        cell,
+        scans=scans,
+        report_path=options.get("cell_report"),
+        operator=options.get("operator"),
+        queue_low=int(options.get("queue_low") or QUEUE_LOW),
+    )
     demo.start()
     return demo
 
