@@ -26,6 +26,7 @@ from pickgrid.api.limits import RequestLimits
 from pickgrid.api.repeat_runner import RepeatRunner
 from pickgrid.api.routes import (
     apm,
+    export,
     grid,
     health,
     jobs,
@@ -93,6 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         ws,
         metrics,
         apm,
+        export,
     ):
         app.include_router(module.router)
     # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from

@@ -85,7 +85,10 @@ def screen_intervals(events: list[Event]) -> list[_Interval]:
     return intervals
 
 
-def _period(moment: datetime, bucket: str | None) -> str:
+def period_of(moment: datetime, bucket: str | None) -> str:
+    """The period label of `moment`: its minute, hour, day, or "all" (no bucket)."""
+    if bucket == "minute":
+        return moment.strftime("%Y-%m-%dT%H:%MZ")
     if bucket == "hour":
         return moment.strftime("%Y-%m-%dT%H:00Z")
     if bucket == "day":
@@ -113,7 +116,7 @@ def annotation_rates(
     tallies: dict[tuple[int, tuple[bool, bool], str], _Tally] = defaultdict(_Tally)
     last_interval: dict[tuple[int, int], _Interval] = {}
     for interval in intervals:
-        key = (interval.user_id, interval.condition, _period(interval.start, bucket))
+        key = (interval.user_id, interval.condition, period_of(interval.start, bucket))
         tallies[key].seconds += max((interval.end - interval.start).total_seconds(), 0.0)
         tallies[key].scans.add(interval.scan_id)
         pair = (interval.user_id, interval.scan_id)
@@ -148,7 +151,7 @@ def _count_outcomes(
         interval = last_interval.get((created_by, scan_id))
         if interval is None:
             continue
-        tally = tallies[(interval.user_id, interval.condition, _period(interval.start, bucket))]
+        tally = tallies[(interval.user_id, interval.condition, period_of(interval.start, bucket))]
         tally.annotations += 1
         if not success:
             continue

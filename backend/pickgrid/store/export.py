@@ -1,6 +1,8 @@
 """Export of the labelled data for training: COCO-keypoints-style JSON or JSONL, with the images.
 
-Only accepted labels of scans that were submitted are exported. Each pick is a one-keypoint
+Only accepted labels of scans that were submitted are exported. `export_dataset` writes a directory
+(the command line); `export_lines` yields the annotation file alone, one line per scan, for the
+browser's download (`GET /api/export`), images referenced by their scan's address. Each pick is a one-keypoint
 annotation `[u, v, 2]` with its orientation (label yaw in the image, the product's requested rotation,
 the yaw the robot measured in hand) and the robot's outcome.
 """
@@ -8,7 +10,7 @@ the yaw the robot measured in hand) and the robot's outcome.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -92,14 +94,23 @@ def _annotation(
 
 
 def _records(
-    session: Session, blobs: BlobStore, scans: list[Scan], images_dir: Path, progress: bool
+    session: Session,
+    blobs: BlobStore | None,
+    scans: list[Scan],
+    images_dir: Path | None,
+    progress: bool,
 ) -> Iterator[tuple[dict[str, Any], list[dict[str, Any]]]]:
+    """(image, annotations) per scan; the images are written under `images_dir` when given, else
+    named by their API address."""
     ann_id = 0
     for scan in tqdm(scans, desc="exporting scans", unit="scan", disable=not progress):
-        rgb_name = f"images/{scan.id:06d}_rgb.png"
-        depth_name = f"images/{scan.id:06d}_depth.png"
-        (images_dir / Path(rgb_name).name).write_bytes(blobs.read(scan.rgb_blob))
-        (images_dir / Path(depth_name).name).write_bytes(blobs.read(scan.depth_blob))
+        if images_dir is None or blobs is None:
+            rgb_name, depth_name = f"/api/scans/{scan.id}/rgb", f"/api/scans/{scan.id}/depth"
+        else:
+            rgb_name = f"images/{scan.id:06d}_rgb.png"
+            depth_name = f"images/{scan.id:06d}_depth.png"
+            (images_dir / Path(rgb_name).name).write_bytes(blobs.read(scan.rgb_blob))
+            (images_dir / Path(depth_name).name).write_bytes(blobs.read(scan.depth_blob))
         product = session.get(Product, scan.product_id) if scan.product_id else None
         outcomes = _outcomes(session, scan.id)
         labels = session.scalars(
@@ -124,6 +135,57 @@ def _records(
             "date_captured": scan.created_at.isoformat(),
         }
         yield image, annotations
+
+
+def export_scan_ids(
+    session: Session,
+    cell: str | None = None,
+    product_id: int | None = None,
+    since: datetime | None = None,
+    until: datetime | None = None,
+) -> list[int]:
+    """The ids of the scans an export with these filters holds, in export order."""
+    return [scan.id for scan in _scans(session, cell, product_id, since, until)]
+
+
+def _info() -> dict[str, Any]:
+    return {
+        "description": "pickgrid labels",
+        "version": "1",
+        "date_created": datetime.now().isoformat(),
+    }
+
+
+def export_lines(
+    sessions: Callable[[], Session], scan_ids: list[int], fmt: str, chunk: int = 50
+) -> Iterator[str]:
+    """The annotation file of the scans `scan_ids`, as text with exactly one line per scan before
+    its end (a reader can count lines for progress): JSONL one record per line, COCO one image per
+    line, then the annotations and categories. Reads in its own sessions, `chunk` scans at a time."""
+    if fmt not in ("coco", "jsonl"):
+        raise ValueError(f"format must be coco or jsonl, got {fmt!r}")
+    annotations: list[dict[str, Any]] = []
+    if fmt == "coco":
+        yield '{"info": ' + json.dumps(_info()) + ', "images": [\n'
+    ann_offset = image_count = 0
+    for start in range(0, len(scan_ids), chunk):
+        with sessions() as session:
+            ids = scan_ids[start : start + chunk]
+            scans = list(session.scalars(select(Scan).where(Scan.id.in_(ids)).order_by(Scan.id)))
+            scans.sort(key=lambda scan: ids.index(scan.id))
+            for image, anns in _records(session, None, scans, None, progress=False):
+                for ann in anns:
+                    ann_offset += 1
+                    ann["id"] = ann_offset
+                if fmt == "jsonl":
+                    yield json.dumps({**image, "annotations": anns}) + "\n"
+                    continue
+                yield ("," if image_count else "") + json.dumps(image) + "\n"
+                annotations.extend(anns)
+                image_count += 1
+    if fmt == "coco":
+        tail = {"annotations": annotations, "categories": CATEGORIES}
+        yield "], " + json.dumps(tail)[1:] + "\n"
 
 
 def _utc_time(text: str | None) -> datetime | None:

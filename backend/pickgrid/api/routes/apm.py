@@ -1,4 +1,5 @@
-"""Annotations per minute per labeller and condition, as JSON and as a page of plots."""
+"""The numbers page: annotations per minute per labeller and condition, the robot's outcomes over
+time and its failures by reason, as JSON and as a page of charts (`/apm`)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,10 @@ from typing import Literal
 from fastapi import APIRouter, Response
 from fastapi.responses import FileResponse
 
-from pickgrid.api import schemas
+from pickgrid.api import schemas, stats_schemas
 from pickgrid.api.deps import Labeller, SessionDep, StateDep
 from pickgrid.store.apm import annotation_rates
+from pickgrid.store.robot_stats import robot_outcomes
 
 router = APIRouter(tags=["metrics"])
 
@@ -27,6 +29,24 @@ def apm(
     since, until = (_utc(moment) for moment in (since, until))
     rows = annotation_rates(session, since, until, bucket)
     return schemas.ApmOut(bucket=bucket or "all", rows=[schemas.ApmRow(**row) for row in rows])
+
+
+@router.get("/api/metrics/robot", response_model=stats_schemas.RobotStatsOut)
+def robot(
+    session: SessionDep,
+    _user: Labeller,
+    since: datetime | None = None,
+    until: datetime | None = None,
+    bucket: Literal["minute", "hour", "day"] = "hour",
+) -> stats_schemas.RobotStatsOut:
+    """Picks and successes per period, and the failed picks by reason."""
+    since, until = (_utc(moment) for moment in (since, until))
+    periods, failures = robot_outcomes(session, since, until, bucket)
+    return stats_schemas.RobotStatsOut(
+        bucket=bucket,
+        periods=[stats_schemas.RobotPeriodOut(**vars(p)) for p in periods],
+        failures=[stats_schemas.FailureOut(**vars(f)) for f in failures],
+    )
 
 
 def _utc(moment: datetime | None) -> datetime | None:
