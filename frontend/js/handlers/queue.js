@@ -5,6 +5,7 @@
 import { ApiError } from "../api.js";
 import { YawMapper } from "../camera2d.js";
 import { prettyKey } from "../keymap.js";
+import { hideEmptyQueue, showEmptyQueue } from "../emptyqueue.js";
 import { LabelStore } from "../labels.js";
 import { SkipList } from "../queue.js";
 import { askSubmit } from "../ui.js";
@@ -55,6 +56,7 @@ export class QueueHandler {
     if (!scan) {
       await this.leave();
       this._clearScan();
+      showEmptyQueue();
       this.app.notify("no scan waiting: new scans appear here by themselves", "info");
       return;
     }
@@ -102,6 +104,7 @@ export class QueueHandler {
     state.set({ grid: app.gridTool.create(scan, labels) });
     app.undo.clear();
     app.canvas.depth = null;
+    hideEmptyQueue(); // before the image is fitted: the canvas is back in the layout
     app.canvas.setImage(image);
     this._recentEntry(scan);
     if (app.ring.open) app.ring.hide();
