@@ -18,7 +18,16 @@ from tests.browser.browser_support import upload_tray
 SESSIONS = [
     ("ana", True, True, 95, 12, ["ok"] * 11 + ["no seal at the pick point"]),
     ("ana", True, True, 70, 12, ["ok"] * 12),
-    ("ana", False, True, 310, 12, ["ok"] * 9 + ["no seal at the pick point"] * 2 + ["arm error: 31 collision; the product was put back"]),
+    (
+        "ana",
+        False,
+        True,
+        310,
+        12,
+        ["ok"] * 9
+        + ["no seal at the pick point"] * 2
+        + ["arm error: 31 collision; the product was put back"],
+    ),
     ("ben", True, False, 140, 12, ["ok"] * 10 + ["not attempted: worker stopped"] * 2),
     ("ben", False, False, 517, 12, ["ok"] * 8 + ["no seal at the pick point"] * 4),
 ]
@@ -47,7 +56,10 @@ def make_working_day(server, db: Path) -> Made:
         ids = []
         for product in tray.truth.products[:n]:
             u, v = (float(c) for c in product.pixel)
-            made = lab.post(f"/api/scans/{tray.scan_id}/labels", json={"kind": "pick", "u": u, "v": v, "yaw": 0.0})
+            made = lab.post(
+                f"/api/scans/{tray.scan_id}/labels",
+                json={"kind": "pick", "u": u, "v": v, "yaw": 0.0},
+            )
             assert made.status_code == 201, made.text
             ids.append(made.json()["id"])
         lab.post(f"/api/scans/{tray.scan_id}/events", json={"type": "left", "tools": tools})
@@ -58,7 +70,9 @@ def make_working_day(server, db: Path) -> Made:
             {"label_id": i, "success": o == "ok", **({} if o == "ok" else {"error": o})}
             for i, o in zip(ids, outcomes, strict=True)
         ]
-        done = robot.post(f"/api/jobs/{job_id}/complete", json={"worker": "numbers-robot", "results": results})
+        done = robot.post(
+            f"/api/jobs/{job_id}/complete", json={"worker": "numbers-robot", "results": results}
+        )
         assert done.status_code == 200, done.text
         lab.close()
         scans.append(tray.scan_id)
@@ -70,7 +84,10 @@ def make_working_day(server, db: Path) -> Made:
 
 
 def _robot_token(server) -> str:
-    r = server.admin.post("/api/tokens", json={"name": f"robot-{uuid.uuid4().hex[:4]}", "role": "robot", "worker": "numbers-robot"})
+    r = server.admin.post(
+        "/api/tokens",
+        json={"name": f"robot-{uuid.uuid4().hex[:4]}", "role": "robot", "worker": "numbers-robot"},
+    )
     assert r.status_code == 201, r.text
     return r.json()["token"]
 
@@ -87,7 +104,10 @@ def _backdate(db: Path, scans: list[int]) -> None:
             shown = start + timedelta(hours=HOURS_APART * k)
             left = shown + timedelta(seconds=SESSIONS[k][3])
             for type_, at in (("scan.shown", shown), ("scan.left", left)):
-                con.execute("UPDATE events SET at = ? WHERE scan_id = ? AND type = ?", (_stamp(at), scan_id, type_))
+                con.execute(
+                    "UPDATE events SET at = ? WHERE scan_id = ? AND type = ?",
+                    (_stamp(at), scan_id, type_),
+                )
             report = _stamp(left + timedelta(minutes=5))
             con.execute(
                 "UPDATE pick_results SET created_at = ? WHERE job_id IN (SELECT id FROM jobs WHERE scan_id = ?)",

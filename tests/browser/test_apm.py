@@ -50,10 +50,16 @@ def test_the_numbers_page_charts_a_working_day_in_readable_units(fresh_server, b
     assert any(t.startswith("ben") and "by hand" in t for t in labels)
     assert page.locator("#c-robot svg .column rect").count() == len(SESSIONS)  # one per period
     failures = dict(
-        zip(_texts(page, "#c-fail svg .bar text:first-child"), _texts(page, "#c-fail .value"), strict=True)
+        zip(
+            _texts(page, "#c-fail svg .bar text:first-child"),
+            _texts(page, "#c-fail .value"),
+            strict=True,
+        )
     )
     assert failures["no seal at the pick point"] == "7 picks"
-    assert failures["arm error"] == "1 pick" and failures["not attempted: worker stopped"] == "2 picks"
+    assert (
+        failures["arm error"] == "1 pick" and failures["not attempted: worker stopped"] == "2 picks"
+    )
     assert page.text_content("#t-robot") == f"{round(100 * made.succeeded / made.picks)} %"
     assert DURATION.match(page.text_content("#t-time"))
     assert page.text_content("#t-scans") == str(len(SESSIONS))
