@@ -3,6 +3,7 @@ empty database, reached from the annotator, and a sign-in form when there is no 
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -15,6 +16,14 @@ from tests.browser.numbers_data import SESSIONS, make_working_day
 pytestmark = pytest.mark.browser
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def screenshot_path(name: str, tmp_path: Path) -> str:
+    """docs/<name> when PICKGRID_UPDATE_SCREENSHOT=1, else the test's temp dir."""
+    folder = DOCS if os.environ.get("PICKGRID_UPDATE_SCREENSHOT") == "1" else tmp_path
+    return str(folder / name)
+
+
 LOADED = "document.body.dataset.loaded === 'yes'"
 DURATION = re.compile(r"^(\d+ h( \d+ min)?|\d+ min( \d+ s)?|\d+(\.\d)? s)$")
 PER_MINUTE = re.compile(r"^\d+(\.\d+)? per min$")
@@ -34,7 +43,7 @@ def _texts(page, selector: str) -> list[str]:
     return page.eval_on_selector_all(selector, "nodes => nodes.map(n => n.textContent)")
 
 
-def test_the_numbers_page_charts_a_working_day_in_readable_units(fresh_server, browser):
+def test_the_numbers_page_charts_a_working_day_in_readable_units(fresh_server, browser, tmp_path):
     made = make_working_day(fresh_server, fresh_server.log.parent / "data" / "pickgrid.db")
     page = _numbers_page(browser, fresh_server.url, ADMIN_TOKEN)
     page.wait_for_function(LOADED, timeout=20_000)
@@ -65,7 +74,7 @@ def test_the_numbers_page_charts_a_working_day_in_readable_units(fresh_server, b
     assert page.text_content("#t-scans") == str(len(SESSIONS))
     body = page.text_content("main")
     assert "NaN" not in body and "undefined" not in body and "no data" not in body
-    page.screenshot(path=str(DOCS / "apm.png"), full_page=True)
+    page.screenshot(path=screenshot_path("apm.png", tmp_path), full_page=True)
     assert page.js_errors == []
 
 

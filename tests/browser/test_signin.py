@@ -3,6 +3,7 @@ empty queue says so and what happens next, with no header or selection left from
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,12 @@ from tests.browser.browser_support import SHOWN_AND_SETTLED, Labeller, upload_tr
 pytestmark = pytest.mark.browser
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def screenshot_path(name: str, tmp_path: Path) -> str:
+    """docs/<name> when PICKGRID_UPDATE_SCREENSHOT=1, else the test's temp dir."""
+    folder = DOCS if os.environ.get("PICKGRID_UPDATE_SCREENSHOT") == "1" else tmp_path
+    return str(folder / name)
 
 
 def _page(browser, url: str):
@@ -24,14 +31,16 @@ def _page(browser, url: str):
     return page
 
 
-def test_the_sign_in_page_shows_no_annotator_and_says_where_tokens_come_from(live_server, browser):
+def test_the_sign_in_page_shows_no_annotator_and_says_where_tokens_come_from(
+    live_server, browser, tmp_path
+):
     page = _page(browser, live_server.url + "/")
     page.wait_for_selector("#signin", state="visible")
     assert not page.is_visible("#app")
     for part in ("#view", "header", "aside", "#toolbar"):
         assert not page.is_visible(part), part
     assert "pickgrid token create --role labeller" in page.text_content("#signin")
-    page.screenshot(path=str(DOCS / "signin.png"))
+    page.screenshot(path=screenshot_path("signin.png", tmp_path))
     assert page.js_errors == []
 
 
@@ -46,7 +55,7 @@ def _empty(page) -> None:
     page.wait_for_function("document.body.dataset.queue === 'empty'", timeout=20_000)
 
 
-def test_an_empty_queue_says_so_and_what_happens_next(live_server, browser):
+def test_an_empty_queue_says_so_and_what_happens_next(live_server, browser, tmp_path):
     token = live_server.labeller("early-bird")
     page = _page(browser, f"{live_server.url}/?token={token}")
     _empty(page)
@@ -56,7 +65,7 @@ def test_an_empty_queue_says_so_and_what_happens_next(live_server, browser):
     assert "No scan is waiting" in text and "opens here by itself" in text
     assert not page.is_visible("#view") and not page.is_visible("#counts")
     assert page.text_content("#scan-info") == "no scan"
-    page.screenshot(path=str(DOCS / "empty-queue.png"))
+    page.screenshot(path=screenshot_path("empty-queue.png", tmp_path))
     tray = upload_tray(live_server)  # a new scan opens by itself and the note goes
     page.wait_for_function(SHOWN_AND_SETTLED, timeout=20_000)
     assert page.evaluate("document.body.dataset.scan") == str(tray.scan_id)
