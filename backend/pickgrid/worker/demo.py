@@ -46,6 +46,7 @@ class Demo:
         as JSON after every job, for end-to-end tests and the curious.
     queue_low : with feeding on (`start_feeding`), new trays come while fewer than this many of the
         cell's scans wait untaken; after a job no refill then (the feeder decides).
+    stop_event : once set (Ctrl-C during the set-up), the steps not yet begun are left out.
     """
 
     def __init__(
@@ -56,8 +57,10 @@ class Demo:
         report_path: str | Path | None = None,
         operator: JobClient | None = None,
         queue_low: int = QUEUE_LOW,
+        stop_event: threading.Event | None = None,
     ) -> None:
         self.client = client
+        self.stopping = stop_event or threading.Event()
         self.operator = operator
         self.cell = cell
         self.scans_left = scans
@@ -73,7 +76,8 @@ class Demo:
     def start(self) -> None:
         self.product = self.ensure_product()
         self.write_report()
-        self.upload_scan()
+        if not self.stopping.is_set():
+            self.upload_scan()
 
     def before_job(self, job: Job) -> None:
         """Bring the tray that the job's scan shows into the cell (scans of other cells: none)."""
@@ -148,6 +152,8 @@ class Demo:
             return None
         if not product.has_model:
             product = self._upload_model(product)
+        if self.stopping.is_set():
+            return product
         if product.requested_rotation is None and spec.requested_rotation is not None:
             product = self._request_rotation(product, spec.requested_rotation)
         logger.info(
@@ -171,12 +177,17 @@ class Demo:
         camera, views = self.cell.model_views()
         try:
             summary = self.client.upload_model(product.id, camera, views)
+            if self.stopping.is_set():
+                return product
             logger.info(
                 "demo: object model uploaded",
                 extra={"product_id": product.id, "summary": summary.model_dump()},
             )
             return self.client.get_product(product.id)
         except ServerError as exc:
+            if self.stopping.is_set():  # Ctrl-C stops the server too: not the model's fault
+                logger.info("demo: stopped while the object model was being built")
+                return product
             logger.warning(
                 "demo: the server could not build an object model (%s); picks will not be oriented",
                 exc,

@@ -71,7 +71,9 @@ def run_worker(
     feeder: Any = None
     try:
         with _signals_set(stop_event):
-            feeder = _demo(client, cell, robot, camera, {**options, "operator": operator})
+            feeder = _demo(
+                client, cell, robot, camera, {**options, "operator": operator, "stop": stop_event}
+            )
             if feeder is not None and options.get("feed_interval"):
                 feeder.start_feeding(float(options["feed_interval"]), stop_event)
             feeder = feeder or _uploader(client, hardware, camera, options)
@@ -195,6 +197,7 @@ def _demo(
         report_path=options.get("cell_report"),
         operator=options.get("operator"),
         queue_low=int(options.get("queue_low") or QUEUE_LOW),
+        stop_event=options.get("stop"),
     )
     demo.start()
     return demo
