@@ -148,3 +148,49 @@ def test_only_an_admin_may_export(server: LiveServer, admin: httpx.Client) -> No
     with server.client(server.token("labeller")) as lab:
         assert lab.get("/api/export").status_code == 403
     assert admin.get("/api/export", params={"format": "xml"}).status_code == 422
+
+
+def test_robot_statistics_since_and_until_limit_the_reports(
+    server: LiveServer, admin: httpx.Client
+) -> None:
+    from datetime import UTC, datetime, timedelta
+
+    _submitted_and_reported(server, "stats-since")
+    now = datetime.now(UTC)
+
+    def picks(**params: str) -> int:
+        body = admin.get("/api/metrics/robot", params=params).json()
+        return sum(p["picks"] for p in body["periods"])
+
+    assert picks(since=(now - timedelta(hours=1)).isoformat()) >= len(RESULTS)
+    assert picks(since=(now + timedelta(hours=1)).isoformat()) == 0
+    assert picks(until=(now - timedelta(days=3650)).isoformat()) == 0
+    assert picks(since=(now - timedelta(hours=1)).strftime("%Y-%m-%dT%H:%M:%SZ")) >= len(RESULTS)
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 50])
+def test_export_lines_make_one_valid_file_whatever_the_read_chunk(
+    server: LiveServer, chunk
+) -> None:
+    from pickgrid.store.db import make_engine, make_session_factory
+    from pickgrid.store.export import export_lines, export_scan_ids
+
+    cell = f"chunks-{uuid.uuid4().hex[:6]}"
+    scans = [_submitted_and_reported(server, cell) for _ in range(3)]
+    engine = make_engine(server.settings.resolved_database_url)
+    try:
+        sessions = make_session_factory(engine)
+        with sessions() as session:
+            ids = export_scan_ids(session, cell=cell)
+        assert ids == scans
+        coco = "".join(export_lines(sessions, ids, "coco", chunk=chunk))
+        jsonl = "".join(export_lines(sessions, ids, "jsonl", chunk=chunk))
+    finally:
+        engine.dispose()
+    parsed = json.loads(coco)
+    assert [image["id"] for image in parsed["images"]] == scans
+    assert [a["id"] for a in parsed["annotations"]] == list(range(1, 3 * len(RESULTS) + 1))
+    assert len(coco.splitlines()) == len(scans) + 2
+    assert [json.loads(line)["id"] for line in jsonl.splitlines()] == scans
+    with pytest.raises(ValueError, match="coco or jsonl"):
+        next(export_lines(sessions, ids, "xml"))
