@@ -2,7 +2,7 @@
 // per scan), how the robot does over time and why its picks fail; and, for an admin, the training
 // export. Data from /api/metrics/apm and /api/metrics/robot; charts are inline SVG (charts.js).
 
-import { barChart, shareColumns } from "./charts.js";
+import { barChart, fillPeriods, shareColumns } from "./charts.js";
 import { ExportPanel } from "./export.js";
 import { TOKEN_KEY, showTokenForm } from "./signin.js";
 import { NO_DATA, formatDuration, formatNumber, formatPerMinute, formatShare, ratio } from "./units.js";
@@ -95,12 +95,13 @@ function renderLabellers(rows) {
 }
 
 function renderRobot(robot) {
-  const periods = robot.periods.map((p) => ({
+  const reported = robot.periods.map((p) => ({
     period: p.period,
     share: ratio(p.succeeded, p.picks),
     count: p.picks,
     title: `${p.period}: ${p.succeeded} of ${p.picks} picks worked`,
   }));
+  const periods = fillPeriods(reported, robot.bucket);
   place("c-robot", periods.length && shareColumns(periods, { label: "robot success over time" }), "the robot has reported no picks in this time");
   const failures = robot.failures.map((f) => ({ label: f.reason, value: f.count, colour: "#dc2626", title: `${f.count} × ${f.reason}` }));
   const picks = sum(robot.periods, "picks");

@@ -77,7 +77,7 @@ export function shareColumns(points, { label, width = 560, height = 220 }) {
     }
     if (k % every === 0 || k === points.length - 1) {
       g.append(el("text", { x: x + bar / 2, y: height - bottom + 16, "text-anchor": "middle", fill: MUTED, "font-size": 11 }, shortPeriod(p.period)));
-      g.append(el("text", { x: x + bar / 2, y: height - bottom + 32, "text-anchor": "middle", fill: MUTED, "font-size": 11 }, `${p.count} picks`));
+      g.append(el("text", { x: x + bar / 2, y: height - bottom + 32, "text-anchor": "middle", fill: MUTED, "font-size": 11 }, p.count ? `${p.count} picks` : "none"));
     }
     if (p.title) g.append(el("title", {}, p.title));
     root.append(g);
@@ -89,7 +89,7 @@ export function shareColumns(points, { label, width = 560, height = 220 }) {
 export function shortPeriod(period) {
   if (/T\d\d:\d\dZ$/.test(period)) {
     const moment = new Date(period);
-    if (!Number.isNaN(moment.getTime())) return moment.toLocaleTimeString([], { hour: "2-digit", minute: "2-digit" });
+    if (!Number.isNaN(moment.getTime())) return moment.toLocaleTimeString([], { hour: "2-digit", minute: "2-digit", hourCycle: "h23" });
   }
   const day = /^(\d{4})-(\d\d)-(\d\d)$/.exec(period);
   if (!day) return period;
@@ -99,4 +99,34 @@ export function shortPeriod(period) {
 
 function clip(text, n) {
   return text.length > n ? `${text.slice(0, n - 1)}…` : text;
+}
+
+const STEP_MS = { minute: 60e3, hour: 3600e3, day: 86400e3 };
+const MAX_SLOTS = 240; // periods filled in at most; a longer span is shown as it came
+
+/** The period label the server gives the UTC moment `ms` for `bucket`. */
+export function periodLabel(ms, bucket) {
+  const iso = new Date(ms).toISOString(); // "2026-12-15T10:42:00.000Z"
+  if (bucket === "day") return iso.slice(0, 10);
+  if (bucket === "hour") return `${iso.slice(0, 13)}:00Z`;
+  return `${iso.slice(0, 16)}Z`;
+}
+
+/**
+ * `points` (sorted by period) with the periods between them that had nothing filled in as
+ * `{period, share: null, count: 0}`, so that time runs evenly along the axis.
+ */
+export function fillPeriods(points, bucket) {
+  const step = STEP_MS[bucket];
+  if (!step || points.length < 2) return points;
+  const start = Date.parse(bucket === "day" ? `${points[0].period}T00:00Z` : points[0].period);
+  const end = Date.parse(bucket === "day" ? `${points.at(-1).period}T00:00Z` : points.at(-1).period);
+  if (Number.isNaN(start) || Number.isNaN(end) || (end - start) / step > MAX_SLOTS) return points;
+  const have = new Map(points.map((p) => [p.period, p]));
+  const filled = [];
+  for (let t = start; t <= end; t += step) {
+    const period = periodLabel(t, bucket);
+    filled.push(have.get(period) ?? { period, share: null, count: 0 });
+  }
+  return filled;
 }
