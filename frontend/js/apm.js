@@ -161,6 +161,10 @@ async function main() {
     localStorage.removeItem(TOKEN_KEY);
     return showTokenForm($("#signin"), "that token was not accepted");
   }
+  if (!["admin", "labeller"].includes(me.role)) {
+    localStorage.removeItem(TOKEN_KEY);
+    return showTokenForm($("#signin"), `that is a ${me.role}'s token: the numbers are for labellers and admins`);
+  }
   $("#numbers").hidden = false;
   $("#user").textContent = `${me.name} (${me.role})`;
   if (me.role === "admin") {

@@ -118,3 +118,11 @@ def test_a_rejected_token_on_the_numbers_page_says_so(live_server, browser):
     page = _numbers_page(browser, live_server.url, "not-a-token")
     page.wait_for_selector("#signin", state="visible")
     assert page.text_content("#signin [data-message]") == "that token was not accepted"
+
+
+def test_a_robot_token_on_the_numbers_page_is_asked_to_sign_in_as_a_person(live_server, browser):
+    r = live_server.admin.post("/api/tokens", json={"name": "apm-robot", "role": "robot"})
+    page = _numbers_page(browser, live_server.url, r.json()["token"])
+    page.wait_for_selector("#signin", state="visible")
+    assert "robot's token" in page.text_content("#signin [data-message]")
+    assert not page.is_visible("#numbers")

@@ -126,7 +126,10 @@ class Demo:
 
         def loop() -> None:
             while not stop_event.wait(interval):
-                self.feed()
+                try:
+                    self.feed()
+                except Exception:  # a bug must not stop the feeding for the rest of the day
+                    logger.exception("demo: feeding the queue failed")
 
         self._feeder = threading.Thread(target=loop, name="demo-feeder", daemon=True)
         self._feeder.start()
