@@ -72,6 +72,21 @@ def test_worker_command_takes_the_contract_flags() -> None:
     )
 
 
+def test_the_demo_command_and_the_sim_cell_feeding_flags() -> None:
+    demo = build_parser().parse_args(["demo", "--port", "8100"])
+    assert (demo.host, demo.port, demo.feed_interval, demo.queue_low) == (
+        "127.0.0.1",
+        8100,
+        20.0,
+        3,
+    )
+    worker = build_parser().parse_args(
+        ["worker", "--server", "http://x", "--token", "t", "--feed-interval", "5"]
+        + ["--queue-low", "2", "--operator-token", "op"]
+    )
+    assert (worker.feed_interval, worker.queue_low, worker.operator_token) == (5.0, 2, "op")
+
+
 def test_a_robot_token_can_belong_to_a_worker_name(tmp_path: Path) -> None:
     backend = str(Path(__file__).resolve().parents[1] / "backend")
     env = {"PICKGRID_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin", "PYTHONPATH": backend}
