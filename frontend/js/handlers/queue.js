@@ -4,8 +4,8 @@
 
 import { ApiError } from "../api.js";
 import { YawMapper } from "../camera2d.js";
-import { prettyKey } from "../keymap.js";
 import { hideEmptyQueue, showEmptyQueue } from "../emptyqueue.js";
+import { prettyKey } from "../keymap.js";
 import { LabelStore } from "../labels.js";
 import { SkipList } from "../queue.js";
 import { askSubmit } from "../ui.js";
