@@ -26,6 +26,7 @@ from pickgrid.api.limits import RequestLimits
 from pickgrid.api.repeat_runner import RepeatRunner
 from pickgrid.api.routes import (
     apm,
+    export,
     grid,
     health,
     jobs,
@@ -95,6 +96,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         metrics,
         apm,
         review,
+        export,
     ):
         app.include_router(module.router)
     # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from
