@@ -40,6 +40,7 @@ logger = logging.getLogger(__name__)
 TARGET_PX = 18.0  # product footprint in pixels after downscaling
 MIN_TEXTURE = 6.0  # 8-bit standard deviation below which the seed patch has no texture to match
 NCC_PRESENT = 0.55  # correlation above which the template says "product here"
+MATCH_CONTRAST = 0.3  # a window whose spread is below this share of the patch's matches nothing
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
 RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
 MIN_CONTRAST = 0.1  # a snap target must stand this far above the median of its search window
@@ -497,9 +498,19 @@ def _template_ncc(
     if float(core.reshape(-1, 3).std(axis=0).max()) < MIN_TEXTURE:
         return None
     grey = cv2.cvtColor(small_rgb, cv2.COLOR_RGB2GRAY)
-    res = cv2.matchTemplate(
-        grey, cv2.cvtColor(np.ascontiguousarray(patch), cv2.COLOR_RGB2GRAY), cv2.TM_CCOEFF_NORMED
+    tmpl = cv2.cvtColor(np.ascontiguousarray(patch), cv2.COLOR_RGB2GRAY)
+    res = cv2.matchTemplate(grey, tmpl, cv2.TM_CCOEFF_NORMED)
+    res = np.nan_to_num(res, nan=-1.0)
+    # NCC normalises contrast away: on a nearly plain window (table, background, shadow) it
+    # correlates noise. A window with less than MATCH_CONTRAST of the patch's spread is no match.
+    win = (2 * hx + 1, 2 * hy + 1)
+    mean = cv2.boxFilter(grey, cv2.CV_32F, win, borderType=cv2.BORDER_REPLICATE)
+    sq = cv2.boxFilter(grey * grey, cv2.CV_32F, win, borderType=cv2.BORDER_REPLICATE)
+    spread = np.sqrt(np.maximum(sq - mean * mean, 0.0))
+    plain = spread[hy : hy + res.shape[0], hx : hx + res.shape[1]] < MATCH_CONTRAST * float(
+        tmpl.std()
     )
+    res = np.where(plain, -1.0, res)
     out = np.full((h, w), -1.0, dtype=np.float32)
-    out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = np.nan_to_num(res, nan=-1.0)
+    out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = res
     return out

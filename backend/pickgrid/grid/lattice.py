@@ -134,7 +134,149 @@ class PlaneLattice:
         i = np.round(c[:, 0] - self.stagger * np.mod(j, 2))
         return np.column_stack([i, j]).astype(int)
 
+    def coords(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) points -> (N, 2) real-valued (i, j), the row shift of the nearest row removed."""
+        M = np.column_stack([self.A1, self.A2])
+        c = np.linalg.solve(M, (np.asarray(xy, dtype=float).reshape(-1, 2) - self.o).T).T
+        c[:, 0] -= self.stagger * np.mod(np.round(c[:, 1]), 2)
+        return c
+
     @property
     def min_step(self) -> float:
         """The shorter of the two lattice vectors, metres."""
         return float(min(np.linalg.norm(self.A1), np.linalg.norm(self.A2)))
+
+
+@dataclass
+class PlaneWarp:
+    """A projective correction of a lattice's points in its plane: p' = H (p, 1), dehomogenised.
+
+    H : (3, 3) float. The identity leaves the lattice as it is. It takes up what one affine lattice
+    cannot: an array seen through a camera whose pose is only assumed (an RGB-only photograph taken
+    obliquely), where the pitch shrinks with the distance from the camera.
+    """
+
+    H: np.ndarray
+
+    @classmethod
+    def identity(cls) -> PlaneWarp:
+        return cls(np.eye(3))
+
+    @property
+    def is_identity(self) -> bool:
+        return bool(np.allclose(self.H, np.eye(3)))
+
+    def apply(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) points -> (N, 2) warped points (NaN where a point maps to infinity)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        h = np.column_stack([xy, np.ones(len(xy))]) @ self.H.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = h[:, :2] / h[:, 2:3]
+        return np.where(np.abs(h[:, 2:3]) > 1e-9, out, np.nan)
+
+    def inverse(self) -> PlaneWarp:
+        return PlaneWarp(np.linalg.inv(self.H))
+
+
+def fit_homography(
+    nominal: np.ndarray, observed: np.ndarray, weights: np.ndarray | None = None
+) -> PlaneWarp | None:
+    """The homography taking points `nominal` (N, 2) to `observed` (N, 2): weighted DLT on
+    normalised points (Hartley), exact for 4 points. None for fewer than 4 or a degenerate set."""
+    p = np.asarray(nominal, dtype=float).reshape(-1, 2)
+    q = np.asarray(observed, dtype=float).reshape(-1, 2)
+    w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    if len(p) < 4:
+        return None
+    Tp, Tq = _normaliser(p), _normaliser(q)
+    ph = np.column_stack([p, np.ones(len(p))]) @ Tp.T
+    qh = np.column_stack([q, np.ones(len(q))]) @ Tq.T
+    x, y, u, v, sw = ph[:, 0], ph[:, 1], qh[:, 0], qh[:, 1], np.sqrt(w)
+    zero, one = np.zeros(len(p)), np.ones(len(p))
+    A = np.empty((2 * len(p), 9))
+    A[0::2] = np.column_stack([-x, -y, -one, zero, zero, zero, u * x, u * y, u]) * sw[:, None]
+    A[1::2] = np.column_stack([zero, zero, zero, -x, -y, -one, v * x, v * y, v]) * sw[:, None]
+    if len(A) < 9:  # four points: pad so that the last right singular vector is the null space
+        A = np.vstack([A, np.zeros((9 - len(A), 9))])
+    _, sv, vt = np.linalg.svd(A, full_matrices=False)
+    if len(sv) >= 8 and sv[7] < 1e-9 * max(sv[0], 1e-12):
+        return None  # no unique solution: three of the points on one line
+    H = np.linalg.inv(Tq) @ vt[-1].reshape(3, 3) @ Tp
+    if abs(H[2, 2]) < 1e-12 or abs(np.linalg.det(H)) < 1e-12:
+        return None
+    warp = PlaneWarp(H / H[2, 2])
+    return warp if np.all(np.isfinite(warp.apply(p))) else None
+
+
+def fit_warp(
+    lattice: PlaneLattice,
+    points: np.ndarray,
+    weights: np.ndarray | None = None,
+    starts: list[PlaneWarp] | None = None,
+    tol: float = 0.2,
+    rounds: int = 3,
+) -> tuple[PlaneWarp, int]:
+    """(warp, inliers): the perspective correction of `lattice` that puts the most of `points`
+    (N, 2) within `tol` x its shorter step of a warped cell, and that count; the identity unless
+    a homography puts more there. Each round assigns every point to its nearest warped cell and
+    refits on those within `tol`, from each of `starts` (else the identity) in turn; an inlier
+    set that lies on one line, or fewer than 6 inliers, cannot fix a homography."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    w = np.ones(len(pts)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    best = PlaneWarp.identity()
+    best_n, _, _ = _warp_inliers(lattice, best, pts, tol)
+    for start in starts or [best]:
+        warp, n = _refine_warp(lattice, start, pts, w, tol, rounds)
+        if n > best_n:
+            best, best_n = warp, n
+    return best, best_n
+
+
+def _refine_warp(
+    lattice: PlaneLattice, warp: PlaneWarp, pts: np.ndarray, w: np.ndarray, tol: float, rounds: int
+) -> tuple[PlaneWarp, int]:
+    """The best of `warp` and its refits on its inliers, and its inlier count."""
+    step = lattice.min_step
+    best, best_n = warp, _warp_inliers(lattice, warp, pts, tol)[0]
+    for _ in range(rounds):
+        n, cells, ok = _warp_inliers(lattice, warp, pts, tol)
+        if n > best_n:
+            best, best_n = warp, n
+        nominal = lattice.at(cells[ok])
+        if int(ok.sum()) < 6 or _collinear(nominal, 0.25 * step):
+            break
+        refit = fit_homography(nominal, pts[ok], w[ok])
+        if refit is None:
+            break
+        warp = refit
+    n, _, _ = _warp_inliers(lattice, warp, pts, tol)
+    if n > best_n:
+        best, best_n = warp, n
+    return best, best_n
+
+
+def _warp_inliers(lattice: PlaneLattice, warp: PlaneWarp, pts: np.ndarray, tol: float):
+    """(count, cells (N, 2), within tol (N,)) of points `pts` (N, 2) against the warped lattice."""
+    back = warp.inverse().apply(pts)
+    fine = np.all(np.isfinite(back), axis=1)
+    cells = np.zeros((len(pts), 2), dtype=int)
+    cells[fine] = lattice.cells(back[fine])
+    err = np.full(len(pts), np.inf)
+    err[fine] = np.linalg.norm(warp.apply(lattice.at(cells[fine])) - pts[fine], axis=1)
+    ok = err < tol * lattice.min_step
+    return int(ok.sum()), cells, ok
+
+
+def _collinear(p: np.ndarray, tol: float) -> bool:
+    """Whether points (N, 2) all lie within `tol` of one line."""
+    c = p - p.mean(axis=0)
+    s = np.linalg.svd(c, compute_uv=False)
+    return bool(len(s) < 2 or s[1] / np.sqrt(len(p)) < tol)
+
+
+def _normaliser(p: np.ndarray) -> np.ndarray:
+    """(3, 3) similarity taking points (N, 2) to zero mean and mean distance sqrt(2)."""
+    m = p.mean(axis=0)
+    d = float(np.mean(np.linalg.norm(p - m, axis=1))) or 1.0
+    s = np.sqrt(2.0) / d
+    return np.array([[s, 0, -s * m[0]], [0, s, -s * m[1]], [0, 0, 1.0]])

@@ -30,6 +30,7 @@ counts are refitted.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import time
 from dataclasses import dataclass
@@ -42,7 +43,15 @@ from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
 from pickgrid.grid.evidence import Evidence, build_evidence
-from pickgrid.grid.lattice import PlaneLattice, fit_lattice_2d, fit_step, period_candidates
+from pickgrid.grid.lattice import (
+    PlaneLattice,
+    PlaneWarp,
+    fit_homography,
+    fit_lattice_2d,
+    fit_step,
+    fit_warp,
+    period_candidates,
+)
 from pickgrid.grid.model import Grid, GridResult
 from pickgrid.grid.scene import (
     pixels_per_metre,
@@ -70,6 +79,7 @@ SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
 MAX_GROW = 60  # rings of sites added around the seeds at most
 SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
+WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
 DRIFT_MAX = 0.2  # a site found from its neighbours lies at most this many steps off the lattice
 SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
 SNAP_MAX_TEMPLATE = 0.5  # ... or this share where the template's sharp peak locates the products
@@ -402,31 +412,85 @@ def refine(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> Pla
     return out
 
 
+def initial_warp(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, n_seeds: int) -> PlaneWarp:
+    """A perspective correction for the lattice from the points (seeds first, then detections;
+    (N, 2) with weights (N,)): the homography that puts the most of them on its cells (`fit_warp`),
+    the identity unless one puts more there. Its starts are the seeds' own homographies when
+    four or more seeds span two rows and two columns: a seed that lies far between two cells of
+    the affine lattice (perspective widens the near rows) is tried at both."""
+    seeds = xy[:n_seeds]
+    starts = []
+    for cells in _seed_cell_options(lat, seeds):
+        if len(np.unique(cells[:, 0])) >= 2 and len(np.unique(cells[:, 1])) >= 2:
+            start = fit_homography(lat.at(cells), seeds)
+            if start is not None:
+                starts.append(start)
+    if n_seeds < 4 or not starts:
+        return PlaneWarp.identity()
+    warp, _ = fit_warp(lat, xy, w, starts=starts)
+    if warp.is_identity or not _warp_smooth(lat, warp, lat.cells(warp.inverse().apply(seeds))):
+        return PlaneWarp.identity()
+    return warp
+
+
+def _seed_cell_options(lat: PlaneLattice, seeds: np.ndarray, limit: int = 64) -> list[np.ndarray]:
+    """Cell assignments (K, 2) for seeds (K, 2): the nearest cells, and for every seed that lies
+    between 0.2 and 0.8 of a step off along an axis (the first seed, the origin, excepted) both
+    neighbouring cells on that axis; at most `limit` assignments."""
+    c = lat.coords(seeds)
+    options: list[list[tuple[int, int]]] = []
+    for k, (ci, cj) in enumerate(c):
+        each = []
+        for ii in _both(ci) if k else [int(np.round(ci))]:
+            for jj in _both(cj) if k else [int(np.round(cj))]:
+                each.append((ii, jj))
+        options.append(each)
+    out = [np.array([[int(np.round(ci)), int(np.round(cj))] for ci, cj in c])]
+    combos = int(np.prod([len(o) for o in options]))
+    if combos <= 1 or combos > limit:
+        return out
+    for pick in itertools.product(*options):
+        out.append(np.array(pick, dtype=int))
+    return out
+
+
+def _both(x: float) -> list[int]:
+    f = x - np.floor(x)
+    return [int(np.floor(x)), int(np.floor(x)) + 1] if 0.2 <= f <= 0.8 else [int(np.round(x))]
+
+
 def extent(
     lat: PlaneLattice,
     xy_seeds: np.ndarray,
     ev: Evidence,
     frame: _Frame,
     deadline: Deadline | None = None,
+    warp: PlaneWarp | None = None,
 ) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int], bool, np.ndarray]:
     """(seed cells (N, 2), occupied cells (K, 2), their index box, whether the scan told anything
     beyond the seeds, the cells' plane points (K, 2)). The cells of the seeds' index box that the
     scan does not show empty, then, ring by ring, every neighbouring site (8-connected) the scan
     shows a product on. A new site is looked for where its accepted neighbours put it (their
     located products plus the lattice step), and moved onto the product seen there: the fill
-    follows an array that bends or shrinks with perspective, which one affine lattice does not."""
-    ij_seeds = lat.cells(xy_seeds)
+    follows an array that bends or shrinks with perspective, which one affine lattice does not.
+    `warp` (default: none) corrects the lattice's points for perspective; where the template
+    locates the products it is refitted after every ring on the sites located so far."""
+    warp = PlaneWarp.identity() if warp is None else warp
+    ij_seeds = lat.cells(warp.inverse().apply(xy_seeds))
     i0, j0 = ij_seeds.min(axis=0)
     i1, j1 = ij_seeds.max(axis=0)
     pos: dict[tuple[int, int], np.ndarray] = {}
     if (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_SITES:
         box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
-        pres, inside = _site_presence(lat, box, ev, frame)
+        at = warp.apply(lat.at(box))
+        pres, inside = _site_presence(lat, box, ev, frame, at)
         keep = inside & ~(np.isfinite(pres) & (pres < 1.0))
-        for c, p in zip(box[keep], lat.at(box[keep]), strict=True):
+        for c, p in zip(box[keep], at[keep], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
+    located = {(int(c[0]), int(c[1])) for c in ij_seeds}
+    gaps = _gaps_look_empty(lat, warp, ij_seeds, xy_seeds, ev, frame)
     accepted = set(pos)
     visited = set(accepted)
     frontier = np.array(sorted(accepted))
@@ -440,21 +504,28 @@ def extent(
             break
         visited.update(map(tuple, cand.tolist()))
         # a flat top face's depth peak is broad: there the lattice alone places the sites
-        guess = _predicted(lat, cand, pos) if ev.ncc is not None else lat.at(cand)
+        nominal = warp.apply(lat.at(cand))
+        guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
-        xy = _onto_products(ev, frame, guess)
+        xy, snapped = _onto_products(ev, frame, guess)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
+        if np.any(gaps) and np.any(ok):
+            ok[ok] = _gaps_clear(cand[ok], xy[ok], pos, ev, frame, gaps)
         new = cand[ok]
         if len(new) == 0:
             break
         if len(accepted) + len(new) > MAX_SITES:
             logger.info("extent: stopped at %d sites", MAX_SITES)
             break
-        for c, p in zip(new, xy[ok], strict=True):
+        for c, p, hit in zip(new, xy[ok], snapped[ok], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
+            if hit:
+                located.add((int(c[0]), int(c[1])))
         accepted.update(map(tuple, new.tolist()))
         frontier = new
+        if ev.ncc is not None:
+            warp = _refit_warp(lat, warp, located, pos)
     cells = np.array(sorted(accepted), dtype=int)
     box_out = (
         int(cells[:, 0].min()),
@@ -466,25 +537,115 @@ def extent(
     return ij_seeds, cells, box_out, told, points
 
 
-def _predicted(lat: PlaneLattice, cand: np.ndarray, pos: dict) -> np.ndarray:
-    """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
-    8-neighbours) of the neighbour's point plus the lattice's offset between the two cells."""
-    here = lat.at(cand)
-    out = here.copy()
+_FOUR = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)])
+
+
+def _gaps_look_empty(lat, warp, ij_seeds, xy_seeds, ev: Evidence, frame: _Frame) -> np.ndarray:
+    """(2,) bool per lattice axis: whether the scan shows no product half a step from the seeds
+    along it (the gap between two neighbouring products, loosely laid: table between peas, floor
+    between cases): at least 2 such points tell and 3 in 4 of those show none."""
+    out = np.zeros(2, dtype=bool)
+    for axis in (0, 1):
+        dirs = _FOUR[_FOUR[:, axis] != 0]
+        mids = [
+            0.5 * (p + warp.apply(lat.at(c[None] + d[None]))[0])
+            for c, p in zip(ij_seeds, xy_seeds, strict=True)
+            for d in dirs
+        ]
+        pres = _midpoint_presence(np.array(mids), ev, frame)
+        known = np.isfinite(pres)
+        out[axis] = bool(known.sum() >= 2 and np.mean(pres[known] < 1.0) >= 0.75)
+    return out
+
+
+def _gaps_clear(
+    cand: np.ndarray, xy: np.ndarray, pos: dict, ev: Evidence, frame: _Frame, axes: np.ndarray
+) -> np.ndarray:
+    """(K,) bool: for new sites `cand` (K, 2) at plane points `xy` (K, 2), whether the gaps to
+    their accepted neighbours along the `axes` (2,) bool whose gaps look empty at the seeds mostly
+    show no product too. A pile of lookalikes next to the array has products in its gaps."""
+    out = np.ones(len(cand), dtype=bool)
+    dirs = _FOUR[axes[np.abs(_FOUR[:, 1])]]
     for k, (i, j) in enumerate(cand):
-        guesses = []
-        for ring in (
-            _NEIGHBOURS[_NEIGHBOURS.min(axis=1) * _NEIGHBOURS.max(axis=1) == 0],
-            _NEIGHBOURS,
+        nbs = [(int(i + a), int(j + b)) for a, b in dirs if (int(i + a), int(j + b)) in pos]
+        if not nbs:
+            continue
+        mids = np.array([0.5 * (xy[k] + pos[nb]) for nb in nbs])
+        pres = _midpoint_presence(mids, ev, frame)
+        out[k] = not np.sum(np.isfinite(pres) & (pres >= 1.0)) > 0.5 * len(nbs)
+    return out
+
+
+def _midpoint_presence(xy: np.ndarray, ev: Evidence, frame: _Frame) -> np.ndarray:
+    """Presence (N,) at plane points `xy` (N, 2) within 0.15 footprints (NaN: cannot tell)."""
+    if len(xy) == 0:
+        return np.zeros(0)
+    uv = frame.pixels(xy)
+    H, W = frame.shape
+    inside = np.all(np.isfinite(uv), axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] < W)
+    inside &= (uv[:, 1] >= 0) & (uv[:, 1] < H)
+    out = np.full(len(xy), np.nan)
+    if np.any(inside):
+        out[inside] = ev.presence(uv[inside], radius_frac=0.15)
+    return out
+
+
+def _refit_warp(lat: PlaneLattice, warp: PlaneWarp, located: set, pos: dict) -> PlaneWarp:
+    """The perspective correction refitted on the located sites (their cells and where their
+    products were seen) when that fits them better than `warp` does, else `warp`."""
+    cells = np.array(sorted(located), dtype=int)
+    nominal = lat.at(cells)
+    if len(cells) < 6 or len(np.unique(cells[:, 0])) < 2 or len(np.unique(cells[:, 1])) < 2:
+        return warp
+    seen = np.array([pos[(int(i), int(j))] for i, j in cells])
+    new = fit_homography(nominal, seen)
+    if new is None:
+        return warp
+    err_new = np.linalg.norm(new.apply(nominal) - seen, axis=1).mean()
+    err_old = np.linalg.norm(warp.apply(nominal) - seen, axis=1).mean()
+    if (
+        err_new >= 0.8 * err_old
+        or err_new > 0.1 * lat.min_step
+        or not _warp_smooth(lat, new, cells)
+    ):
+        return warp
+    return new
+
+
+def _warp_smooth(lat: PlaneLattice, warp: PlaneWarp, cells: np.ndarray) -> bool:
+    """Whether `warp` keeps both lattice steps within WARP_SCALE of their length at and one ring
+    around `cells` (K, 2): perspective changes the pitch slowly; a fit that shrinks or stretches
+    it more is extrapolating a wrong set of sites."""
+    ring = np.unique((cells[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 2), axis=0)
+    here = warp.apply(lat.at(ring))
+    for step in (np.array([1, 0]), np.array([0, 1])):
+        d = np.linalg.norm(warp.apply(lat.at(ring + step)) - here, axis=1)
+        ratio = d / np.linalg.norm(lat.at(step[None])[0] - lat.at(np.zeros((1, 2)))[0])
+        if (
+            not np.all(np.isfinite(ratio))
+            or ratio.min() < 1 / WARP_SCALE
+            or ratio.max() > WARP_SCALE
         ):
-            for di, dj in ring:
-                nb = (int(i + di), int(j + dj))
-                if nb in pos:
-                    guesses.append(pos[nb] + here[k] - lat.at(np.array([nb]))[0])
-            if guesses:
-                break
-        if guesses:
-            out[k] = np.mean(guesses, axis=0)
+            return False
+    return True
+
+
+def _predicted(lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict) -> np.ndarray:
+    """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
+    8-neighbours) of the neighbour's point plus the (warped) lattice's offset between the two cells."""
+    here = warp.apply(lat.at(cand))
+    out = here.copy()
+    nbs = (cand[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 2)
+    there = warp.apply(lat.at(nbs)).reshape(len(cand), len(_NEIGHBOURS), 2)
+    four = _NEIGHBOURS.min(axis=1) * _NEIGHBOURS.max(axis=1) == 0
+    for k in range(len(cand)):
+        have = np.array([(int(a), int(b)) in pos for a, b in nbs.reshape(len(cand), -1, 2)[k]])
+        use = have & four if np.any(have & four) else have
+        if np.any(use):
+            seen = np.array(
+                [pos[(int(a), int(b))] for a, b in nbs.reshape(len(cand), -1, 2)[k][use]]
+            )
+            out[k] = np.mean(seen + here[k] - there[k][use], axis=0)
     # drift from the lattice stays bounded, so that one wrong snap cannot lead the fill astray
     limit = DRIFT_MAX * min(np.linalg.norm(lat.A1), np.linalg.norm(lat.A2))
     drift = out - here
@@ -493,19 +654,22 @@ def _predicted(lat: PlaneLattice, cand: np.ndarray, pos: dict) -> np.ndarray:
     return here + drift * scale[:, None]
 
 
-def _onto_products(ev: Evidence, frame: _Frame, xy: np.ndarray) -> np.ndarray:
-    """Plane points (K, 2) moved onto a distinct product centre seen within SNAP_MAX footprints."""
+def _onto_products(ev: Evidence, frame: _Frame, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Plane points (K, 2) moved onto a distinct product centre seen within 0.18 footprints, and
+    whether each was (K,) bool."""
     uv = frame.pixels(xy)
     moved, peak = ev.locate(uv, 0.18)
     good = np.isfinite(peak) & (peak >= SNAP_LOCAL)
+    hit = np.zeros(len(xy), dtype=bool)
     if not np.any(good):
-        return xy
+        return xy, hit
     out = xy.copy()
     back = frame.from_pixels(moved[good])
     fine = np.all(np.isfinite(back), axis=1)
     idx = np.nonzero(good)[0][fine]
     out[idx] = back[fine]
-    return out
+    hit[idx] = True
+    return out, hit
 
 
 _NEIGHBOURS = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if (a, b) != (0, 0)])
@@ -755,8 +919,9 @@ def _best_lattice(
             lat, sources, fr, pts = _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame, deadline)
         for _ in range(2):
             lat = refine(lat, pts, w, fixed=fixed)
-        ij_seeds, cells, box, told, points = extent(lat, pts[:n_seeds], ev, fr, deadline)
-        score = _centred(lat, cells, ev, fr)
+        warp = initial_warp(lat, pts, w, n_seeds) if ev.ncc is not None else PlaneWarp.identity()
+        ij_seeds, cells, box, told, points = extent(lat, pts[:n_seeds], ev, fr, deadline, warp)
+        score = _centred(points, ev, fr)
         if best is None or score > best[0]:
             best = (score, lat, sources, fr, ij_seeds, cells, box, told, points)
     assert best is not None  # orders is never empty
@@ -770,11 +935,11 @@ def _footprint_box(frame: _Frame, order: tuple[float, float], ppm: float):
     return (order[0] * ppm, order[1] * ppm, float(np.arctan2(d[1], d[0])))
 
 
-def _centred(lat: PlaneLattice, cells: np.ndarray, ev: Evidence, frame: _Frame) -> float:
-    """Cells that sit on a distinct product centre (+1) minus half of those that do not (-0.5);
-    cells on flat evidence abstain. Unlike presence, this tells a lattice with nodes at the ends of
-    long boxes from the right one."""
-    uv = frame.pixels(lat.at(cells))
+def _centred(points: np.ndarray, ev: Evidence, frame: _Frame) -> float:
+    """Sites (plane points (K, 2)) that sit on a distinct product centre (+1) minus half of those
+    that do not (-0.5); sites on flat evidence abstain. Unlike presence, this tells a lattice with
+    nodes at the ends of long boxes from the right one."""
+    uv = frame.pixels(points)
     moved, peak = ev.locate(uv, 0.25)
     pres = ev.presence(uv, radius_frac=0.15)
     r_px = 0.25 * ev.footprint_px * ev.factor
