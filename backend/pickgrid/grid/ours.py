@@ -415,7 +415,8 @@ def refine(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> Pla
 def initial_warp(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, n_seeds: int) -> PlaneWarp:
     """A perspective correction for the lattice from the points (seeds first, then detections;
     (N, 2) with weights (N,)): the homography that puts the most of them on its cells (`fit_warp`),
-    the identity unless one puts more there. Its starts are the seeds' own homographies when
+    the identity unless one puts more there. It starts from the lattice as it is and from the
+    seeds' own homographies when
     four or more seeds span two rows and two columns: a seed that lies far between two cells of
     the affine lattice (perspective widens the near rows) is tried at both."""
     seeds = xy[:n_seeds]
@@ -425,9 +426,7 @@ def initial_warp(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, n_seeds: int)
             start = fit_homography(lat.at(cells), seeds)
             if start is not None:
                 starts.append(start)
-    if n_seeds < 4 or not starts:
-        return PlaneWarp.identity()
-    warp, _ = fit_warp(lat, xy, w, starts=starts)
+    warp, _ = fit_warp(lat, xy, w, starts=[PlaneWarp.identity(), *starts], rounds=5)
     if warp.is_identity or not _warp_smooth(lat, warp, lat.cells(warp.inverse().apply(seeds))):
         return PlaneWarp.identity()
     return warp
@@ -603,11 +602,7 @@ def _refit_warp(lat: PlaneLattice, warp: PlaneWarp, located: set, pos: dict) -> 
         return warp
     err_new = np.linalg.norm(new.apply(nominal) - seen, axis=1).mean()
     err_old = np.linalg.norm(warp.apply(nominal) - seen, axis=1).mean()
-    if (
-        err_new >= 0.8 * err_old
-        or err_new > 0.1 * lat.min_step
-        or not _warp_smooth(lat, new, cells)
-    ):
+    if err_new >= err_old or err_new > 0.2 * lat.min_step or not _warp_smooth(lat, new, cells):
         return warp
     return new
 
