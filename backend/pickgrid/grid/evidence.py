@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -40,6 +40,7 @@ logger = logging.getLogger(__name__)
 TARGET_PX = 18.0  # product footprint in pixels after downscaling
 MIN_TEXTURE = 6.0  # 8-bit standard deviation below which the seed patch has no texture to match
 NCC_PRESENT = 0.55  # correlation above which the template says "product here"
+ANCHOR_PEAK = 0.5  # a seed's template peak this high tells where the template sits on it
 MATCH_CONTRAST = 0.3  # a window whose spread is below this share of the patch's matches nothing
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
 RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
@@ -67,6 +68,10 @@ class Evidence:
     depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
     nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
     _localisation: np.ndarray | None = None
+    # (2,) full-resolution pixels from a localisation peak to the product's centre as the
+    # labeller clicks it: the template is cut around the first click, so every peak carries
+    # that click's own offset from the product's centre (`anchor_offset`)
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -171,7 +176,7 @@ class Evidence:
         pu = cols.reshape(n, -1)[np.arange(n), best]
         for k in np.nonzero(ok)[0]:
             sub = [pu[k] + _subpixel(L, pv[k], pu[k], 1), pv[k] + _subpixel(L, pv[k], pu[k], 0)]
-            out[k] = self.to_full(np.array(sub))
+            out[k] = self.to_full(np.array(sub)) + self.offset
             score[k] = float(peak[k])
         return out, score
 
@@ -210,7 +215,36 @@ class Evidence:
         order = np.argsort(-vals)
         uv_small = np.column_stack([u, v]).astype(float)[order]
         uv_small += _subpixels(L, v[order], u[order])
-        return self.to_full(uv_small), vals[order]
+        return self.to_full(uv_small) + self.offset, vals[order]
+
+
+def anchor_offset(ev: Evidence, clicks: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
+    """(2,) pixels to add to a localisation peak to land where the labeller clicks a product:
+    the median, over the seeds after the first (`clicks` (N, 2), the first is the template's own
+    centre), of click minus the peak found near it. Zero without a template, where it locates
+    fewer than 3 in 4 of the other seeds (peak >= ANCHOR_PEAK; two at least), or where their
+    offsets disagree (spread above 0.1 footprint), reach past the square searched, or stay
+    below 0.1 footprint (the clicks' own scatter)."""
+    if ev.ncc is None or len(clicks) < 3:
+        return np.zeros(2)
+    saved, ev.offset = ev.offset, np.zeros(2)
+    try:
+        moved, peak = ev.locate(np.asarray(clicks, dtype=float)[1:], radius_frac)
+    finally:
+        ev.offset = saved
+    ok = np.isfinite(peak) & (peak >= ANCHOR_PEAK)
+    if ok.sum() < 2 or ok.mean() < 0.75:
+        return np.zeros(2)  # the template does not locate the other products: nothing to learn
+    diff = np.asarray(clicks, dtype=float)[1:][ok] - moved[ok]
+    med = np.median(diff, axis=0)
+    fp_full = ev.footprint_px * ev.factor
+    spread = np.median(np.linalg.norm(diff - med, axis=1))
+    reach = np.sqrt(2.0) * radius_frac * fp_full  # the corner of the square searched
+    if spread > 0.1 * fp_full or np.linalg.norm(med) > reach:
+        return np.zeros(2)  # the clicks disagree about where the peak sits on a product
+    if np.linalg.norm(med) < 0.1 * fp_full:
+        return np.zeros(2)  # within the clicks' own scatter: nothing to correct
+    return med
 
 
 def _subpixels(L: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ from scipy.ndimage import distance_transform_edt
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
-from pickgrid.grid.evidence import Evidence, build_evidence
+from pickgrid.grid.evidence import Evidence, anchor_offset, build_evidence
 from pickgrid.grid.lattice import (
     PlaneLattice,
     PlaneWarp,
@@ -79,6 +79,10 @@ SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
 MAX_GROW = 60  # rings of sites added around the seeds at most
 SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
+LOCATE_REACH = (
+    0.35  # footprints: a new site's product is looked for this far from where it should be
+)
+SHARP_SHARE = 0.75  # share of the other seeds the first seed's patch must locate to be relied on
 WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
 DRIFT_MAX = 0.2  # a site found from its neighbours lies at most this many steps off the lattice
 SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
@@ -426,13 +430,13 @@ def initial_warp(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, n_seeds: int)
             start = fit_homography(lat.at(cells), seeds)
             if start is not None:
                 starts.append(start)
-    warp, _ = fit_warp(lat, xy, w, starts=[PlaneWarp.identity(), *starts], rounds=5)
+    warp, _ = fit_warp(lat, xy, w, starts=[PlaneWarp.identity(), *starts], rounds=4)
     if warp.is_identity or not _warp_smooth(lat, warp, lat.cells(warp.inverse().apply(seeds))):
         return PlaneWarp.identity()
     return warp
 
 
-def _seed_cell_options(lat: PlaneLattice, seeds: np.ndarray, limit: int = 64) -> list[np.ndarray]:
+def _seed_cell_options(lat: PlaneLattice, seeds: np.ndarray, limit: int = 16) -> list[np.ndarray]:
     """Cell assignments (K, 2) for seeds (K, 2): the nearest cells, and for every seed that lies
     between 0.2 and 0.8 of a step off along an axis (the first seed, the origin, excepted) both
     neighbouring cells on that axis; at most `limit` assignments."""
@@ -490,6 +494,10 @@ def extent(
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
     located = {(int(c[0]), int(c[1])) for c in ij_seeds}
     gaps = _gaps_look_empty(lat, warp, ij_seeds, xy_seeds, ev, frame)
+    # where the first seed's patch locates the other seeds, it locates every product of the array:
+    # a site it does not locate is no product, however much else looks alike there
+    sharp = ev.ncc is not None and len(xy_seeds) > 1
+    sharp = sharp and float(np.mean(_onto_products(ev, frame, xy_seeds[1:])[1])) >= SHARP_SHARE
     accepted = set(pos)
     visited = set(accepted)
     frontier = np.array(sorted(accepted))
@@ -509,6 +517,9 @@ def extent(
         xy, snapped = _onto_products(ev, frame, guess)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
+        if sharp:  # depth, where it tells, speaks for itself; elsewhere the template must locate
+            near = _onto_products(ev, frame, guess, LOCATE_REACH)[1]
+            ok &= near | _depth_tells(ev, frame.pixels(guess))
         if np.any(gaps) and np.any(ok):
             ok[ok] = _gaps_clear(cand[ok], xy[ok], pos, ev, frame, gaps)
         new = cand[ok]
@@ -534,6 +545,17 @@ def extent(
     )
     points = np.array([pos[(int(i), int(j))] for i, j in cells])
     return ij_seeds, cells, box_out, told, points
+
+
+def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether depth has contrast at pixels `uv` (K, 2) (its matched filter is known)."""
+    h, w = ev.shape
+    s = np.round(ev.to_small(uv)).astype(int).reshape(-1, 2)
+    ok = np.all(np.isfinite(uv), axis=1) & (s[:, 0] >= 0) & (s[:, 0] < w)
+    ok &= (s[:, 1] >= 0) & (s[:, 1] < h)
+    out = np.zeros(len(s), dtype=bool)
+    out[ok] = np.isfinite(ev.depth_match[s[ok, 1], s[ok, 0]])
+    return out
 
 
 _FOUR = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)])
@@ -565,18 +587,26 @@ def _gaps_clear(
     show no product too. A pile of lookalikes next to the array has products in its gaps."""
     out = np.ones(len(cand), dtype=bool)
     dirs = _FOUR[axes[np.abs(_FOUR[:, 1])]]
+    owner, mids = [], []
     for k, (i, j) in enumerate(cand):
-        nbs = [(int(i + a), int(j + b)) for a, b in dirs if (int(i + a), int(j + b)) in pos]
-        if not nbs:
-            continue
-        mids = np.array([0.5 * (xy[k] + pos[nb]) for nb in nbs])
-        pres = _midpoint_presence(mids, ev, frame)
-        out[k] = not np.sum(np.isfinite(pres) & (pres >= 1.0)) > 0.5 * len(nbs)
-    return out
+        for a, b in dirs:
+            nb = (int(i + a), int(j + b))
+            if nb in pos:
+                owner.append(k)
+                mids.append(0.5 * (xy[k] + pos[nb]))
+    if not mids:
+        return out
+    owner_a = np.array(owner)
+    pres = _midpoint_presence(np.array(mids), ev, frame)
+    full = np.bincount(owner_a, weights=np.isfinite(pres) & (pres >= 1.0), minlength=len(cand))
+    count = np.bincount(owner_a, minlength=len(cand))
+    return ~(full > 0.5 * np.maximum(count, 1)) | (count == 0)
 
 
 def _midpoint_presence(xy: np.ndarray, ev: Evidence, frame: _Frame) -> np.ndarray:
-    """Presence (N,) at plane points `xy` (N, 2) within 0.15 footprints (NaN: cannot tell)."""
+    """Presence (N,) at plane points `xy` (N, 2) within 0.15 footprints, from the image alone
+    (NaN: cannot tell, and where depth has contrast: its top face may run on between products
+    (tilt, holes filled), and a heap of lookalikes is a matter of the image)."""
     if len(xy) == 0:
         return np.zeros(0)
     uv = frame.pixels(xy)
@@ -584,6 +614,7 @@ def _midpoint_presence(xy: np.ndarray, ev: Evidence, frame: _Frame) -> np.ndarra
     inside = np.all(np.isfinite(uv), axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] < W)
     inside &= (uv[:, 1] >= 0) & (uv[:, 1] < H)
     out = np.full(len(xy), np.nan)
+    inside &= ~_depth_tells(ev, uv)
     if np.any(inside):
         out[inside] = ev.presence(uv[inside], radius_frac=0.15)
     return out
@@ -649,11 +680,13 @@ def _predicted(lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict) 
     return here + drift * scale[:, None]
 
 
-def _onto_products(ev: Evidence, frame: _Frame, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Plane points (K, 2) moved onto a distinct product centre seen within 0.18 footprints, and
-    whether each was (K,) bool."""
+def _onto_products(
+    ev: Evidence, frame: _Frame, xy: np.ndarray, radius_frac: float = 0.18
+) -> tuple[np.ndarray, np.ndarray]:
+    """Plane points (K, 2) moved onto a distinct product centre seen within `radius_frac`
+    footprints, and whether each was (K,) bool."""
     uv = frame.pixels(xy)
-    moved, peak = ev.locate(uv, 0.18)
+    moved, peak = ev.locate(uv, radius_frac)
     good = np.isfinite(peak) & (peak >= SNAP_LOCAL)
     hit = np.zeros(len(xy), dtype=bool)
     if not np.any(good):
@@ -823,6 +856,7 @@ def suggest_ours(
             rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
         )
         look = ev.appearance
+        ev.offset = anchor_offset(ev, uv)
         xy_det = _detections(ev, frame)
         xy = np.vstack([xy_seeds, xy_det])
         w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
