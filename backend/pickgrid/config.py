@@ -32,6 +32,13 @@ class Settings(BaseSettings):
     workers: int = Field(
         default=1, ge=1, le=64, description="API processes of `pickgrid serve` (PostgreSQL only)"
     )
+    compute_workers: int | None = Field(
+        default=None,
+        ge=0,
+        le=64,
+        description="grid worker processes per API process (default: cores - 1, at most 2; "
+        "0 = in the request's thread)",
+    )
 
     max_upload_bytes: int = 32 * 1024 * 1024  # bytes per uploaded file
     max_json_bytes: int = 4 * 1024 * 1024  # bytes of a JSON (or any non-multipart) request body

@@ -5,25 +5,24 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import re
-import time
-import uuid
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI, Request, Response
+from fastapi import FastAPI, Response
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import TypeAdapter
 
 from pickgrid.api.broadcast import make_hub
 from pickgrid.api.caches import ObjectModels
+from pickgrid.api.compute import ComputePool
 from pickgrid.api.deps import AppState
 from pickgrid.api.errors import ERROR_RESPONSES, install_error_handlers
 from pickgrid.api.limits import RequestLimits
 from pickgrid.api.repeat_runner import RepeatRunner
+from pickgrid.api.request_log import RequestLog
 from pickgrid.api.routes import (
     apm,
     grid,
@@ -41,7 +40,6 @@ from pickgrid.api.routes import (
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings, get_settings
 from pickgrid.contract import Event
-from pickgrid.logs import request_id
 from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
@@ -50,9 +48,6 @@ from pickgrid.store.migrate import upgrade
 from pickgrid.store.users import ensure_admin
 
 logger = logging.getLogger(__name__)
-
-SLOW_REQUEST_MS = 500.0  # milliseconds; slower requests are logged at INFO
-REQUEST_ID = re.compile(r"[A-Za-z0-9._-]{1,64}")  # a client's x-request-id is kept only like this
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -79,6 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     state = app.state.pickgrid
     state.repeat = RepeatRunner(state.sessions, state.images, state.hub)
+    state.compute = ComputePool(settings.blob_dir, state.images, settings.compute_workers)
     install_error_handlers(app)
     for module in (
         health,
@@ -98,7 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # RequestLimits sits inside the request log (so refusals are logged) and raises its 413s from
     # the app's own task; it reads no body byte before the token is known.
     app.add_middleware(RequestLimits)
-    app.middleware("http")(_request_id_middleware)
+    app.add_middleware(RequestLog)  # outermost: every response carries its request id
     _mount_frontend(app, settings.frontend_dir)
     _document_events(app)
     return app
@@ -144,6 +140,8 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
         if state.repeat is not None:
             await asyncio.to_thread(state.repeat.stop)
         await asyncio.to_thread(state.hub.close)
+        if state.compute is not None:
+            await asyncio.to_thread(state.compute.shutdown)
         app.state.engine.dispose()
 
 
@@ -187,34 +185,6 @@ def _sweep_once(state: AppState) -> list[job_queue.JobChange]:
         changes = job_queue.sweep_expired(session)
         session.commit()
         return changes
-
-
-async def _request_id_middleware(request: Request, call_next) -> Response:  # type: ignore[no-untyped-def]
-    given = request.headers.get("x-request-id", "")
-    rid = given if REQUEST_ID.fullmatch(given) else uuid.uuid4().hex[:12]  # nothing forged in logs
-    token = request_id.set(rid)
-    started = time.perf_counter()
-    try:
-        response: Response = await call_next(request)
-    finally:
-        request_id.reset(token)
-    response.headers["x-request-id"] = rid
-    elapsed_ms = 1000 * (time.perf_counter() - started)
-    level = (
-        logging.INFO
-        if response.status_code >= 400 or elapsed_ms > SLOW_REQUEST_MS
-        else logging.DEBUG
-    )
-    logger.log(
-        level,
-        "%s %s -> %s in %.1f ms",
-        request.method,
-        request.url.path,
-        response.status_code,
-        elapsed_ms,
-        extra={"request_id": rid},
-    )
-    return response
 
 
 def _mount_frontend(app: FastAPI, frontend_dir: Path) -> None:

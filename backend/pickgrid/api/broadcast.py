@@ -15,7 +15,6 @@ event is serialised once, not once per client.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 import logging
 import queue
@@ -41,6 +40,9 @@ class Hub:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._queues: set[asyncio.Queue[str]] = set()
         self._relay = relay
+        self._pending: list[str] = []  # events handed over by other threads, not yet fanned out
+        self._pending_lock = threading.Lock()
+        self._wake_scheduled = False
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         """Start delivering on `loop` (and, with PostgreSQL, start the relay's threads)."""
@@ -73,17 +75,35 @@ class Hub:
             self.deliver(text)
 
     def deliver(self, text: str) -> None:
-        """Fan one serialised event out to this process's clients (from any thread)."""
-        if self._loop is None or self._loop.is_closed():
-            return
-        with contextlib.suppress(RuntimeError):  # the loop is shutting down
-            self._loop.call_soon_threadsafe(self._fan_out, text)
+        """Fan one serialised event out to this process's clients (from any thread).
 
-    def _fan_out(self, text: str) -> None:
+        Events that arrive while the loop has not yet run the last wake-up join it: one
+        `call_soon_threadsafe` (a write to the loop's wake-up pipe) per burst, not per event.
+        Without clients (no browser open) nothing is scheduled at all.
+        """
+        if not self._queues or self._loop is None or self._loop.is_closed():
+            return
+        with self._pending_lock:
+            self._pending.append(text)
+            if self._wake_scheduled:
+                return
+            self._wake_scheduled = True
+        try:
+            self._loop.call_soon_threadsafe(self._fan_out)
+        except RuntimeError:  # the loop is shutting down
+            with self._pending_lock:
+                self._pending.clear()
+                self._wake_scheduled = False
+
+    def _fan_out(self) -> None:
+        with self._pending_lock:
+            texts, self._pending = self._pending, []
+            self._wake_scheduled = False
         for events in list(self._queues):
-            if events.full():
-                events.get_nowait()
-            events.put_nowait(text)
+            for text in texts:
+                if events.full():
+                    events.get_nowait()
+                events.put_nowait(text)
 
 
 class PostgresRelay:

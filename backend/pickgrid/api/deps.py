@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable, Iterator
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated
 
+import anyio
 from fastapi import Depends, HTTPException, Path, Request, WebSocket
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.caches import ObjectModels
+from pickgrid.api.limits import AUTHENTICATED
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
@@ -19,6 +21,7 @@ from pickgrid.store.models import Role, User
 from pickgrid.store.users import user_for_token
 
 if TYPE_CHECKING:
+    from pickgrid.api.compute import ComputePool
     from pickgrid.api.repeat_runner import RepeatRunner
 
 IdPath = Annotated[int, Path(ge=1, le=2**31 - 1, description="a row id")]
@@ -37,6 +40,7 @@ class AppState:
     images: ScanImages
     models: ObjectModels
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
+    compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)
 
 
 async def get_state(request: Request) -> AppState:
@@ -44,26 +48,39 @@ async def get_state(request: Request) -> AppState:
     return request.app.state.pickgrid
 
 
-def get_session(state: Annotated[AppState, Depends(get_state)]) -> Iterator[Session]:
-    """A session per request; routes commit what they change, anything else rolls back."""
-    with state.sessions() as session:
-        try:
-            yield session
-        finally:
-            session.rollback()
+async def get_session(state: Annotated[AppState, Depends(get_state)]) -> AsyncIterator[Session]:
+    """A session per request; routes commit what they change, anything else rolls back.
+
+    (async: making a session does no I/O, and closing one does only while it holds a connection,
+    i.e. when the route did not commit; then it goes to a worker thread. A sync dependency would
+    cost two thread hops per request.)
+    """
+    session = state.sessions()
+    try:
+        yield session
+    finally:
+        if session.in_transaction():
+            await anyio.to_thread.run_sync(session.close)  # rolls back and returns the connection
+        else:
+            session.close()
 
 
 StateDep = Annotated[AppState, Depends(get_state)]
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
-def get_current_user(
+async def get_current_user(
+    request: Request,
     session: SessionDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
 ) -> User:
     if credentials is None or credentials.scheme.lower() != "bearer" or not credentials.credentials:
         raise HTTPException(401, "missing bearer token", headers={"WWW-Authenticate": "Bearer"})
-    user = user_for_token(session, credentials.credentials)
+    known = request.scope.get(AUTHENTICATED)
+    if known is not None and known[0] == credentials.credentials:
+        # RequestLimits looked this token up a moment ago: adopt its row, no second query
+        return session.merge(known[1], load=False)
+    user = await anyio.to_thread.run_sync(user_for_token, session, credentials.credentials)
     if user is None:
         raise HTTPException(401, "unknown token", headers={"WWW-Authenticate": "Bearer"})
     return user

@@ -5,7 +5,8 @@
 1. A NUL character in the path or query (`%00`) is a 422: PostgreSQL cannot hold one in text.
 2. A request that may carry a body (POST, PUT, PATCH, DELETE) under `/api/` must present a known
    bearer token first: 401 without reading a byte of the body (the role is checked later, by the
-   route's dependency). `GET /api/health` and the UI's pages need no token.
+   route's dependency, which reuses the user found here rather than looking the token up again).
+   `GET /api/health` and the UI's pages need no token.
 3. Bodies are counted while they stream in, 413 past a limit (a `Content-Length` over it is refused
    before reading): JSON and other bodies up to `max_json_bytes` (then checked by
    `jsonsafe.check` and parsed strictly: NaN, Infinity, 1e400, huge integers, deep nesting and NUL
@@ -23,6 +24,7 @@ from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from pickgrid.api import jsonsafe
+from pickgrid.store.models import User
 from pickgrid.store.users import user_for_token
 
 logger = logging.getLogger(__name__)
@@ -30,6 +32,7 @@ logger = logging.getLogger(__name__)
 BODY_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 PUBLIC_PATHS = frozenset({"/api/health"})
 PART_HEADER_ALLOWANCE = 16 * 1024  # bytes of part headers allowed on top of a file's size
+AUTHENTICATED = "pickgrid.authenticated"  # scope key: (token, the detached User it belongs to)
 
 
 class BodyTooLarge(HTTPException):
@@ -133,12 +136,17 @@ class RequestLimits:
             return _reply(401, "unknown token", challenge)
         state = scope["app"].state.pickgrid
 
-        def known() -> bool:
+        def known() -> User | None:
             with state.sessions() as session:
-                return user_for_token(session, token) is not None
+                user = user_for_token(session, token)
+                if user is not None:
+                    session.expunge(user)
+                return user
 
-        if not await anyio.to_thread.run_sync(known):
+        user = await anyio.to_thread.run_sync(known)
+        if user is None:
             return _reply(401, "unknown token", challenge)
+        scope[AUTHENTICATED] = (token, user)  # deps.get_current_user takes it from here
         return None
 
     async def _metered(self, scope: Scope, receive: Receive, send: Send) -> None:

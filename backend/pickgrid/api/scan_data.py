@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -11,9 +12,19 @@ from pickgrid.geometry import CameraModel
 from pickgrid.geometry.camera import depth_to_metres
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.errors import BlobError
-from pickgrid.store.models import Scan
 
 CACHE_SCANS = 16  # decoded scans kept in memory (about 12 MB each at 1280x720)
+
+
+class ScanBlobs(Protocol):
+    """What loading a scan's images reads: a `Scan` row, or `compute.ScanRef` in a worker."""
+
+    @property
+    def rgb_blob(self) -> str: ...
+    @property
+    def depth_blob(self) -> str: ...
+    @property
+    def camera(self) -> dict[str, Any]: ...
 
 
 class ScanImages:
@@ -42,10 +53,10 @@ class ScanImages:
         depth.setflags(write=False)
         return depth
 
-    def rgb(self, scan: Scan) -> np.ndarray:
+    def rgb(self, scan: ScanBlobs) -> np.ndarray:
         return self._rgb(scan.rgb_blob)
 
-    def depth_raw(self, scan: Scan) -> np.ndarray:
+    def depth_raw(self, scan: ScanBlobs) -> np.ndarray:
         return self._depth_raw(scan.depth_blob)
 
     def _load_depth_m(self, sha: str, depth_scale: float) -> np.ndarray:
@@ -53,12 +64,12 @@ class ScanImages:
         depth.setflags(write=False)
         return depth
 
-    def depth_m(self, scan: Scan) -> np.ndarray:
+    def depth_m(self, scan: ScanBlobs) -> np.ndarray:
         """(H, W) float metres, NaN = no depth; converted once per scan (every grid edit reads it)."""
         return self._depth_m(scan.depth_blob, camera_of(scan).depth_scale)
 
 
-def camera_of(scan: Scan) -> CameraModel:
+def camera_of(scan: ScanBlobs) -> CameraModel:
     return CameraModel.from_dict(scan.camera)
 
 

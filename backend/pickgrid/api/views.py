@@ -7,6 +7,8 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 
+from fastapi import Response
+from pydantic import BaseModel
 from sqlalchemy import Text, cast, select
 from sqlalchemy.orm import Session
 
@@ -18,6 +20,17 @@ from pickgrid.store.models import Job, Label, ModelStatus, PickResult, Product, 
 
 def label_out(label: Label) -> schemas.LabelOut:
     return schemas.LabelOut.model_validate(label, from_attributes=True)
+
+
+def json_response(body: BaseModel | Sequence[BaseModel], status_code: int = 200) -> Response:
+    """`body` as the JSON response FastAPI would write for a route's `response_model`, written
+    directly: a sync route's return value is otherwise validated once more, in another hop to a
+    worker thread. Only for models the route has just built (they are valid already)."""
+    if isinstance(body, BaseModel):
+        content = body.model_dump_json().encode()
+    else:
+        content = b"[" + b",".join(item.model_dump_json().encode() for item in body) + b"]"
+    return Response(content, status_code=status_code, media_type="application/json")
 
 
 _TWO_PI = 2.0 * math.pi

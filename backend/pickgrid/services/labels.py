@@ -33,6 +33,7 @@ def patch(
     state: AppState, session: Session, user: User, changes: list[dict[str, Any]]
 ) -> list[Label]:
     """Apply `changes` ({"id", and any of u, v, yaw, status}) all or nothing."""
+    labels.load_with_scans(session, [change["id"] for change in changes])
     for change in changes:
         scans.scan_for_editing(session, labels.get_label(session, change["id"]).scan_id, user)
     patched = labels.patch_labels(session, changes, user.id)
@@ -42,6 +43,7 @@ def patch(
 
 
 def delete(state: AppState, session: Session, user: User, ids: list[int]) -> int:
+    labels.load_with_scans(session, ids)
     for label_id in ids:
         scans.scan_for_editing(session, labels.get_label(session, label_id).scan_id, user)
     deleted = labels.delete_labels(session, ids, user.id)

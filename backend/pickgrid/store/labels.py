@@ -32,6 +32,15 @@ def get_label(session: Session, label_id: int) -> Label:
     return label
 
 
+def load_with_scans(session: Session, label_ids: Sequence[int]) -> None:
+    """Load these labels and their scans in one query, so that `get_label` and `session.get(Scan)`
+    find them in the session (a label change would otherwise read each label, then its scan)."""
+    if label_ids:
+        session.execute(
+            select(Label, Scan).join(Scan, Scan.id == Label.scan_id).where(Label.id.in_(label_ids))
+        ).all()
+
+
 def list_labels(session: Session, scan_id: int) -> list[Label]:
     return list(session.scalars(select(Label).where(Label.scan_id == scan_id).order_by(Label.id)))
 

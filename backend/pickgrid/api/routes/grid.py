@@ -9,11 +9,12 @@ import numpy as np
 from fastapi import APIRouter, Query
 
 from pickgrid.api import schemas
+from pickgrid.api.compute import ScanRef
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
 from pickgrid.api.views import scan_out
-from pickgrid.grid import apply_template, render_grid, suggest_grid
+from pickgrid.grid import apply_template, render_grid
 from pickgrid.services import grids as grid_seam
 from pickgrid.store import events, grids, scans
 from pickgrid.store.models import Scan
@@ -65,12 +66,10 @@ def suggest(
 
     scan = scans.get_scan(session, scan_id)
     seeds = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float)
-    rgb, depth_m, camera = _scan_arrays(state, scan)
     started = time.perf_counter()
-    result = suggest_grid(
-        rgb,
-        depth_m,
-        camera,
+    assert state.compute is not None
+    result = state.compute.suggest(
+        ScanRef(scan.rgb_blob, scan.depth_blob, scan.camera),
         seeds,
         object_size=_object_size(scan, body.object),
         method=body.method,

@@ -6,7 +6,7 @@ from fastapi import APIRouter, Response
 
 from pickgrid.api import schemas
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
-from pickgrid.api.views import label_out, labels_json
+from pickgrid.api.views import json_response, label_out, labels_json
 from pickgrid.services import jobs as job_service
 from pickgrid.services import labels as label_service
 from pickgrid.store import scans
@@ -17,19 +17,18 @@ router = APIRouter(prefix="/api", tags=["labels"])
 @router.post("/scans/{scan_id}/labels", status_code=201, response_model=schemas.LabelOut)
 def create_label(
     state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.LabelIn
-) -> schemas.LabelOut:
+) -> Response:
     (label,) = label_service.create(state, session, user, scan_id, [body.model_dump()])
-    return label_out(label)
+    return json_response(label_out(label), 201)
 
 
 @router.post("/scans/{scan_id}/labels/bulk", status_code=201, response_model=list[schemas.LabelOut])
 def create_labels(
     state: StateDep, session: SessionDep, user: Labeller, scan_id: IdPath, body: schemas.LabelsIn
-) -> list[schemas.LabelOut]:
+) -> Response:
     items = [item.model_dump() for item in body.labels]
-    return [
-        label_out(label) for label in label_service.create(state, session, user, scan_id, items)
-    ]
+    created = label_service.create(state, session, user, scan_id, items)
+    return json_response([label_out(label) for label in created], 201)
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
@@ -41,9 +40,9 @@ def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Respons
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)
 def patch_label(
     state: StateDep, session: SessionDep, user: Labeller, label_id: IdPath, body: schemas.LabelPatch
-) -> schemas.LabelOut:
+) -> Response:
     (label,) = label_service.patch(state, session, user, [{"id": label_id, **body.model_dump()}])
-    return label_out(label)
+    return json_response(label_out(label))
 
 
 @router.patch("/labels", response_model=list[schemas.LabelOut])

@@ -1,0 +1,114 @@
+"""CPU-heavy calls of the numeric core (a grid suggestion: about 100 ms of one core) in worker
+processes, so that they do not hold the API process's GIL while its other requests wait.
+
+    route thread --suggest(scan, seeds)--> ComputePool --(spawned process)--> _suggest_task:
+        the worker decodes the scan's blobs (its own LRU cache, from the blob directory every
+        process mounts) and calls `pickgrid.grid.suggest_grid`, the pure function; the
+        GridResult comes back pickled (a few kB).
+
+Only the scan's blob names and camera cross to the worker, not its 7 MB of decoded arrays. The pool
+is started on first use (a spawned process imports numpy, OpenCV and the grid core: about a second)
+and shut down with the app. `workers=0` computes in the calling thread instead.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import threading
+from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pickgrid.api.scan_data import ScanImages, camera_of
+from pickgrid.grid import GridResult, suggest_grid
+from pickgrid.store.blobs import BlobStore
+
+logger = logging.getLogger(__name__)
+
+
+def default_workers() -> int:
+    """Worker processes per API process: one core is left to the API process itself."""
+    return max(1, min(2, (os.cpu_count() or 2) - 1))
+
+
+@dataclass(frozen=True)
+class ScanRef:
+    """What a worker needs to load a scan: its blobs and camera (the fields ScanImages reads)."""
+
+    rgb_blob: str
+    depth_blob: str
+    camera: dict[str, Any]
+
+
+_worker_images: ScanImages | None = None  # in each worker process, set by _init_worker
+
+
+def _init_worker(blob_dir: str) -> None:
+    global _worker_images
+    _worker_images = ScanImages(BlobStore(Path(blob_dir)))
+
+
+def _suggest_task(scan: ScanRef, seeds: np.ndarray, options: dict[str, Any]) -> GridResult:
+    """(in a worker) `suggest_grid` on the scan's decoded images; seeds (N, 3) u, v, yaw."""
+    assert _worker_images is not None, "the worker was started without _init_worker"
+    return _suggest_on(_worker_images, scan, seeds, options)
+
+
+def _suggest_on(
+    images: ScanImages, scan: ScanRef, seeds: np.ndarray, options: dict[str, Any]
+) -> GridResult:
+    return suggest_grid(images.rgb(scan), images.depth_m(scan), camera_of(scan), seeds, **options)
+
+
+class ComputePool:
+    """A lazily started process pool for the grid core's suggestions (thread-safe)."""
+
+    def __init__(self, blob_dir: Path, images: ScanImages, workers: int | None = None) -> None:
+        self._blob_dir = blob_dir
+        self._images = images  # for workers=0: the API process's own cache
+        self.workers = default_workers() if workers is None else workers
+        self._executor: Executor | None = None
+        self._lock = threading.Lock()
+
+    def _pool(self) -> Executor:
+        with self._lock:
+            if self._executor is None:
+                self._executor = ProcessPoolExecutor(
+                    self.workers,
+                    mp_context=multiprocessing.get_context("spawn"),  # no fork of a threaded server
+                    initializer=_init_worker,
+                    initargs=(str(self._blob_dir),),
+                )
+                logger.info("started %d grid worker process(es)", self.workers)
+            return self._executor
+
+    def suggest(self, scan: ScanRef, seeds: np.ndarray, **options: Any) -> GridResult:
+        """`suggest_grid(rgb, depth_m, camera, seeds, **options)` of `scan`, in a worker process
+        (blocks the calling thread, not the GIL). A pool whose worker died is started again once."""
+        if self.workers == 0:
+            return _suggest_on(self._images, scan, seeds, options)
+        for attempt in (1, 2):
+            pool = self._pool()
+            try:
+                return pool.submit(_suggest_task, scan, seeds, options).result()
+            except BrokenProcessPool:
+                with self._lock:
+                    if self._executor is pool:
+                        self._executor = None
+                pool.shutdown(wait=False)
+                if attempt == 2:
+                    raise
+                logger.warning("a grid worker process died; starting the pool again")
+        raise AssertionError("unreachable")
+
+    def shutdown(self) -> None:
+        with self._lock:
+            executor, self._executor = self._executor, None
+        if executor is not None:
+            executor.shutdown(wait=True, cancel_futures=True)
