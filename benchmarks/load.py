@@ -41,10 +41,11 @@ import time
 import uuid
 import zlib
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Coroutine, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import cv2
 import httpx
@@ -63,6 +64,9 @@ PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode (on a
 SESSION_ACTIONS = 11  # actions of one paced labeller per scan (open ... submit)
 MICRO_ROUNDS = 3  # rounds of the per-request CPU measurement; the lowest is reported
 EVENT_GRACE_SECONDS = 5.0  # seconds the check waits for the last WebSocket events
+COMPUTE_WORKERS = (
+    ""  # PICKGRID_COMPUTE_WORKERS for the servers ("": their default), --compute-workers
+)
 
 
 # -- servers --------------------------------------------------------------------------------------
@@ -117,6 +121,10 @@ def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deploym
             "PICKGRID_DATABASE_URL": url,
             "PICKGRID_ADMIN_TOKEN": ADMIN,
             "PICKGRID_LOG_LEVEL": "WARNING",
+            "PYTHONPATH": os.pathsep.join(  # this checkout's code, whatever the venv points at
+                [str(ROOT / "backend"), *filter(None, [os.environ.get("PYTHONPATH")])]
+            ),
+            **({"PICKGRID_COMPUTE_WORKERS": COMPUTE_WORKERS} if COMPUTE_WORKERS else {}),
         }
         subprocess.run([str(PICKGRID), "migrate"], env=env, check=True)
         procs, urls = [], []
@@ -211,6 +219,103 @@ async def upload(client: httpx.AsyncClient, tray: Tray) -> int:
     return int(response.json()["id"])
 
 
+# -- a lean HTTP client for the labellers ---------------------------------------------------------
+
+
+class LeanHTTPError(Exception):
+    """The connection failed or the server's answer could not be read."""
+
+
+@dataclass
+class Reply:
+    status_code: int
+    content: bytes
+
+    @property
+    def text(self) -> str:
+        return self.content.decode(errors="replace")
+
+    def json(self) -> Any:
+        return json.loads(self.content)
+
+
+class LeanClient:
+    """HTTP/1.1 with keep-alive on one connection, JSON bodies only: one labeller's browser.
+
+    The load generator shares the two cores with the servers, so its own cost per request matters:
+    httpx spends about 1 ms of CPU on one, this client a tenth of that. A request is never sent
+    twice; a connection idle for longer than the server keeps it is opened again first.
+    """
+
+    IDLE_SECONDS = 4.0  # uvicorn closes keep-alive connections idle for 5 s
+
+    def __init__(self, base_url: str, token: str, timeout: float = 60.0) -> None:
+        parts = urlsplit(base_url)
+        self.host, self.port = parts.hostname or "127.0.0.1", parts.port or 80
+        self.head = f"Host: {self.host}:{self.port}\r\nAuthorization: Bearer {token}\r\n"
+        self.timeout = timeout
+        self.reader: asyncio.StreamReader | None = None
+        self.writer: asyncio.StreamWriter | None = None
+        self.last_used = 0.0
+
+    async def request(self, method: str, url: str, json: Any = None) -> Reply:
+        body = b"" if json is None else _dumps(json)
+        kind = "Content-Type: application/json\r\n" if json is not None else ""
+        head = f"{method} {url} HTTP/1.1\r\n{self.head}{kind}Content-Length: {len(body)}\r\n\r\n"
+        if self.writer is not None and time.monotonic() - self.last_used > self.IDLE_SECONDS:
+            await self.aclose()
+        try:
+            async with asyncio.timeout(self.timeout):
+                if self.writer is None:
+                    self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+                assert self.reader is not None
+                self.writer.write(head.encode() + body)
+                reply, keep = await self._read(self.reader)
+        except (OSError, TimeoutError, ValueError, asyncio.IncompleteReadError) as exc:
+            await self.aclose()
+            raise LeanHTTPError(f"{method} {url}: {exc!r}") from exc
+        if not keep:
+            await self.aclose()
+        self.last_used = time.monotonic()
+        return reply
+
+    @staticmethod
+    async def _read(reader: asyncio.StreamReader) -> tuple[Reply, bool]:
+        status_line = await reader.readline()
+        if not status_line:
+            raise ValueError("the server closed the connection")
+        status = int(status_line.split(None, 2)[1])
+        length, chunked, keep = 0, False, True
+        while (line := await reader.readline()) not in (b"\r\n", b""):
+            name, _, value = line.partition(b":")
+            name = name.strip().lower()
+            if name == b"content-length":
+                length = int(value)
+            elif name == b"transfer-encoding" and b"chunked" in value.lower():
+                chunked = True
+            elif name == b"connection" and b"close" in value.lower():
+                keep = False
+        if not chunked:
+            return Reply(status, await reader.readexactly(length) if length else b""), keep
+        chunks = []
+        while size := int((await reader.readline()).split(b";")[0], 16):
+            chunks.append(await reader.readexactly(size))
+            await reader.readline()
+        await reader.readline()
+        return Reply(status, b"".join(chunks)), keep
+
+    async def aclose(self) -> None:
+        writer, self.reader, self.writer = self.writer, None, None
+        if writer is not None:
+            writer.close()
+            with contextlib.suppress(OSError):
+                await writer.wait_closed()
+
+
+def _dumps(value: Any) -> bytes:
+    return json.dumps(value, separators=(",", ":")).encode()
+
+
 # -- measurements ---------------------------------------------------------------------------------
 
 
@@ -223,16 +328,16 @@ class Stats:
     async def call(
         self,
         kind: str,
-        client: httpx.AsyncClient,
+        client: httpx.AsyncClient | LeanClient,
         method: str,
         url: str,
         ok: tuple[int, ...] = (),
         **kw: Any,
-    ) -> httpx.Response | None:
+    ) -> httpx.Response | Reply | None:
         started = time.perf_counter()
         try:
             response = await client.request(method, url, **kw)
-        except httpx.HTTPError as exc:
+        except (httpx.HTTPError, LeanHTTPError) as exc:
             self.errors[kind] += 1
             self.error_samples.append(f"{kind}: {exc!r}")
             return None
@@ -299,7 +404,7 @@ class Run:
 
 
 class Labeller:
-    def __init__(self, run: Run, client: httpx.AsyncClient, browser: Browser, index: int) -> None:
+    def __init__(self, run: Run, client: LeanClient, browser: Browser, index: int) -> None:
         self.run, self.http, self.browser = run, client, browser
         self.rng = random.Random(index)
         # paced labellers start spread over one scan's worth of actions, as people who did not
@@ -572,8 +677,11 @@ async def measure(
                 for k, scan_id in enumerate(ids):
                     run.trays[scan_id] = trays[(i + k) % len(trays)]
 
+        for url in urls:  # each server's grid worker process starts on its first suggestion
+            await _warm_up(admin, url, trays[0], next(iter(run.trays)))
+
     clients = [
-        _client(urls[i % len(urls)], token)
+        LeanClient(urls[i % len(urls)], token)
         for i, (role, token) in enumerate(t for t in tokens if t[0] == "labeller")
     ]
     browsers = [Browser() for _ in clients]
@@ -615,6 +723,22 @@ async def measure(
         dep.name, mode, labellers, robots, elapsed, stats, server_cpu, generator_cpu,
         lost, missing, job_problems, run.starved, load_average,
     )  # fmt: skip
+
+
+async def _warm_up(admin: httpx.AsyncClient, url: str, tray: Tray, scan_id: int) -> None:
+    seeds = [{"u": float(u), "v": float(v), "yaw": 0.0} for u, v in tray.pixels[_row_seeds(tray)]]
+    response = await admin.post(
+        f"{url}/api/scans/{scan_id}/grid/suggest", json={"seeds": seeds}, timeout=120
+    )
+    response.raise_for_status()
+
+
+def _row_seeds(tray: Tray) -> list[int]:
+    """Three products: the first, one in its row, one in another row (the contract's seeds)."""
+    first = tray.pixels[0]
+    row = [i for i in range(1, len(tray.pixels)) if abs(tray.pixels[i, 1] - first[1]) < 20]
+    other = next(i for i in range(1, len(tray.pixels)) if i not in row)
+    return [0, row[0], other]
 
 
 def _self_cpu() -> float:
@@ -681,12 +805,9 @@ def micro(dep: Deployment, tray: Tray, count: int) -> list[tuple[str, float, flo
         base_url=url, headers={"Authorization": f"Bearer {robot_token['token']}"}
     ) as robot_http:
         scan_id = robot_http.post("/api/scans", files=files, data={"meta": tray.meta}).json()["id"]
-    first = tray.pixels[0]
-    row = [i for i in range(1, len(tray.pixels)) if abs(tray.pixels[i, 1] - first[1]) < 20]
-    other = next(i for i in range(1, len(tray.pixels)) if i not in row)
     seeds = [
         {"u": float(tray.pixels[i, 0]), "v": float(tray.pixels[i, 1]), "yaw": float(tray.yaws[i])}
-        for i in (0, row[0], other)
+        for i in _row_seeds(tray)
     ]
     best: dict[str, tuple[float, float]] = {}
     with httpx.Client(
@@ -750,6 +871,15 @@ def outcome_summary(out: Outcome) -> str:
     )
 
 
+def _run(main: Coroutine[Any, Any, Outcome]) -> Outcome:
+    """asyncio.run, on uvloop when it is installed (the generator's own CPU is part of the budget)."""
+    try:
+        import uvloop
+    except ImportError:
+        return asyncio.run(main)
+    return uvloop.run(main)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
@@ -758,7 +888,14 @@ def main() -> int:
     parser.add_argument("--only", default="micro,closed,paced", help="modes, comma-separated")
     parser.add_argument("--deployments", default="sqlite:1,postgresql:1,postgresql:2")
     parser.add_argument("--seconds", type=float, help="seconds per measured run")
+    parser.add_argument(
+        "--compute-workers",
+        default="",
+        help="grid worker processes per server (0: grid suggestions in the request's thread)",
+    )
     args = parser.parse_args()
+    global COMPUTE_WORKERS
+    COMPUTE_WORKERS = args.compute_workers
     modes = args.only.split(",")
     closed_n, paced_n, robots = (8, 24, 2) if args.quick else (16, 64, 4)
     closed_s = args.seconds or (8.0 if args.quick else 30.0)
@@ -782,7 +919,7 @@ def main() -> int:
                         print(micro_rows[-1], flush=True)
                     continue
                 n, s = (closed_n, closed_s) if mode == "closed" else (paced_n, paced_s)
-                out = asyncio.run(measure(dep, trays, mode, n, robots if mode == "paced" else 0, s))
+                out = _run(measure(dep, trays, mode, n, robots if mode == "paced" else 0, s))
                 outcomes.append(out)
                 print(outcome_summary(out), flush=True)
                 for sample in out.stats.error_samples[:5]:

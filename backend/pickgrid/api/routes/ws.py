@@ -31,22 +31,20 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
     hub = websocket.app.state.pickgrid.hub
     queue = hub.subscribe()
     receiver = asyncio.create_task(_drain(websocket))
+    receiver.add_done_callback(lambda _: _wake(queue))
     try:
         hello = contract.HelloEvent(user=user.name, role=user.role)
         await websocket.send_json(hello.model_dump(mode="json"))
         while not receiver.done():
-            getter = asyncio.ensure_future(queue.get())
-            done, _ = await asyncio.wait(
-                {getter, receiver}, timeout=PING_SECONDS, return_when=asyncio.FIRST_COMPLETED
-            )
-            if getter in done:
-                await websocket.send_text(getter.result())  # serialised once by the hub
-                while not queue.empty():  # a burst goes out without a wait per event
-                    await websocket.send_text(queue.get_nowait())
-                continue
-            getter.cancel()
-            if not done:
+            try:  # (a timeout scope, not asyncio.wait: no task and future per event and client)
+                async with asyncio.timeout(PING_SECONDS):
+                    text = await queue.get()
+            except TimeoutError:
                 await websocket.send_json(contract.PingEvent().model_dump(mode="json"))
+                continue
+            while text:  # "" is _wake's: the client went away
+                await websocket.send_text(text)  # serialised once by the hub
+                text = queue.get_nowait() if not queue.empty() else ""  # a burst goes at once
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
@@ -54,6 +52,12 @@ async def events(websocket: WebSocket, token: str | None = None) -> None:
         receiver.cancel()
         with contextlib.suppress(BaseException):
             await receiver
+
+
+def _wake(queue: asyncio.Queue[str]) -> None:
+    """Wake the sender loop when the client has gone (a full queue wakes it anyway)."""
+    with contextlib.suppress(asyncio.QueueFull):
+        queue.put_nowait("")
 
 
 async def _drain(websocket: WebSocket) -> None:

@@ -1,0 +1,113 @@
+"""The grid worker pool gives the in-thread answer and survives a dead worker; the hub's batched
+fan-out delivers every event from every thread, in order, to every client."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import threading
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pickgrid.api.broadcast import Hub
+from pickgrid.api.compute import ComputePool, ScanRef
+from pickgrid.api.scan_data import ScanImages
+from pickgrid.sim.tray import TraySpec, render_tray_scan
+from pickgrid.store.blobs import BlobStore
+
+
+@pytest.fixture(scope="module")
+def stored_scan(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, ScanRef, np.ndarray]:
+    """A rendered 3 x 4 tray written to a blob directory: (blob dir, its ScanRef, 3 seeds)."""
+    blob_dir = tmp_path_factory.mktemp("blobs")
+    blobs = BlobStore(blob_dir)
+    scan = render_tray_scan(TraySpec(rows=3, cols=4, packing="rect", seed=3, yaw=0.1))
+    ok_rgb, rgb = cv2.imencode(".png", cv2.cvtColor(scan.rgb, cv2.COLOR_RGB2BGR))
+    ok_depth, depth = cv2.imencode(".png", scan.depth_raw)
+    assert ok_rgb and ok_depth
+    rgb_sha, _ = blobs.write(rgb.tobytes())
+    depth_sha, _ = blobs.write(depth.tobytes())
+    pixels = np.array([p.pixel for p in scan.products], dtype=float)
+    yaws = np.array([p.yaw for p in scan.products], dtype=float)
+    row = [i for i in range(1, len(pixels)) if abs(pixels[i, 1] - pixels[0, 1]) < 20]
+    other = next(i for i in range(1, len(pixels)) if i not in row)
+    picked = [0, row[0], other]
+    seeds = np.column_stack([pixels[picked], yaws[picked]])
+    return blob_dir, ScanRef(rgb_sha, depth_sha, scan.camera.to_dict()), seeds
+
+
+def test_a_worker_process_suggests_what_the_request_thread_would(
+    stored_scan: tuple[Path, ScanRef, np.ndarray],
+) -> None:
+    blob_dir, ref, seeds = stored_scan
+    images = ScanImages(BlobStore(blob_dir))
+    inline = ComputePool(blob_dir, images, workers=0).suggest(ref, seeds, time_budget=None)
+    pool = ComputePool(blob_dir, images, workers=1)
+    try:
+        pooled = pool.suggest(ref, seeds, time_budget=None)
+        assert len(pooled.suggestions) == len(inline.suggestions) >= 12
+        assert pooled.suggestions == inline.suggestions
+        assert pooled.grid.to_dict() == inline.grid.to_dict()
+    finally:
+        pool.shutdown()
+
+
+def test_a_dead_worker_is_replaced_and_the_suggestion_still_answered(
+    stored_scan: tuple[Path, ScanRef, np.ndarray],
+) -> None:
+    blob_dir, ref, seeds = stored_scan
+    pool = ComputePool(blob_dir, ScanImages(BlobStore(blob_dir)), workers=1)
+    try:
+        first = pool.suggest(ref, seeds, time_budget=None)
+        executor = pool._executor
+        assert executor is not None
+        for pid in list(executor._processes):  # type: ignore[attr-defined]
+            os.kill(pid, signal.SIGKILL)
+        again = pool.suggest(ref, seeds, time_budget=None)
+        assert again.suggestions == first.suggestions
+        assert pool._executor is not executor
+    finally:
+        pool.shutdown()
+
+
+def test_events_from_many_threads_reach_every_client_in_order() -> None:
+    async def scenario() -> list[list[str]]:
+        hub = Hub()
+        hub.bind(asyncio.get_running_loop())
+        queues = [hub.subscribe() for _ in range(3)]
+
+        def publisher(name: str) -> None:
+            for i in range(60):
+                hub.publish("test", source=name, i=i)
+
+        threads = [threading.Thread(target=publisher, args=(f"t{k}",)) for k in range(4)]
+        for thread in threads:
+            thread.start()
+        while any(thread.is_alive() for thread in threads):
+            await asyncio.sleep(0.01)
+        await asyncio.sleep(0.05)
+        return [[queue.get_nowait() for _ in range(queue.qsize())] for queue in queues]
+
+    received = asyncio.run(scenario())
+    assert received[0] == received[1] == received[2]  # one order for every client
+    assert len(received[0]) == 240  # within CLIENT_QUEUE_SIZE: none dropped
+    for name in ("t0", "t1", "t2", "t3"):
+        mine = [text for text in received[0] if f'"source":"{name}"' in text]
+        assert mine == [f'{{"type":"test","source":"{name}","i":{i}}}' for i in range(60)]
+
+
+def test_events_without_clients_are_dropped_quietly() -> None:
+    async def scenario() -> int:
+        hub = Hub()
+        hub.bind(asyncio.get_running_loop())
+        hub.publish("test", i=1)  # nobody listens: nothing is scheduled or kept
+        queue = hub.subscribe()
+        hub.publish("test", i=2)
+        await asyncio.sleep(0.01)
+        return queue.qsize()
+
+    assert asyncio.run(scenario()) == 1
