@@ -51,18 +51,22 @@ async def get_state(request: Request) -> AppState:
 async def get_session(state: Annotated[AppState, Depends(get_state)]) -> AsyncIterator[Session]:
     """A session per request; routes commit what they change, anything else rolls back.
 
-    (async: making a session does no I/O, and closing one does only while it holds a connection,
-    i.e. when the route did not commit; then it goes to a worker thread. A sync dependency would
-    cost two thread hops per request.)
+    (async: making a session does no I/O, and closing one does only while it holds a PostgreSQL
+    connection, i.e. when the route did not commit; then it goes to a worker thread. A sync
+    dependency would cost two thread hops per request.)
     """
     session = state.sessions()
     try:
         yield session
     finally:
-        if session.in_transaction():
+        if session.in_transaction() and not _local(session):
             await anyio.to_thread.run_sync(session.close)  # rolls back and returns the connection
         else:
-            session.close()
+            session.close()  # SQLite rolls back in microseconds, without any I/O wait
+
+
+def _local(session: Session) -> bool:
+    return session.get_bind().dialect.name == "sqlite"
 
 
 StateDep = Annotated[AppState, Depends(get_state)]

@@ -6,6 +6,7 @@ The bodies the worker shares (jobs, results, products, grids, orientation, event
 
 from __future__ import annotations
 
+import math
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
@@ -26,7 +27,6 @@ from pickgrid.contract import (
     ProductOut,
     ScanCreated,
 )
-from pickgrid.geometry import wrap_angle
 
 __all__ = [  # the contract's models, used through this module by the routes
     "GridApplyOut",
@@ -48,6 +48,8 @@ Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 LabelKind = Literal["pick", "place"]
 LabelStatusName = Literal["suggested", "accepted", "rejected"]
 LabelSourceName = Literal["manual", "grid"]
+
+_TWO_PI = 2.0 * math.pi
 
 
 class Strict(BaseModel):
@@ -162,7 +164,7 @@ class LabelOut(BaseModel):
     @field_validator("yaw")
     @classmethod
     def _wrap(cls, value: float) -> float:
-        return wrap_angle(value)
+        return math.pi - (math.pi - value) % _TWO_PI  # wrap_angle's (-pi, pi], without numpy
 
 
 class BulkStatusIn(Strict):

@@ -6,6 +6,7 @@ import json
 import math
 from collections import defaultdict
 from collections.abc import Sequence
+from functools import lru_cache
 
 from fastapi import Response
 from pydantic import BaseModel
@@ -61,24 +62,22 @@ def labels_json(session: Session, scan_id: int) -> bytes:
     rows = session.execute(
         select(*_LABEL_ROW).where(Label.scan_id == scan_id).order_by(Label.id)
     ).all()
+    pi, two_pi, text = math.pi, _TWO_PI, _text
     items = [
-        f'{{"id":{id_},"scan_id":{scan},"kind":{_text(kind)},"u":{float(u)!r},"v":{float(v)!r},'
-        f'"yaw":{math.pi - (math.pi - yaw) % _TWO_PI!r},"status":{_text(status)},'
-        f'"source":{_text(source)},"grid_index":{grid_index or "null"},'
-        f'"position":{position or "null"},"created_at":{_utc(created)},'
-        f'"updated_at":{_utc(updated)}}}'
+        f'{{"id":{id_},"scan_id":{scan},"kind":{text(kind)},"u":{float(u)!r},"v":{float(v)!r},'
+        f'"yaw":{pi - (pi - yaw) % two_pi!r},"status":{text(status)},'
+        f'"source":{text(source)},"grid_index":{grid_index or "null"},'
+        f'"position":{position or "null"},"created_at":"{created.replace(" ", "T")}Z",'
+        f'"updated_at":"{updated.replace(" ", "T")}Z"}}'
         for id_, scan, kind, u, v, yaw, status, source, grid_index, position, created, updated in rows
-    ]  # the yaw wrapped to (-pi, pi] as LabelOut does
+    ]  # the yaw wrapped to (-pi, pi] as LabelOut does; times naive UTC -> ISO 8601 with Z
     return ("[" + ",".join(items) + "]").encode()
 
 
+@lru_cache(maxsize=256)
 def _text(value: str) -> str:
+    """A JSON string (kinds, statuses and sources repeat: each is escaped once)."""
     return json.dumps(value)
-
-
-def _utc(stored: str) -> str:
-    """A stored naive-UTC time as ISO 8601 with Z (what LabelOut writes for it)."""
-    return f'"{stored.replace(" ", "T")}Z"'
 
 
 def product_out(product: Product) -> schemas.ProductOut:
