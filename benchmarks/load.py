@@ -64,9 +64,9 @@ PACE_SECONDS = 3.0  # seconds between one labeller's actions in paced mode (on a
 SESSION_ACTIONS = 11  # actions of one paced labeller per scan (open ... submit)
 MICRO_ROUNDS = 3  # rounds of the per-request CPU measurement; the lowest is reported
 EVENT_GRACE_SECONDS = 5.0  # seconds the check waits for the last WebSocket events
-COMPUTE_WORKERS = (
-    ""  # PICKGRID_COMPUTE_WORKERS for the servers ("": their default), --compute-workers
-)
+# the servers' code: this checkout's, or another's (PICKGRID_LOAD_SERVER_CODE, to compare versions)
+SERVER_CODE = Path(os.environ.get("PICKGRID_LOAD_SERVER_CODE", ROOT / "backend"))
+COMPUTE_WORKERS = ""  # PICKGRID_COMPUTE_WORKERS for the servers ("": theirs), --compute-workers
 
 
 # -- servers --------------------------------------------------------------------------------------
@@ -99,11 +99,27 @@ class Deployment:
     procs: list[subprocess.Popen]
 
     def cpu_seconds(self) -> float:
+        """CPU seconds of the server processes and of every process they started (the grid
+        workers), live or ended (for an ended one: what its parent has waited for)."""
         total = 0.0
         for proc in self.procs:
-            fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-            total += (int(fields[11]) + int(fields[12])) / TICK  # utime, stime
+            for pid in (proc.pid, *_descendants(proc.pid)):
+                with contextlib.suppress(OSError):
+                    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                    # utime, stime, and cutime, cstime of its children that ended
+                    total += sum(int(fields[i]) for i in (11, 12, 13, 14)) / TICK
         return total
+
+
+def _descendants(pid: int) -> list[int]:
+    found, todo = [], [pid]
+    while todo:
+        parent = todo.pop()
+        with contextlib.suppress(OSError):
+            children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+            found += [int(c) for c in children]
+            todo += [int(c) for c in children]
+    return found
 
 
 @contextlib.contextmanager
@@ -122,7 +138,7 @@ def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deploym
             "PICKGRID_ADMIN_TOKEN": ADMIN,
             "PICKGRID_LOG_LEVEL": "WARNING",
             "PYTHONPATH": os.pathsep.join(  # this checkout's code, whatever the venv points at
-                [str(ROOT / "backend"), *filter(None, [os.environ.get("PYTHONPATH")])]
+                [str(SERVER_CODE), *filter(None, [os.environ.get("PYTHONPATH")])]
             ),
             **({"PICKGRID_COMPUTE_WORKERS": COMPUTE_WORKERS} if COMPUTE_WORKERS else {}),
         }

@@ -33,20 +33,22 @@ def patch(
     state: AppState, session: Session, user: User, changes: list[dict[str, Any]]
 ) -> list[Label]:
     """Apply `changes` ({"id", and any of u, v, yaw, status}) all or nothing."""
-    labels.load_with_scans(session, [change["id"] for change in changes])
+    loaded = labels.load_with_scans(session, [change["id"] for change in changes])
     for change in changes:
         scans.scan_for_editing(session, labels.get_label(session, change["id"]).scan_id, user)
     patched = labels.patch_labels(session, changes, user.id)
     session.commit()
+    del loaded  # (held until here: the lookups above are answered from the session)
     _changed(state, user, "updated", patched)
     return patched
 
 
 def delete(state: AppState, session: Session, user: User, ids: list[int]) -> int:
-    labels.load_with_scans(session, ids)
+    loaded = labels.load_with_scans(session, ids)
     for label_id in ids:
         scans.scan_for_editing(session, labels.get_label(session, label_id).scan_id, user)
     deleted = labels.delete_labels(session, ids, user.id)
     session.commit()
+    del loaded  # (held until here: the lookups above are answered from the session)
     _changed(state, user, "deleted", deleted)
     return len(deleted)

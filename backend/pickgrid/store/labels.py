@@ -32,13 +32,16 @@ def get_label(session: Session, label_id: int) -> Label:
     return label
 
 
-def load_with_scans(session: Session, label_ids: Sequence[int]) -> None:
-    """Load these labels and their scans in one query, so that `get_label` and `session.get(Scan)`
-    find them in the session (a label change would otherwise read each label, then its scan)."""
-    if label_ids:
-        session.execute(
-            select(Label, Scan).join(Scan, Scan.id == Label.scan_id).where(Label.id.in_(label_ids))
-        ).all()
+def load_with_scans(session: Session, label_ids: Sequence[int]) -> list[tuple[Label, Scan]]:
+    """These labels and their scans, in one query. While the caller holds the list, `get_label`
+    and `session.get(Scan)` find them in the session (whose identity map holds rows only weakly);
+    a label change would otherwise read each label, then its scan."""
+    if not label_ids:
+        return []
+    rows = session.execute(
+        select(Label, Scan).join(Scan, Scan.id == Label.scan_id).where(Label.id.in_(label_ids))
+    ).all()
+    return [(label, scan) for label, scan in rows]
 
 
 def list_labels(session: Session, scan_id: int) -> list[Label]:
