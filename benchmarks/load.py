@@ -115,10 +115,11 @@ def _descendants(pid: int) -> list[int]:
     found, todo = [], [pid]
     while todo:
         parent = todo.pop()
-        with contextlib.suppress(OSError):
-            children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
-            found += [int(c) for c in children]
-            todo += [int(c) for c in children]
+        for task in Path(f"/proc/{parent}/task").glob("*"):  # each thread's own children
+            with contextlib.suppress(OSError):
+                children = [int(c) for c in (task / "children").read_text().split()]
+                found += children
+                todo += children
     return found
 
 
