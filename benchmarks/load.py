@@ -20,7 +20,15 @@ Afterwards it checks that every label is where the labeller left it (none lost o
 submitted job holds the accepted picks and was completed exactly once, and that every labeller's
 browser received every `labels.changed` / `job.updated` event of the scans it had open.
 Latency is measured by the load generator (it shares the two cores); CPU seconds are read from
-/proc for the server processes and from getrusage for the generator.
+/proc for the server processes and everything they started (their grid worker processes) and from
+getrusage for the generator. The labellers talk through `LeanClient` (keep-alive HTTP/1.1, about
+0.1 ms of CPU per request where httpx took about 1 ms) so that the generator leaves the cores to
+the servers; `load-gen CPU s` in the table says what it took.
+
+    PICKGRID_LOAD_SERVER_CODE=/other/checkout/backend .venv/bin/python benchmarks/load.py
+        # the same benchmark against another version of the server (before/after tables)
+    .venv/bin/python benchmarks/load.py --compute-workers 0
+        # grid suggestions in the request's thread instead of a worker process
 """
 
 from __future__ import annotations
