@@ -52,6 +52,8 @@ def test_a_worker_process_suggests_what_the_request_thread_would(
         assert len(pooled.suggestions) == len(inline.suggestions) >= 12
         assert pooled.suggestions == inline.suggestions
         assert pooled.grid.to_dict() == inline.grid.to_dict()
+        awaited = asyncio.run(pool.suggest_async(ref, seeds, time_budget=None))
+        assert awaited.suggestions == inline.suggestions
     finally:
         pool.shutdown()
 

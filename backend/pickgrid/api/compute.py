@@ -13,6 +13,7 @@ and shut down with the app. `workers=0` computes in the calling thread instead.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import multiprocessing
 import os
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import anyio.to_thread
 import numpy as np
 
 from pickgrid.api.scan_data import ScanImages, camera_of
@@ -98,14 +100,31 @@ class ComputePool:
             try:
                 return pool.submit(_suggest_task, scan, seeds, options).result()
             except BrokenProcessPool:
-                with self._lock:
-                    if self._executor is pool:
-                        self._executor = None
-                pool.shutdown(wait=False)
-                if attempt == 2:
-                    raise
-                logger.warning("a grid worker process died; starting the pool again")
+                self._replace(pool, attempt)
         raise AssertionError("unreachable")
+
+    async def suggest_async(self, scan: ScanRef, seeds: np.ndarray, **options: Any) -> GridResult:
+        """`suggest`, awaited on the event loop: no request thread waits for the worker (a burst
+        of suggestions would otherwise hold the threads every other request needs)."""
+        if self.workers == 0:
+            return await anyio.to_thread.run_sync(_suggest_on, self._images, scan, seeds, options)
+        for attempt in (1, 2):
+            pool = self._pool()
+            try:
+                return await asyncio.wrap_future(pool.submit(_suggest_task, scan, seeds, options))
+            except BrokenProcessPool:
+                self._replace(pool, attempt)
+        raise AssertionError("unreachable")
+
+    def _replace(self, broken: Executor, attempt: int) -> None:
+        """Forget a pool whose worker died (the next call starts another); raise on the 2nd time."""
+        with self._lock:
+            if self._executor is broken:
+                self._executor = None
+        broken.shutdown(wait=False)
+        if attempt == 2:
+            raise BrokenProcessPool("the grid worker process died twice")
+        logger.warning("a grid worker process died; starting the pool again")
 
     def shutdown(self) -> None:
         with self._lock:

@@ -7,14 +7,17 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Query
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
+from pickgrid import contract
 from pickgrid.api import schemas
 from pickgrid.api.compute import ScanRef
 from pickgrid.api.deps import AnyRole, IdPath, Labeller, SessionDep, StateDep
 from pickgrid.api.metrics import GRID_LATENCY
 from pickgrid.api.scan_data import camera_of
 from pickgrid.api.views import scan_out
-from pickgrid.grid import apply_template, render_grid
+from pickgrid.grid import GridResult, apply_template, render_grid
 from pickgrid.services import grids as grid_seam
 from pickgrid.store import events, grids, scans
 from pickgrid.store.models import Scan
@@ -55,7 +58,7 @@ def _scan_arrays(state: StateDep, scan: Scan) -> tuple[np.ndarray, np.ndarray, A
 
 
 @router.post("/scans/{scan_id}/grid/suggest", response_model=schemas.GridSuggestOut)
-def suggest(
+async def suggest(
     state: StateDep,
     session: SessionDep,
     user: Labeller,
@@ -63,33 +66,56 @@ def suggest(
     body: schemas.GridSuggestIn,
 ) -> schemas.GridSuggestOut:
     """Infer the whole array from the seeds (click order) and suggest every pick; creates no labels."""
-
-    scan = scans.get_scan(session, scan_id)
+    # (async: the database work goes to request threads, the inference to a grid worker process,
+    # and no request thread waits for that worker)
     seeds = np.array([[s.u, s.v, s.yaw] for s in body.seeds], dtype=float)
+    scan, options = await run_in_threadpool(_suggest_inputs, session, scan_id, seeds, body)
     started = time.perf_counter()
     assert state.compute is not None
-    result = state.compute.suggest(
-        ScanRef(scan.rgb_blob, scan.depth_blob, scan.camera),
-        seeds,
-        object_size=_object_size(scan, body.object),
-        method=body.method,
-        snap=body.snap,
-        previous=_online_previous(scan, seeds),
+    result = await state.compute.suggest_async(
+        ScanRef(scan.rgb_blob, scan.depth_blob, scan.camera), seeds, **options
     )
     GRID_LATENCY.observe(time.perf_counter() - started)
     out = grid_seam.suggest_out(result)
+    await run_in_threadpool(_record_suggestion, session, scan, user.id, seeds, result, out, body)
+    return out
+
+
+def _suggest_inputs(
+    session: Session, scan_id: int, seeds: np.ndarray, body: schemas.GridSuggestIn
+) -> tuple[Scan, dict[str, Any]]:
+    """The scan, and suggest_grid's options for it: size, method, snap, the grid to refine."""
+    scan = scans.get_scan(session, scan_id)
+    options = {
+        "object_size": _object_size(scan, body.object),
+        "method": body.method,
+        "snap": body.snap,
+        "previous": _online_previous(scan, seeds),
+    }
+    return scan, options
+
+
+def _record_suggestion(
+    session: Session,
+    scan: Scan,
+    user_id: int,
+    seeds: np.ndarray,
+    result: GridResult,
+    out: contract.GridSuggestOut,
+    body: schemas.GridSuggestIn,
+) -> None:
+    """Keep the grid for the next seeds of this scan and log the suggestion; commits."""
     scan.grid_online = {"seeds": _seed_pixels(seeds), "grid": result.grid.to_dict()}
     events.record(
         session,
         "grid.suggested",
-        user.id,
-        scan_id,
+        user_id,
+        scan.id,
         seeds=len(seeds),
         suggestions=len(out.suggestions),
         method=body.method,
     )
     session.commit()
-    return out
 
 
 @router.post("/scans/{scan_id}/grid/render", response_model=schemas.GridRenderOut)
