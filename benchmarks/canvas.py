@@ -26,7 +26,8 @@ import numpy as np
 from playwright.sync_api import sync_playwright
 from tests.api.scanfactory import png
 from tests.browser.browser_support import SETTLED, SHOWN_AND_SETTLED
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, serve
+from tests.browser.conftest import serve
+from tests.served import CHROMIUM, CHROMIUM_ARGS
 
 from pickgrid.sim.tray import TraySpec, render_tray_scan
 

@@ -78,7 +78,7 @@ for _p in (ROOT, ROOT / "backend"):
     if str(_p) not in sys.path:
         sys.path.insert(0, str(_p))
 
-from tests.served import serve_process  # noqa: E402
+from tests.served import CHROMIUM, CHROMIUM_ARGS, serve_process  # noqa: E402
 
 from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan  # noqa: E402
 
@@ -99,17 +99,6 @@ KLM_DRAG = 2 * KLM_P + 2 * KLM_B  # 2.4 s: point, press, point, release
 
 THESIS_APM = {"baseline (by hand)": 17.69, "grid inference": 5.96, "auto-orientation": 9.24}
 
-CHROMIUM = os.environ.get("PICKGRID_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 SETTLED = "window.pickgridTest?.settled() === true"
 ADMIN_TOKEN = "labeller-benchmark-admin"
 

@@ -1,10 +1,12 @@
 """The real `pickgrid serve` in a subprocess, for tests that need the process itself (several
 processes, its memory, its logs, the browser tests): started on a free port, waited for until
-`/api/health` answers, and always stopped again."""
+`/api/health` answers, and always stopped again. Also the Chromium that browser tests and
+benchmarks drive (Debian's, headless)."""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import socket
 import subprocess
 import sys
@@ -17,6 +19,17 @@ import httpx
 
 PICKGRID = Path(sys.executable).with_name("pickgrid")  # the venv's console script
 START_TIMEOUT = 90.0  # seconds for /api/health to answer (a loaded 2-core CI box is slow)
+CHROMIUM = os.environ.get("PICKGRID_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def free_port() -> int:

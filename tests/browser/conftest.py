@@ -16,19 +16,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.served import PICKGRID, serve_process
+from tests.served import CHROMIUM, CHROMIUM_ARGS, PICKGRID, serve_process
 
-CHROMIUM = os.environ.get("PICKGRID_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 ADMIN_TOKEN = "browser-test-admin"
 
 
