@@ -1,5 +1,7 @@
 """Bad input raises a GridError subclass whose message says what is wrong, for both methods."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -7,10 +9,13 @@ from pickgrid.grid import (
     DepthError,
     Grid,
     GridError,
+    GridRangeError,
     GridSpecError,
     ImageError,
     ObjectSizeError,
     SeedError,
+    apply_template,
+    render_grid,
     suggest_grid,
 )
 from pickgrid.sim.tray import click_seeds
@@ -122,7 +127,7 @@ def test_unknown_method_and_bad_grid_dicts(cans, seeds):
 
 
 def test_every_grid_error_is_a_value_error():
-    for cls in (SeedError, DepthError, ImageError, ObjectSizeError, GridSpecError):
+    for cls in (SeedError, DepthError, ImageError, ObjectSizeError, GridSpecError, GridRangeError):
         assert issubclass(cls, GridError) and issubclass(cls, ValueError)
 
 
@@ -152,3 +157,54 @@ def test_evidence_for_a_product_larger_than_the_scan_is_no_crash(cans):
     width_px = float(cans.rgb.shape[1])
     evidence = build_evidence(cans.rgb, cans.depth_m, cans.camera, plane, 20 * width_px, None, 0.01)
     assert evidence is not None
+
+
+@pytest.fixture(scope="module")
+def cans_grid(cans, seeds):
+    return suggest_grid(cans.rgb, cans.depth_m, cans.camera, seeds, CANS).grid.to_dict()
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("steps", [1e30, 1e30], "steps must be"),
+        ("steps", [1e6, 0.07], "steps must be"),
+        ("origin", [1e308, 0.0, 0.0], "within 100 m"),
+        ("stagger", 1e15, "stagger must be"),
+        ("yaw", 1e300, "yaw must be"),
+        ("object_size", [1e6, 1e6, 1e6], "object_size must be"),
+        ("object_size", [0.0, 0.05, 0.05], "object_size must be"),
+        ("axes", [[1.0, 0.0, 0.0], [-2.0, 0.0, 0.0]], "parallel"),
+    ],
+)
+def test_extreme_grid_values_are_a_range_error_not_a_crash(cans, cans_grid, field, value, message):
+    """The API fuzzer's extreme grids (a 500 from a NaN-to-int cast in the evidence before) are
+    refused with a GridRangeError (422) that names the field; warnings are errors here."""
+    bad = {**cans_grid, field: value}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(GridRangeError, match=message):
+            render_grid(bad, cans.rgb, cans.depth_m, cans.camera, snap=True)
+
+
+def test_huge_axes_and_normals_are_scaled_not_overflowed(cans, cans_grid):
+    """Directions are only directions: 1e308-long axes and normal render like unit ones."""
+    big = {
+        **cans_grid,
+        "axes": (np.array(cans_grid["axes"]) * 1e308).tolist(),
+        "plane": {"point": cans_grid["plane"]["point"], "normal": [0.0, 0.0, 1e308]},
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = render_grid(big, cans.rgb, cans.depth_m, cans.camera, snap=False)
+    assert len(out) == 12
+
+
+def test_cells_behind_the_camera_are_off_the_image_not_a_crash(cans, cans_grid):
+    """A saved grid whose far cells project behind the camera (NaN pixels) loads without a cast
+    warning; those cells are simply not suggested."""
+    grid = {**cans_grid, "axes": [[-1.0, 5e-5, 100.0], [-1.0, 100.0, 5e-5]], "steps": [1.0, 10.0]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = apply_template(grid, cans.rgb, cans.depth_m, cans.camera)
+    assert all(np.isfinite([s["u"], s["v"]]).all() for s in result.suggestions)

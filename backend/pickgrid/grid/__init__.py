@@ -15,6 +15,7 @@ Errors (each message says what was expected and what arrived; the API maps all t
      +-- ImageError        colour image not (H, W, 3) uint8
      +-- ObjectSizeError   width, length or height not positive
      +-- GridSpecError     a grid dict with missing or bad fields
+     |    +-- GridRangeError   a value out of its physical range (steps, sizes, stagger, ...)
      +-- GridBudgetError   more work than one request may do (sites, time budget)
 """
 
@@ -23,6 +24,7 @@ from pickgrid.grid.errors import (
     DepthError,
     GridBudgetError,
     GridError,
+    GridRangeError,
     GridSpecError,
     ImageError,
     ObjectSizeError,
@@ -37,6 +39,7 @@ __all__ = [
     "GridBudgetError",
     "GridError",
     "GridResult",
+    "GridRangeError",
     "GridSpecError",
     "ImageError",
     "ObjectSizeError",

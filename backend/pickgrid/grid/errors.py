@@ -25,5 +25,9 @@ class GridSpecError(GridError):
     """A grid dict (from the UI or a saved template) that is missing fields or holds bad values."""
 
 
+class GridRangeError(GridSpecError):
+    """A grid value that is finite but out of any physical range (a 1e30 m step, a stagger of 5)."""
+
+
 class GridBudgetError(GridError):
     """The request needs more work than one grid request may do (too many sites, or out of time)."""

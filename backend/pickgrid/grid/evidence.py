@@ -34,6 +34,7 @@ import numpy as np
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
+from pickgrid.grid.errors import GridRangeError
 
 logger = logging.getLogger(__name__)
 
@@ -97,11 +98,23 @@ class Evidence:
                 ).astype(np.float32)
         return self._localisation
 
+    def small_pixels(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest downscaled pixels (N, 2) int of full-resolution pixels `uv` (N, 2), and (N,) whether
+        each lies on the downscaled image. A pixel that is NaN (behind the camera) or far off the scan
+        comes back as a pixel well off the image, never as an overflowing cast."""
+        h, w = self.shape
+        small = self.to_small(uv).reshape(-1, 2)
+        with np.errstate(invalid="ignore"):
+            far = ~np.all(np.isfinite(small) & (np.abs(small) < 4.0 * (h + w)), axis=1)
+        uvs = np.round(np.where(far[:, None], -4.0 * (h + w), small)).astype(int)
+        ok = (uvs[:, 0] >= 0) & (uvs[:, 0] < w) & (uvs[:, 1] >= 0) & (uvs[:, 1] < h)
+        return uvs, ok
+
     def _windows(self, uv: np.ndarray, radius_frac: float):
         """Square windows around pixels `uv` (N, 2): row and column indices (N, k, k) clipped to the
         image, whether each sample is really inside (N, k, k), and whether the centre is (N,)."""
-        uvs = np.round(self.to_small(uv)).astype(int).reshape(-1, 2)
         h, w = self.shape
+        uvs, _ = self.small_pixels(uv)
         r = max(1, int(round(radius_frac * self.footprint_px)))
         off = np.arange(-r, r + 1)
         rows, cols = np.broadcast_arrays(
@@ -183,15 +196,7 @@ class Evidence:
     def sample(self, uv: np.ndarray) -> np.ndarray:
         """Localisation values (N,) at pixels `uv` (N, 2), nearest downscaled pixel; NaN off the image."""
         L = self.localisation()
-        h, w = L.shape
-        uvs = np.round(self.to_small(uv)).astype(int).reshape(-1, 2)
-        ok = (
-            np.all(np.isfinite(uv), axis=1)
-            & (uvs[:, 0] >= 0)
-            & (uvs[:, 0] < w)
-            & (uvs[:, 1] >= 0)
-            & (uvs[:, 1] < h)
-        )
+        uvs, ok = self.small_pixels(uv)
         out = np.full(len(uvs), np.nan)
         out[ok] = L[uvs[ok, 1], uvs[ok, 0]]
         return out
@@ -299,11 +304,21 @@ def build_evidence(
     peaks at a bar's centre instead of anywhere along it. appearance : the map of an earlier call on
     the same scan, footprint and seeds (`Evidence.appearance`), not computed again.
     """
+    H, W = depth_m.shape
+    if not np.isfinite(footprint_px) or footprint_px <= 0:
+        raise GridRangeError(
+            f"product footprint: expected a positive size in pixels, got {footprint_px}"
+        )
+    # a product larger than the scan is looked for as one the size of the scan
+    footprint_px = float(min(footprint_px, max(H, W)))
+    if footprint_box is not None:
+        a_px, b_px, angle = footprint_box
+        scale = min(1.0, max(H, W) / max(a_px, b_px, 1e-9))
+        footprint_box = (a_px * scale, b_px * scale, angle)
     scale_px = footprint_px
     if footprint_box is not None and max(footprint_box[:2]) > 2.0 * min(footprint_box[:2]):
         # a bar: its area sets the scale, not its width
         scale_px = max(footprint_px, 0.6 * float(np.sqrt(footprint_box[0] * footprint_box[1])))
-    H, W = depth_m.shape
     # one evidence cell per TARGET_PX of the product, but never fewer than 8 cells across the scan
     # (a template's product can be larger than the scan it is applied to)
     f = int(np.clip(round(scale_px / TARGET_PX), 1, max(1, min(H, W) // 8)))

@@ -17,7 +17,15 @@ from typing import Any
 import numpy as np
 
 from pickgrid.geometry.plane import Plane
-from pickgrid.grid.errors import GridSpecError
+from pickgrid.grid.errors import GridRangeError, GridSpecError
+
+# physical ranges of a grid (metres unless stated): anything outside is no tray a camera sees, and
+# projecting it would overflow into NaN pixels
+MAX_POSITION_M = 100.0  # |coordinate| of the origin and the plane's point
+STEP_RANGE_M = (1e-4, 10.0)  # a cell step
+SIZE_RANGE_M = (1e-3, 10.0)  # each side of the product
+MAX_STAGGER = 1.0  # |stagger| (0 or +-0.5 in practice), in steps
+MAX_YAW_RAD = 1e3  # |yaw|: any angle, but no float that trigonometry turns into noise
 
 
 @dataclass
@@ -89,7 +97,7 @@ class Grid:
             stagger, yaw = float(stagger), float(yaw)
             plane = Plane(
                 _vector(plane_point, (3,), "plane.point"),
-                _vector(plane_normal, (3,), "plane.normal"),
+                _unit_scale(_vector(plane_normal, (3,), "plane.normal")),
             )
             size = (
                 None
@@ -100,9 +108,13 @@ class Grid:
             if isinstance(exc, GridSpecError):
                 raise
             raise GridSpecError(f"grid: {exc}") from exc
+        _check_ranges(origin, steps, plane.point, size, stagger, yaw)
+        axes = np.array([_unit_scale(a) for a in axes])
         norms = np.linalg.norm(axes, axis=1)
         if np.any(norms < 1e-9):
             raise GridSpecError("grid: axes must be non-zero vectors")
+        if abs(float(axes[0] @ axes[1])) > (1.0 - 1e-6) * norms[0] * norms[1]:
+            raise GridRangeError("grid: axes must not be parallel (the cells would coincide)")
         if np.any(steps <= 0) or len(counts) != 2 or min(counts) < 1:
             raise GridSpecError(
                 f"grid: steps must be positive and counts >= 1, got {steps.tolist()} and {list(counts)}"
@@ -144,6 +156,39 @@ class Grid:
             object_size=data.get("object_size"),
             method=data.get("method", "ours"),
         )
+
+
+def _check_ranges(
+    origin: np.ndarray,
+    steps: np.ndarray,
+    point: np.ndarray,
+    size: tuple[float, ...] | None,
+    stagger: float,
+    yaw: float,
+) -> None:
+    """Raise GridRangeError for a value that is non-finite or outside its physical range."""
+    problems = []
+    if np.any(np.abs(origin) > MAX_POSITION_M) or np.any(np.abs(point) > MAX_POSITION_M):
+        problems.append(f"origin and plane.point must lie within {MAX_POSITION_M:g} m")
+    lo, hi = STEP_RANGE_M
+    if np.any((steps < lo) | (steps > hi)) and np.all(steps > 0):
+        problems.append(f"steps must be {lo:g}..{hi:g} m, got {steps.tolist()}")
+    lo, hi = SIZE_RANGE_M
+    if size is not None and any(not lo <= x <= hi for x in size):
+        problems.append(f"object_size must be {lo:g}..{hi:g} m per side, got {list(size)}")
+    if not np.isfinite(stagger) or abs(stagger) > MAX_STAGGER:
+        problems.append(f"stagger must be within +-{MAX_STAGGER:g} steps, got {stagger}")
+    if not np.isfinite(yaw) or abs(yaw) > MAX_YAW_RAD:
+        problems.append(f"yaw must be a finite angle in radians, got {yaw}")
+    if problems:
+        raise GridRangeError("grid: " + "; ".join(problems))
+
+
+def _unit_scale(vector: np.ndarray) -> np.ndarray:
+    """`vector` divided by its largest |component| (a zero vector stays zero): normalising it
+    afterwards cannot overflow, whatever its magnitude."""
+    big = float(np.max(np.abs(vector)))
+    return vector / big if big > 0 else vector
 
 
 def _vector(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:

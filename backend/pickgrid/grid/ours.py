@@ -549,10 +549,7 @@ def extent(
 
 def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
     """(K,) bool: whether depth has contrast at pixels `uv` (K, 2) (its matched filter is known)."""
-    h, w = ev.shape
-    s = np.round(ev.to_small(uv)).astype(int).reshape(-1, 2)
-    ok = np.all(np.isfinite(uv), axis=1) & (s[:, 0] >= 0) & (s[:, 0] < w)
-    ok &= (s[:, 1] >= 0) & (s[:, 1] < h)
+    s, ok = ev.small_pixels(uv)
     out = np.zeros(len(s), dtype=bool)
     out[ok] = np.isfinite(ev.depth_match[s[ok, 1], s[ok, 0]])
     return out
