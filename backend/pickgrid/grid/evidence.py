@@ -439,18 +439,29 @@ class Appearance:
     bound: float
     scale: int = 1
 
+    _ratio: np.ndarray | None = None  # (h', w') float32 `at` of every pixel, computed once
+
+    def ratio_map(self) -> np.ndarray:
+        """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
+        one pass over the map per suggestion, so that each `at` is a lookup."""
+        if self._ratio is None:
+            h, w, f = self.z.shape
+            flat = self.z.reshape(-1, f)
+            d2 = np.full(len(flat), np.inf, dtype=np.float32)
+            for seed in self.seeds:
+                diff = flat - seed
+                np.minimum(d2, np.einsum("ij,ij->i", diff, diff), out=d2)
+            dist = np.sqrt(d2 / f)
+            self._ratio = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
+        return self._ratio
+
     def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """bound / distance to the nearest seed's look (float32, same shape as `rows`), >= 1 alike."""
-        h, w = self.z.shape[:2]
+        ratio = self.ratio_map()
+        h, w = ratio.shape
         r = np.clip(np.asarray(rows) // self.scale, 0, h - 1)
         c = np.clip(np.asarray(cols) // self.scale, 0, w - 1)
-        zz = self.z[r.reshape(-1), c.reshape(-1)]
-        d2 = np.full(len(zz), np.inf, dtype=np.float32)
-        for seed in self.seeds:
-            diff = zz - seed
-            np.minimum(d2, np.einsum("ij,ij->i", diff, diff), out=d2)
-        dist = np.sqrt(d2 / self.z.shape[2])
-        return (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(np.shape(rows))
+        return ratio[r, c]
 
 
 def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> Appearance | None:
