@@ -187,10 +187,11 @@ class Evidence:
         ok = centre & np.isfinite(peak) & (peak - med >= MIN_CONTRAST)
         pv = rows.reshape(n, -1)[np.arange(n), best]
         pu = cols.reshape(n, -1)[np.arange(n), best]
-        for k in np.nonzero(ok)[0]:
-            sub = [pu[k] + _subpixel(L, pv[k], pu[k], 1), pv[k] + _subpixel(L, pv[k], pu[k], 0)]
-            out[k] = self.to_full(np.array(sub)) + self.offset
-            score[k] = float(peak[k])
+        k = np.nonzero(ok)[0]
+        if len(k):
+            sub = np.column_stack([pu[k], pv[k]]) + _subpixels(L, pv[k], pu[k])
+            out[k] = self.to_full(sub) + self.offset
+            score[k] = peak[k]
         return out, score
 
     def sample(self, uv: np.ndarray) -> np.ndarray:
@@ -267,21 +268,6 @@ def _subpixels(L: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
             off = np.where(good, 0.5 * (a - c) / np.where(good, denom, -1.0), 0.0)
         out[:, axis] = np.clip(off, -0.5, 0.5)
     return out
-
-
-def _subpixel(L: np.ndarray, v: int, u: int, axis: int) -> float:
-    """Offset in (-0.5, 0.5) of a parabola through the peak and its two neighbours along `axis`."""
-    h, w = L.shape
-    if axis == 1 and 0 < u < w - 1:
-        a, b, c = L[v, u - 1], L[v, u], L[v, u + 1]
-    elif axis == 0 and 0 < v < h - 1:
-        a, b, c = L[v - 1, u], L[v, u], L[v + 1, u]
-    else:
-        return 0.0
-    denom = a - 2 * b + c
-    if not np.isfinite(denom) or denom >= -1e-9:
-        return 0.0
-    return float(np.clip(0.5 * (a - c) / denom, -0.5, 0.5))
 
 
 def build_evidence(
@@ -447,10 +433,14 @@ class Appearance:
         if self._ratio is None:
             h, w, f = self.z.shape
             flat = self.z.reshape(-1, f)
-            d2 = np.full(len(flat), np.inf, dtype=np.float32)
-            for seed in self.seeds:
-                diff = flat - seed
-                np.minimum(d2, np.einsum("ij,ij->i", diff, diff), out=d2)
+            seeds = self.seeds.astype(np.float32)
+            # |z - s|^2 = |z|^2 - 2 z.s + |s|^2: every pixel against every seed in one product
+            cross = np.ascontiguousarray((flat @ (-2.0 * seeds).T).T)  # (K, N)
+            cross += np.einsum("ij,ij->i", seeds, seeds)[:, None]
+            d2 = cross[0]
+            for row in cross[1:]:
+                np.minimum(d2, row, out=d2)
+            d2 = np.maximum(d2 + np.einsum("ij,ij->i", flat, flat), 0.0)
             dist = np.sqrt(d2 / f)
             self._ratio = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
         return self._ratio
