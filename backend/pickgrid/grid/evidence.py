@@ -435,7 +435,9 @@ class Appearance:
             flat = self.z.reshape(-1, f)
             seeds = self.seeds.astype(np.float32)
             # |z - s|^2 = |z|^2 - 2 z.s + |s|^2: every pixel against every seed in one product
-            cross = np.ascontiguousarray((flat @ (-2.0 * seeds).T).T)  # (K, N)
+            # (einsum, not a BLAS product: OpenBLAS threads spinning on this small a job cost more
+            # than they save, 70 ms wall per suggestion against 30)
+            cross = np.einsum("kf,nf->kn", -2.0 * seeds, flat)  # (K, N)
             cross += np.einsum("ij,ij->i", seeds, seeds)[:, None]
             d2 = cross[0]
             for row in cross[1:]:
