@@ -34,6 +34,7 @@ import numpy as np
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
+from pickgrid.grid.errors import GridRangeError
 
 logger = logging.getLogger(__name__)
 
@@ -97,11 +98,23 @@ class Evidence:
                 ).astype(np.float32)
         return self._localisation
 
+    def small_pixels(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest downscaled pixels (N, 2) int of full-resolution pixels `uv` (N, 2), and (N,) whether
+        each lies on the downscaled image. A pixel that is NaN (behind the camera) or far off the scan
+        comes back as a pixel well off the image, never as an overflowing cast."""
+        h, w = self.shape
+        small = self.to_small(uv).reshape(-1, 2)
+        with np.errstate(invalid="ignore"):
+            far = ~np.all(np.isfinite(small) & (np.abs(small) < 4.0 * (h + w)), axis=1)
+        uvs = np.round(np.where(far[:, None], -4.0 * (h + w), small)).astype(int)
+        ok = (uvs[:, 0] >= 0) & (uvs[:, 0] < w) & (uvs[:, 1] >= 0) & (uvs[:, 1] < h)
+        return uvs, ok
+
     def _windows(self, uv: np.ndarray, radius_frac: float):
         """Square windows around pixels `uv` (N, 2): row and column indices (N, k, k) clipped to the
         image, whether each sample is really inside (N, k, k), and whether the centre is (N,)."""
-        uvs = np.round(self.to_small(uv)).astype(int).reshape(-1, 2)
         h, w = self.shape
+        uvs, _ = self.small_pixels(uv)
         r = max(1, int(round(radius_frac * self.footprint_px)))
         off = np.arange(-r, r + 1)
         rows, cols = np.broadcast_arrays(
@@ -174,24 +187,17 @@ class Evidence:
         ok = centre & np.isfinite(peak) & (peak - med >= MIN_CONTRAST)
         pv = rows.reshape(n, -1)[np.arange(n), best]
         pu = cols.reshape(n, -1)[np.arange(n), best]
-        for k in np.nonzero(ok)[0]:
-            sub = [pu[k] + _subpixel(L, pv[k], pu[k], 1), pv[k] + _subpixel(L, pv[k], pu[k], 0)]
-            out[k] = self.to_full(np.array(sub)) + self.offset
-            score[k] = float(peak[k])
+        k = np.nonzero(ok)[0]
+        if len(k):
+            sub = np.column_stack([pu[k], pv[k]]) + _subpixels(L, pv[k], pu[k])
+            out[k] = self.to_full(sub) + self.offset
+            score[k] = peak[k]
         return out, score
 
     def sample(self, uv: np.ndarray) -> np.ndarray:
         """Localisation values (N,) at pixels `uv` (N, 2), nearest downscaled pixel; NaN off the image."""
         L = self.localisation()
-        h, w = L.shape
-        uvs = np.round(self.to_small(uv)).astype(int).reshape(-1, 2)
-        ok = (
-            np.all(np.isfinite(uv), axis=1)
-            & (uvs[:, 0] >= 0)
-            & (uvs[:, 0] < w)
-            & (uvs[:, 1] >= 0)
-            & (uvs[:, 1] < h)
-        )
+        uvs, ok = self.small_pixels(uv)
         out = np.full(len(uvs), np.nan)
         out[ok] = L[uvs[ok, 1], uvs[ok, 0]]
         return out
@@ -264,21 +270,6 @@ def _subpixels(L: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def _subpixel(L: np.ndarray, v: int, u: int, axis: int) -> float:
-    """Offset in (-0.5, 0.5) of a parabola through the peak and its two neighbours along `axis`."""
-    h, w = L.shape
-    if axis == 1 and 0 < u < w - 1:
-        a, b, c = L[v, u - 1], L[v, u], L[v, u + 1]
-    elif axis == 0 and 0 < v < h - 1:
-        a, b, c = L[v - 1, u], L[v, u], L[v + 1, u]
-    else:
-        return 0.0
-    denom = a - 2 * b + c
-    if not np.isfinite(denom) or denom >= -1e-9:
-        return 0.0
-    return float(np.clip(0.5 * (a - c) / denom, -0.5, 0.5))
-
-
 def build_evidence(
     rgb: np.ndarray,
     depth_m: np.ndarray,
@@ -299,11 +290,21 @@ def build_evidence(
     peaks at a bar's centre instead of anywhere along it. appearance : the map of an earlier call on
     the same scan, footprint and seeds (`Evidence.appearance`), not computed again.
     """
+    H, W = depth_m.shape
+    if not np.isfinite(footprint_px) or footprint_px <= 0:
+        raise GridRangeError(
+            f"product footprint: expected a positive size in pixels, got {footprint_px}"
+        )
+    # a product larger than the scan is looked for as one the size of the scan
+    footprint_px = float(min(footprint_px, max(H, W)))
+    if footprint_box is not None:
+        a_px, b_px, angle = footprint_box
+        scale = min(1.0, max(H, W) / max(a_px, b_px, 1e-9))
+        footprint_box = (a_px * scale, b_px * scale, angle)
     scale_px = footprint_px
     if footprint_box is not None and max(footprint_box[:2]) > 2.0 * min(footprint_box[:2]):
         # a bar: its area sets the scale, not its width
         scale_px = max(footprint_px, 0.6 * float(np.sqrt(footprint_box[0] * footprint_box[1])))
-    H, W = depth_m.shape
     # one evidence cell per TARGET_PX of the product, but never fewer than 8 cells across the scan
     # (a template's product can be larger than the scan it is applied to)
     f = int(np.clip(round(scale_px / TARGET_PX), 1, max(1, min(H, W) // 8)))
@@ -424,18 +425,35 @@ class Appearance:
     bound: float
     scale: int = 1
 
+    _ratio: np.ndarray | None = None  # (h', w') float32 `at` of every pixel, computed once
+
+    def ratio_map(self) -> np.ndarray:
+        """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
+        one pass over the map per suggestion, so that each `at` is a lookup."""
+        if self._ratio is None:
+            h, w, f = self.z.shape
+            flat = self.z.reshape(-1, f)
+            seeds = self.seeds.astype(np.float32)
+            # |z - s|^2 = |z|^2 - 2 z.s + |s|^2: every pixel against every seed in one product
+            # (einsum, not a BLAS product: OpenBLAS threads spinning on this small a job cost more
+            # than they save, 70 ms wall per suggestion against 30)
+            cross = np.einsum("kf,nf->kn", -2.0 * seeds, flat)  # (K, N)
+            cross += np.einsum("ij,ij->i", seeds, seeds)[:, None]
+            d2 = cross[0]
+            for row in cross[1:]:
+                np.minimum(d2, row, out=d2)
+            d2 = np.maximum(d2 + np.einsum("ij,ij->i", flat, flat), 0.0)
+            dist = np.sqrt(d2 / f)
+            self._ratio = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
+        return self._ratio
+
     def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """bound / distance to the nearest seed's look (float32, same shape as `rows`), >= 1 alike."""
-        h, w = self.z.shape[:2]
+        ratio = self.ratio_map()
+        h, w = ratio.shape
         r = np.clip(np.asarray(rows) // self.scale, 0, h - 1)
         c = np.clip(np.asarray(cols) // self.scale, 0, w - 1)
-        zz = self.z[r.reshape(-1), c.reshape(-1)]
-        d2 = np.full(len(zz), np.inf, dtype=np.float32)
-        for seed in self.seeds:
-            diff = zz - seed
-            np.minimum(d2, np.einsum("ij,ij->i", diff, diff), out=d2)
-        dist = np.sqrt(d2 / self.z.shape[2])
-        return (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(np.shape(rows))
+        return ratio[r, c]
 
 
 def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> Appearance | None:
