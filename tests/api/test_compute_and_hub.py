@@ -7,7 +7,9 @@ import asyncio
 import os
 import signal
 import threading
+from collections.abc import Awaitable, Callable
 from pathlib import Path
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -18,6 +20,23 @@ from pickgrid.api.compute import ComputePool, ScanRef
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.sim.tray import TraySpec, render_tray_scan
 from pickgrid.store.blobs import BlobStore
+
+T = TypeVar("T")
+
+
+def run_on_own_loop(scenario: Callable[[], Awaitable[T]]) -> T:
+    """`asyncio.run(scenario())` in a thread of its own: the test process may already run an event
+    loop in its main thread (Playwright's sync API does, for the browser tests in one worker)."""
+    box: dict[str, T] = {}
+
+    async def main() -> None:
+        box["result"] = await scenario()
+
+    thread = threading.Thread(target=asyncio.run, args=(main(),))
+    thread.start()
+    thread.join()
+    assert "result" in box, "the scenario raised (its traceback is printed above)"
+    return box["result"]
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +71,7 @@ def test_a_worker_process_suggests_what_the_request_thread_would(
         assert len(pooled.suggestions) == len(inline.suggestions) >= 12
         assert pooled.suggestions == inline.suggestions
         assert pooled.grid.to_dict() == inline.grid.to_dict()
-        awaited = asyncio.run(pool.suggest_async(ref, seeds, time_budget=None))
+        awaited = run_on_own_loop(lambda: pool.suggest_async(ref, seeds, time_budget=None))
         assert awaited.suggestions == inline.suggestions
     finally:
         pool.shutdown()
@@ -94,7 +113,7 @@ def test_events_from_many_threads_reach_every_client_in_order() -> None:
         await asyncio.sleep(0.05)
         return [[queue.get_nowait() for _ in range(queue.qsize())] for queue in queues]
 
-    received = asyncio.run(scenario())
+    received = run_on_own_loop(scenario)
     assert received[0] == received[1] == received[2]  # one order for every client
     assert len(received[0]) == 240  # within CLIENT_QUEUE_SIZE: none dropped
     for name in ("t0", "t1", "t2", "t3"):
@@ -112,4 +131,4 @@ def test_events_without_clients_are_dropped_quietly() -> None:
         await asyncio.sleep(0.01)
         return queue.qsize()
 
-    assert asyncio.run(scenario()) == 1
+    assert run_on_own_loop(scenario) == 1
