@@ -15,7 +15,7 @@ const SHORT = {
   "edit.undo": "Undo", "edit.redo": "Redo", "view.zoom_in": "Zoom +", "view.zoom_out": "Zoom −",
   "view.fit": "Fit", "view.depth": "Depth", "view.help": "Help ?", "orient.ring": "Ring view",
   "orient.mode": "Auto-orient", "scan.submit": "Submit ▶", "scan.skip": "Skip",
-  "scan.reopen": "Reopen last submitted",
+  "scan.reopen": "Reopen last",
 };
 
 /** The action's name in words, short where a button has one ("Accept all"). */

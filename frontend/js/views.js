@@ -160,7 +160,8 @@ export class Views {
 
   _queue() {
     const n = this.state.waiting;
-    $("#queue").textContent = n === null ? "" : `${n} waiting`;
+    // scans this labeller can take next (not the changes waiting for the server: the banner counts those)
+    $("#queue").textContent = n === null ? "" : `${n} ${n === 1 ? "scan" : "scans"} to take`;
   }
 
   _conn() {

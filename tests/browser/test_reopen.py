@@ -1,5 +1,5 @@
 """Reopening the last submitted scan from the page (issue 12, "must not happen" 1): the button
-"Reopen last submitted" (or its key, remappable) brings the scan back with its labels while no
+"Reopen last" (or its key, remappable) brings the scan back with its labels while no
 robot took it; corrected and submitted again it makes one job, never two. Once the robot took
 it, the page says so in words. Recent submissions are the labeller's own, survive a reload, and a
 job whose picks failed shows as failed with the robot's reason on every label."""
