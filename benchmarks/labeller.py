@@ -80,7 +80,12 @@ for _p in (ROOT, ROOT / "backend"):
 
 from tests.served import CHROMIUM, CHROMIUM_ARGS, serve_process  # noqa: E402
 
-from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan  # noqa: E402
+from pickgrid.sim.tray import (  # noqa: E402
+    REPEAT_PRODUCTS,
+    TrayScan,
+    TraySpec,
+    render_tray_scan,
+)
 
 TOLERANCE_M = 0.02  # metres: a label is right within this of its product's top-face centre
 REACH = 0.6  # of the smaller product pitch: a label this near a product is moved, not replaced
@@ -102,15 +107,7 @@ THESIS_APM = {"baseline (by hand)": 17.69, "grid inference": 5.96, "auto-orienta
 SETTLED = "window.pickgridTest?.settled() === true"
 ADMIN_TOKEN = "labeller-benchmark-admin"
 
-PRODUCTS: dict[str, TraySpec] = {
-    "cans": TraySpec(rows=3, cols=4),
-    "soap bars": TraySpec(
-        shape="box", width=0.058, length=0.135, height=0.03, rows=3, cols=4, colour=(60, 140, 200)
-    ),
-    "boxes": TraySpec(
-        shape="box", width=0.08, length=0.12, height=0.06, rows=3, cols=4, colour=(90, 160, 60)
-    ),
-}
+PRODUCTS: dict[str, TraySpec] = REPEAT_PRODUCTS
 
 
 # -- the trays ------------------------------------------------------------------------------------

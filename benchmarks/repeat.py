@@ -46,18 +46,13 @@ from pickgrid.repeat import (  # noqa: E402
     detect_repeats,
     learn_appearance,
 )
-from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan  # noqa: E402
+from pickgrid.sim.tray import REPEAT_PRODUCTS, TrayScan, TraySpec, render_tray_scan  # noqa: E402
 
 TOLERANCE = 0.02  # metres
 YAW_TOLERANCE = np.deg2rad(10.0)  # radians
-PRODUCTS = {
-    "cans": TraySpec(rows=3, cols=4),
-    "soap bars": TraySpec(
-        shape="box", width=0.058, length=0.135, height=0.03, rows=4, cols=3, colour=(60, 140, 200)
-    ),
-    "boxes": TraySpec(
-        shape="box", width=0.08, length=0.12, height=0.06, rows=3, cols=4, colour=(90, 160, 60)
-    ),
+PRODUCTS = {  # the soap bars stand 4 x 3 here: a tray whose rows run the other way
+    **REPEAT_PRODUCTS,
+    "soap bars": replace(REPEAT_PRODUCTS["soap bars"], rows=4, cols=3),
 }
 
 

@@ -19,14 +19,12 @@ from pickgrid.repeat import (
     detect_repeats,
     learn_appearance,
 )
-from pickgrid.sim.tray import TrayScan, TraySpec, render_tray_scan
+from pickgrid.sim.tray import REPEAT_PRODUCTS, TrayScan, TraySpec, render_tray_scan
 
 TOLERANCE = 0.02  # metres
-CAN = TraySpec()
-SOAP = TraySpec(
-    shape="box", width=0.058, length=0.135, height=0.03, rows=4, cols=3, colour=(60, 140, 200)
-)
-BOX = TraySpec(shape="box", width=0.08, length=0.12, height=0.06, colour=(90, 160, 60))
+CAN = REPEAT_PRODUCTS["cans"]
+SOAP = replace(REPEAT_PRODUCTS["soap bars"], rows=4, cols=3)  # rows running the other way
+BOX = REPEAT_PRODUCTS["boxes"]
 PRODUCTS = {"cans": CAN, "soap bars": SOAP, "boxes": BOX}
 
 

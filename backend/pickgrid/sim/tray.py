@@ -223,6 +223,17 @@ def layout_products(spec: TraySpec, camera: CameraModel) -> list[ProductTruth]:
     return products
 
 
+# The three products the repeat-tray tests and benchmarks label over and over: 3 x 4 trays of soup
+# cans, of soap bars (58 x 135 mm, 30 mm high, blue) and of boxes (80 x 120 mm, 60 mm high, green).
+REPEAT_PRODUCTS: dict[str, TraySpec] = {
+    "cans": TraySpec(),
+    "soap bars": TraySpec(
+        shape="box", width=0.058, length=0.135, height=0.03, colour=(60, 140, 200)
+    ),
+    "boxes": TraySpec(shape="box", width=0.08, length=0.12, height=0.06, colour=(90, 160, 60)),
+}
+
+
 def render_tray_scan(spec: TraySpec | None = None) -> TrayScan:
     """Render the scan described by `spec` (defaults: a 3x4 tray of soup cans) with ground truth."""
     spec = spec or TraySpec()
