@@ -61,6 +61,8 @@ import numpy as np
 import websockets
 from sqlalchemy import create_engine, text
 
+from pickgrid.serve_process import stop, wait_healthy
+
 ROOT = Path(__file__).resolve().parents[1]
 PICKGRID = ROOT / ".venv" / "bin" / "pickgrid"
 ADMIN = "load-admin-token"
@@ -161,30 +163,15 @@ def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deploym
             urls.append(f"http://127.0.0.1:{port}")
         try:
             for url_, proc in zip(urls, procs, strict=True):
-                _wait_healthy(url_, proc)
+                wait_healthy(url_, proc, timeout=60.0, poll=0.1)
             yield Deployment(
                 f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs
             )
         finally:
             for proc in procs:
-                proc.terminate()
+                proc.terminate()  # all at once, then each waited for
             for proc in procs:
-                try:
-                    proc.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-
-
-def _wait_healthy(url: str, proc: subprocess.Popen, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"server {url} exited with {proc.returncode}")
-        with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
-                return
-        time.sleep(0.1)
-    raise RuntimeError(f"server {url} did not start in {timeout} s")
+                stop(proc)
 
 
 # -- scans ----------------------------------------------------------------------------------------

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import socket
 import threading
 import time
 import uuid
@@ -23,18 +22,13 @@ from sqlalchemy import create_engine, text
 
 from pickgrid.api.app import create_app
 from pickgrid.config import Settings
+from tests.served import free_port
 
 POSTGRES_ADMIN_URL = os.environ.get(
     "PICKGRID_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
 )
 ADMIN_TOKEN = "test-admin-token"
 DATABASES = ["sqlite", "postgresql"]
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @contextlib.contextmanager

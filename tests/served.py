@@ -10,12 +10,11 @@ import os
 import socket
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import httpx
+from pickgrid.serve_process import ServerDidNotStart, stop, wait_healthy
 
 PICKGRID = Path(sys.executable).with_name("pickgrid")  # the venv's console script
 START_TIMEOUT = 90.0  # seconds for /api/health to answer (a loaded 2-core CI box is slow)
@@ -68,28 +67,10 @@ def serve_process(
         proc = subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
     served = Served(url=f"http://127.0.0.1:{port}", proc=proc, log=log)
     try:
-        _wait_healthy(served)
+        try:
+            wait_healthy(served.url, proc, START_TIMEOUT)
+        except ServerDidNotStart as error:
+            raise AssertionError(f"{error}:\n{served.text()[-3000:]}") from None
         yield served
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def _wait_healthy(served: Served) -> None:
-    deadline = time.monotonic() + START_TIMEOUT
-    while time.monotonic() < deadline:
-        if served.proc.poll() is not None:
-            raise AssertionError(
-                f"pickgrid serve exited with {served.proc.returncode}:\n{served.text()[-3000:]}"
-            )
-        with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"{served.url}/api/health", timeout=2).status_code == 200:
-                return
-        time.sleep(0.2)
-    raise AssertionError(
-        f"pickgrid serve did not answer within {START_TIMEOUT} s:\n{served.text()[-3000:]}"
-    )
+        stop(proc)

@@ -16,12 +16,13 @@ import os
 import secrets
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
+
+from pickgrid.serve_process import ServerDidNotStart, stop, wait_healthy
 
 logger = logging.getLogger(__name__)
 
@@ -89,27 +90,13 @@ def _server(options: DemoOptions, admin: str) -> Iterator[subprocess.Popen[bytes
     args = ["serve", "--host", options.host, "--port", str(options.port)]
     proc = subprocess.Popen([sys.executable, "-m", "pickgrid.cli", *args], env=env)
     try:
-        _wait_healthy(options.url, proc)
+        try:
+            wait_healthy(options.url, proc, START_TIMEOUT)
+        except ServerDidNotStart as error:
+            raise SystemExit(str(error)) from None
         yield proc
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def _wait_healthy(url: str, proc: subprocess.Popen[bytes]) -> None:
-    deadline = time.monotonic() + START_TIMEOUT
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"pickgrid serve exited with {proc.returncode}")
-        with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
-                return
-        time.sleep(0.3)
-    raise SystemExit(f"pickgrid serve did not answer at {url} within {START_TIMEOUT:.0f} s")
+        stop(proc)
 
 
 def _robot_token(options: DemoOptions, admin: str) -> str:
