@@ -128,6 +128,7 @@ def test_region_list_selects_on_click_points_on_hover_filters_and_keeps_up(
     assert "suggested" in row.inner_text() and "pick" in row.inner_text()
 
     row.click()
+    lab.settle()  # the list is drawn on the next animation frame
     assert page.evaluate("window.pickgridTest.selection()") == [suggested[0]["id"]]
     assert row.get_attribute("aria-selected") == "true"
     page.locator(f'#regions li[data-label-id="{suggested[1]["id"]}"]').click(modifiers=["Shift"])
@@ -143,6 +144,7 @@ def test_region_list_selects_on_click_points_on_hover_filters_and_keeps_up(
     lab.settle()
     assert "accepted" in row.inner_text()
     page.click('#regions [data-filter="accepted"]')
+    lab.settle()
     assert page.get_attribute('#regions [data-filter="accepted"]', "aria-pressed") == "true"
     visible = page.eval_on_selector_all(
         "#regions li[data-label-id]", "r => r.filter(x => !x.hidden).map(x => x.dataset.status)"
@@ -259,6 +261,7 @@ def test_help_search_remap_messages_in_words_reset_feedback_and_redo_on_ctrl_shi
     _toast(page, "key map reset to the defaults (2 keys changed back)")
     page.wait_for_function("window.pickgridTest.keymap()['grid.accept_all'] === 'a'")
     lab.press("?")
+    page.wait_for_selector("#help", state="hidden")  # the click below must reach the canvas
 
     lab.click_pixel(300, 300)
     lab.settle()
