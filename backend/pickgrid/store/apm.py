@@ -148,7 +148,7 @@ def _count_outcomes(
         .where(Label.scan_id.in_(scan_ids), Label.status == "accepted", Label.kind == "pick")
     ).all()
     for _label_id, scan_id, created_by, success, extra in rows:
-        interval = last_interval.get((created_by, scan_id))
+        interval = None if created_by is None else last_interval.get((created_by, scan_id))
         if interval is None:
             continue
         tally = tallies[(interval.user_id, interval.condition, period_of(interval.start, bucket))]
