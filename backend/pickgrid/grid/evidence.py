@@ -35,6 +35,7 @@ import numpy as np
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
 from pickgrid.grid.errors import GridRangeError
+from pickgrid.grid.learned import LearnedLook, feature_maps, learn_look
 
 logger = logging.getLogger(__name__)
 
@@ -345,7 +346,10 @@ def build_evidence(
     ncc = None if centre is None else _template_ncc(small_rgb, centre, fp, halves)
     if appearance is None and seeds_uv is not None and len(seeds_uv):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
-        appearance = appearance_map(small_rgb, seeds_small, fp)
+        box_small = None
+        if footprint_box is not None and max(footprint_box[:2]) > 1.3 * min(footprint_box[:2]):
+            box_small = (footprint_box[0] / f, footprint_box[1] / f, footprint_box[2])
+        appearance = appearance_map(small_rgb, seeds_small, fp, box_small)
     return Evidence(
         factor=f,
         footprint_px=fp,
@@ -425,11 +429,14 @@ class Appearance:
     bound: float
     scale: int = 1
 
+    learned: LearnedLook | None = None  # the scan's own discriminant, when it tells
     _ratio: np.ndarray | None = None  # (h', w') float32 `at` of every pixel, computed once
 
     def ratio_map(self) -> np.ndarray:
         """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
         one pass over the map per suggestion, so that each `at` is a lookup."""
+        if self._ratio is None and self.learned is not None:
+            self._ratio = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0)).astype(np.float32)
         if self._ratio is None:
             h, w, f = self.z.shape
             flat = self.z.reshape(-1, f)
@@ -456,7 +463,12 @@ class Appearance:
         return ratio[r, c]
 
 
-def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> Appearance | None:
+def appearance_map(
+    small_rgb: np.ndarray,
+    seeds_small: np.ndarray,
+    fp: float,
+    box: tuple[float, float, float] | None = None,
+) -> Appearance | None:
     """The seeds' look over a downscaled image whose products are `fp` px across (`Appearance`, with
     products about APPEARANCE_PX across); None when most of the scan looks alike or no seed is on it.
     The bound is the larger of APPEARANCE_FLOOR and APPEARANCE_LOO x the seeds' largest
@@ -470,6 +482,7 @@ def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) ->
             interpolation=cv2.INTER_AREA,
         )
         seeds_small = (seeds_small - (k - 1) / 2) / k
+    learned = _learned(img, seeds_small, fp / k, None if box is None else (box[0] / k, box[1] / k, box[2]))
     desc = appearance_maps(img, fp / k)
     h, w = desc.shape[:2]
     idx = np.round(seeds_small).astype(int)
@@ -490,11 +503,22 @@ def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) ->
         )
     # seeds that look alike give the same distances: one stands for each group
     keep = [n for n in range(len(seeds)) if not np.any(gaps[n, :n] < 0.25)]
-    look = Appearance(z=z, seeds=seeds[keep], bound=bound, scale=k)
+    look = Appearance(z=z, seeds=seeds[keep], bound=bound, scale=k, learned=learned)
+    if learned is not None:
+        return look
     rows, cols = np.mgrid[0 : h * k : 3 * k, 0 : w * k : 3 * k]
     if float(np.mean(look.at(rows, cols) >= 1.0)) > APPEARANCE_TOO_COMMON:
         return None
     return look
+
+
+def _learned(img, seeds, fp: float, box) -> LearnedLook | None:
+    """The scan's own discriminant (`pickgrid.grid.learned`) over its standardised features."""
+    feats = feature_maps(img, fp)
+    sample = feats[::3, ::3].reshape(-1, feats.shape[2])
+    spread = 1.4826 * np.median(np.abs(sample - np.median(sample, axis=0)), axis=0)
+    z = (feats / np.maximum(spread, 1e-3)).astype(np.float32)
+    return learn_look(z, seeds, fp, box)
 
 
 def _ring(inner: float, outer: float) -> np.ndarray:

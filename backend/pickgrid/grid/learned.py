@@ -1,0 +1,233 @@
+"""A per-scan model of "a product is centred here", learned from the labeller's clicks on this scan.
+
+The clicks say where products are; the lattice's minimum pitch says where they are not. Every
+product centre lies at least `MIN_PITCH` footprints from every other, so
+
+- positives : the seed pixels (and the pixels next to them: a click is not exact);
+- negatives : points on the outline of each seed's footprint (half a footprint from its centre:
+  the product's edge, or the gap to its neighbour) and the midpoints of seed pairs closer than
+  2 x MIN_PITCH footprints (no product can be centred there), none nearer than
+  `NEG_CLEARANCE` footprints to a seed.
+
+Features (`feature_maps`) do not change when a product turns or the light changes: means over discs
+and rings (yaw), chromaticity and differences of log-brightness (a brightness factor cancels), the
+log-gradient magnitude and its radial component (the brightness profile from the centre outwards,
+whatever the yaw), and the disc's brightness against a wide window (a lighting gradient across the
+tray). Contrast (a gamma of the light) scales the log-brightness features: the positives are added
+again at gammas `GAMMAS`. The features are standardised by their spread over the scan.
+
+The model is Fisher's linear discriminant with strong shrinkage of the pooled covariance towards
+its diagonal (`SHRINK`): a feature that varies among the clicked products (marker colours, mixed
+flavours) gets little weight, since the negatives around each seed share its colour. Its score is
+scaled so that the positives' mean is +1 and the negatives' is -1. It tells only when it separates
+the seeds it was not trained on: leave-one-seed-out, at least `LOO_SHARE` of the held-out seeds must
+score above every one of their own negatives' median; else the model says nothing (None).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+MIN_PITCH = 0.8  # footprints: no two product centres are closer (hexagonal rows: 0.866)
+NEG_CLEARANCE = 0.35  # footprints: a negative lies at least this far from every seed
+SHRINK = 0.5  # weight of the diagonal in the shrunk within-class covariance
+GAMMAS = (0.75, 1.33)  # contrast factors the positives are repeated at
+RANK_QUANTILE = 0.75  # a held-out seed must score above this quantile of its own negatives
+LOO_SHARE = 0.75  # share of held-out seeds the model must rank above their negatives
+SCAN_SAMPLES = 300  # negatives drawn over the whole scan
+_N_LOG = 5  # the first _N_LOG features scale with the light's gamma (log-brightness features)
+
+
+def _disc(r: float) -> np.ndarray:
+    k = max(1, int(np.ceil(r)))
+    y, x = np.mgrid[-k : k + 1, -k : k + 1]
+    d = (np.hypot(x, y) <= max(r, 0.75)).astype(np.float32)
+    return d / d.sum()
+
+
+def _radial(r0: float, r1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Kernels (kx, ky) whose correlations with (gx, gy) sum to the mean radial gradient over the
+    ring r0 < |d| <= r1 around each pixel (positive: brighter outwards)."""
+    k = max(1, int(np.ceil(r1)))
+    y, x = np.mgrid[-k : k + 1, -k : k + 1].astype(np.float32)
+    d = np.hypot(x, y)
+    m = (d > r0) & (d <= max(r1, r0 + 1.0))
+    n = max(1, int(m.sum()))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kx = np.where(m, x / np.maximum(d, 1e-6), 0.0) / n
+        ky = np.where(m, y / np.maximum(d, 1e-6), 0.0) / n
+    return kx.astype(np.float32), ky.astype(np.float32)
+
+
+def feature_maps(rgb: np.ndarray, fp: float) -> np.ndarray:
+    """(h, w, F) float32 features at every pixel of an image (h, w, 3) whose products are `fp`
+    px across. The first _N_LOG are log-brightness features (they scale with the light's gamma):
+    disc against ring, disc against a window of 2.5 footprints, the disc's spread, and the mean
+    radial log-gradient in the inner and the outer ring; then the log-gradient magnitude in disc
+    and ring, and chromaticity r, g in disc and ring."""
+    img = rgb.astype(np.float32) + 1.0
+    total = img.sum(axis=2)
+    log_i = np.log(total)
+    chroma = img[..., :2] / total[..., None]
+    gx = cv2.Sobel(log_i, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(log_i, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    mag = np.sqrt(gx * gx + gy * gy)
+    border = cv2.BORDER_REFLECT
+    disc, outer = _disc(0.3 * fp), _disc(0.5 * fp)
+    n_in, n_out = float((disc > 0).sum()), float((outer > 0).sum())
+
+    def mean(x: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return cv2.filter2D(x, cv2.CV_32F, k, borderType=border)
+
+    stack = np.dstack([log_i, log_i * log_i, mag, chroma]).astype(np.float32)
+    d_all = mean(stack, disc)
+    r_all = (mean(stack, outer) * n_out - d_all * n_in) / max(n_out - n_in, 1.0)
+    wide = max(3, int(round(2.5 * fp)) | 1)
+    local = cv2.boxFilter(log_i, -1, (wide, wide), borderType=border)
+    spread = np.sqrt(np.maximum(d_all[..., 1] - d_all[..., 0] ** 2, 0.0))
+    kx0, ky0 = _radial(0.0, 0.3 * fp)
+    kx1, ky1 = _radial(0.3 * fp, 0.6 * fp)
+    rad0 = mean(gx, kx0) + mean(gy, ky0)
+    rad1 = mean(gx, kx1) + mean(gy, ky1)
+    return np.dstack(
+        [
+            d_all[..., 0] - r_all[..., 0],
+            d_all[..., 0] - local,
+            spread,
+            rad0,
+            rad1,
+            d_all[..., 2],
+            r_all[..., 2],
+            d_all[..., 3:5],
+            r_all[..., 3:5],
+        ]
+    ).astype(np.float32)
+
+
+def outline_points(
+    seed: np.ndarray, fp: float, box: tuple[float, float, float] | None = None
+) -> np.ndarray:
+    """(8, 2) points on the outline of the footprint centred on `seed` (2,): the edge midpoints and
+    corners of its rectangle (box: (a, b, angle) an elongated product's sides in px and the image
+    angle of side a; default a square of side `fp`)."""
+    a, b, ang = (fp, fp, 0.0) if box is None else box
+    ea = np.array([np.cos(ang), np.sin(ang)]) * 0.5 * a
+    eb = np.array([-np.sin(ang), np.cos(ang)]) * 0.5 * b
+    offs = [sa * ea + sb * eb for sa in (-1, 0, 1) for sb in (-1, 0, 1) if (sa, sb) != (0, 0)]
+    return np.asarray(seed, dtype=float)[None] + np.array(offs)
+
+
+def pair_midpoints(seeds: np.ndarray, fp: float) -> np.ndarray:
+    """(M, 2) midpoints of the seed pairs (seeds (N, 2)) closer than 2 x MIN_PITCH footprints:
+    a product centred there would be closer than the minimum pitch to both."""
+    d = np.linalg.norm(seeds[:, None] - seeds[None], axis=2)
+    i, j = np.nonzero(np.triu(d < 2.0 * MIN_PITCH * fp, 1))
+    return (0.5 * (seeds[i] + seeds[j])).reshape(-1, 2)
+
+
+def scan_points(shape: tuple[int, int], count: int = SCAN_SAMPLES) -> np.ndarray:
+    """(M, 2) points on a regular grid over a map of `shape` (h, w), about `count` of them: a
+    pixel picked without looking is a product centre (within a click's scatter) only rarely."""
+    h, w = shape
+    step = max(1.0, float(np.sqrt(h * w / max(count, 1))))
+    v, u = np.mgrid[step / 2 : h - 0.5 : step, step / 2 : w - 0.5 : step]
+    return np.column_stack([u.ravel(), v.ravel()])
+
+
+def _clear(pts: np.ndarray, seeds: np.ndarray, fp: float) -> np.ndarray:
+    """The points (M, 2) at least NEG_CLEARANCE footprints from every seed (N, 2)."""
+    if len(pts) == 0:
+        return pts
+    near = np.linalg.norm(pts[:, None] - seeds[None], axis=2).min(axis=1)
+    return pts[near >= NEG_CLEARANCE * fp]
+
+
+class LearnedLook:
+    """The fitted discriminant: `score_map` (h, w) float32, +1 the seeds' mean, -1 the negatives'."""
+
+    def __init__(self, w: np.ndarray, centre: float, half: float, z: np.ndarray) -> None:
+        self.w, self.centre, self.half, self.z = w, centre, half, z
+        self._map: np.ndarray | None = None
+
+    def score_map(self) -> np.ndarray:
+        if self._map is None:
+            s = np.einsum("hwf,f->hw", self.z, self.w.astype(np.float32))
+            self._map = ((s - self.centre) / self.half).astype(np.float32)
+        return self._map
+
+
+def _fisher(pos: np.ndarray, neg: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """(w (F,), centre, half) of the shrunk Fisher discriminant, or None if it cannot separate."""
+    mp, mn = pos.mean(axis=0), neg.mean(axis=0)
+    cov = np.cov(np.vstack([pos - mp, neg - mn]).T, bias=True)
+    diag = np.diag(np.maximum(np.diag(cov), 0.0)) + 0.05 * np.eye(len(mp))
+    sw = (1.0 - SHRINK) * cov + SHRINK * diag
+    w = np.linalg.solve(sw, mp - mn)
+    sp, sn = float(w @ mp), float(w @ mn)
+    if not np.isfinite(sp - sn) or sp - sn <= 1e-9:
+        return None
+    return w, 0.5 * (sp + sn), 0.5 * (sp - sn)
+
+
+def _sample(z: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    h, w = z.shape[:2]
+    idx = np.round(uv).astype(int)
+    idx[:, 0] = np.clip(idx[:, 0], 0, w - 1)
+    idx[:, 1] = np.clip(idx[:, 1], 0, h - 1)
+    return z[idx[:, 1], idx[:, 0]]
+
+
+def learn_look(
+    z: np.ndarray, seeds: np.ndarray, fp: float, box: tuple[float, float, float] | None = None
+) -> LearnedLook | None:
+    """The discriminant over standardised features `z` (h, w, F) from seeds (N, 2) (pixels of
+    that map) on products `fp` px across (box: see `outline_points`); None when fewer than two
+    seeds lie on the map or the held-out seeds are not told from their negatives."""
+    h, w = z.shape[:2]
+    seeds = np.asarray(seeds, dtype=float).reshape(-1, 2)
+    on = (seeds[:, 0] >= 0) & (seeds[:, 0] <= w - 1) & (seeds[:, 1] >= 0) & (seeds[:, 1] <= h - 1)
+    seeds = seeds[on]
+    if len(seeds) < 2:
+        return None
+    jitter = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], float)
+    pos_of, neg_of = [], []
+    for n, s in enumerate(seeds):
+        p = _sample(z, s + jitter)
+        gam = [p]
+        for g in GAMMAS:
+            q = p.copy()
+            q[:, :_N_LOG] *= g
+            gam.append(q)
+        pos_of.append(np.vstack(gam))
+        negs = _clear(outline_points(s, fp, box), seeds, fp)
+        inside = (negs[:, 0] >= 0) & (negs[:, 0] <= w - 1) & (negs[:, 1] >= 0)
+        inside &= negs[:, 1] <= h - 1
+        neg_of.append(_sample(z, negs[inside]) if np.any(inside) else np.zeros((0, z.shape[2])))
+    pairs = _clear(np.vstack([pair_midpoints(seeds, fp), scan_points((h, w))]), seeds, fp)
+    extra = _sample(z, pairs) if len(pairs) else np.zeros((0, z.shape[2]))
+    neg_all = np.vstack([*neg_of, extra])
+    if len(neg_all) < 4:
+        return None
+    # leave one seed out: the model must rank the held-out seed above its own negatives
+    wins = 0
+    for n in range(len(seeds)):
+        if len(neg_of[n]) == 0:
+            continue
+        rest_p = np.vstack([p for k, p in enumerate(pos_of) if k != n])
+        rest_n = np.vstack([extra, *(q for k, q in enumerate(neg_of) if k != n)])
+        fit = _fisher(rest_p, rest_n) if len(rest_n) >= 4 else None
+        if fit is None:
+            continue
+        wv, centre, half = fit
+        sp = float(pos_of[n][0] @ wv - centre) / half
+        sn = (neg_of[n] @ wv - centre) / half
+        wins += sp > float(np.quantile(sn, RANK_QUANTILE))
+        print("LOO", n, round(sp, 2), np.round(np.sort(sn), 2))
+    if wins < LOO_SHARE * len(seeds):
+        return None
+    fit = _fisher(np.vstack(pos_of), neg_all)
+    if fit is None:
+        return None
+    wv, centre, half = fit
+    return LearnedLook(wv, centre, half, z)
