@@ -223,7 +223,6 @@ def learn_look(
         sp = float(pos_of[n][0] @ wv - centre) / half
         sn = (neg_of[n] @ wv - centre) / half
         wins += sp > float(np.quantile(sn, RANK_QUANTILE))
-        print("LOO", n, round(sp, 2), np.round(np.sort(sn), 2))
     if wins < LOO_SHARE * len(seeds):
         return None
     fit = _fisher(np.vstack(pos_of), neg_all)
