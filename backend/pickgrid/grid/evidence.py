@@ -430,14 +430,28 @@ class Appearance:
     scale: int = 1
 
     learned: LearnedLook | None = None  # the scan's own discriminant, when it tells
+    distance_tells: bool = True  # whether the nearest-seed distance tells (not too common)
     _ratio: np.ndarray | None = None  # (h', w') float32 `at` of every pixel, computed once
+    _near: np.ndarray | None = None
 
     def ratio_map(self) -> np.ndarray:
         """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
         one pass over the map per suggestion, so that each `at` is a lookup."""
-        if self._ratio is None and self.learned is not None:
-            self._ratio = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0)).astype(np.float32)
         if self._ratio is None:
+            near = self.distance_ratio() if self.distance_tells else None
+            if self.learned is None:
+                self._ratio = near
+            else:
+                learned = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0))
+                if near is not None:
+                    learned = np.sqrt(learned * near)
+                self._ratio = learned.astype(np.float32)
+        assert self._ratio is not None
+        return self._ratio
+
+    def distance_ratio(self) -> np.ndarray:
+        """(h', w') float32 bound / distance to the nearest seed's look at every pixel."""
+        if self._near is None:
             h, w, f = self.z.shape
             flat = self.z.reshape(-1, f)
             seeds = self.seeds.astype(np.float32)
@@ -451,8 +465,8 @@ class Appearance:
                 np.minimum(d2, row, out=d2)
             d2 = np.maximum(d2 + np.einsum("ij,ij->i", flat, flat), 0.0)
             dist = np.sqrt(d2 / f)
-            self._ratio = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
-        return self._ratio
+            self._near = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
+        return self._near
 
     def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """bound / distance to the nearest seed's look (float32, same shape as `rows`), >= 1 alike."""
@@ -504,10 +518,9 @@ def appearance_map(
     # seeds that look alike give the same distances: one stands for each group
     keep = [n for n in range(len(seeds)) if not np.any(gaps[n, :n] < 0.25)]
     look = Appearance(z=z, seeds=seeds[keep], bound=bound, scale=k, learned=learned)
-    if learned is not None:
-        return look
-    rows, cols = np.mgrid[0 : h * k : 3 * k, 0 : w * k : 3 * k]
-    if float(np.mean(look.at(rows, cols) >= 1.0)) > APPEARANCE_TOO_COMMON:
+    near = look.distance_ratio()[::3, ::3]
+    look.distance_tells = float(np.mean(near >= 1.0)) <= APPEARANCE_TOO_COMMON
+    if not look.distance_tells and learned is None:
         return None
     return look
 

@@ -210,7 +210,7 @@ def learn_look(
     if len(neg_all) < 4:
         return None
     # leave one seed out: the model must rank the held-out seed above its own negatives
-    wins = 0
+    wins, held_p, held_n = 0, [], []
     for n in range(len(seeds)):
         if len(neg_of[n]) == 0:
             continue
@@ -223,10 +223,16 @@ def learn_look(
         sp = float(pos_of[n][0] @ wv - centre) / half
         sn = (neg_of[n] @ wv - centre) / half
         wins += sp > float(np.quantile(sn, RANK_QUANTILE))
+        held_p.append(sp)
+        held_n.extend(sn.tolist())
     if wins < LOO_SHARE * len(seeds):
         return None
     fit = _fisher(np.vstack(pos_of), neg_all)
     if fit is None:
         return None
     wv, centre, half = fit
-    return LearnedLook(wv, centre, half, z)
+    # calibrated on the held-out seeds: +1 at their median score, -1 at their negatives' median
+    mp, mn = float(np.median(held_p)), float(np.median(held_n))
+    if mp - mn <= 1e-6:
+        return None
+    return LearnedLook(wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z)
