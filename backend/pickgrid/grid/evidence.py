@@ -528,7 +528,8 @@ def appearance_map(
 def _learned(img, seeds, fp: float, box) -> LearnedLook | None:
     """The scan's own discriminant (`pickgrid.grid.learned`) over its standardised features."""
     feats = feature_maps(img, fp)
-    sample = feats[::3, ::3].reshape(-1, feats.shape[2])
+    stride = max(1, int(np.sqrt(feats.shape[0] * feats.shape[1] / 1500.0)))
+    sample = feats[::stride, ::stride].reshape(-1, feats.shape[2])
     spread = 1.4826 * np.median(np.abs(sample - np.median(sample, axis=0)), axis=0)
     z = (feats / np.maximum(spread, 1e-3)).astype(np.float32)
     return learn_look(z, seeds, fp, box)

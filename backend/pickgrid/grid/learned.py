@@ -157,10 +157,33 @@ class LearnedLook:
         return self._map
 
 
-def _fisher(pos: np.ndarray, neg: np.ndarray) -> tuple[np.ndarray, float, float] | None:
-    """(w (F,), centre, half) of the shrunk Fisher discriminant, or None if it cannot separate."""
-    mp, mn = pos.mean(axis=0), neg.mean(axis=0)
-    cov = np.cov(np.vstack([pos - mp, neg - mn]).T, bias=True)
+class _Stats:
+    """Count, sum (F,) and sum of outer products (F, F) of a set of feature vectors: the
+    leave-one-seed-out fits subtract one seed's sets from the totals instead of stacking the rest."""
+
+    def __init__(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=float)
+        self.n, self.s, self.q = float(len(x)), x.sum(axis=0), x.T @ x
+
+    def __sub__(self, other: _Stats) -> _Stats:
+        out = _Stats.__new__(_Stats)
+        out.n, out.s, out.q = self.n - other.n, self.s - other.s, self.q - other.q
+        return out
+
+    def __add__(self, other: _Stats) -> _Stats:
+        out = _Stats.__new__(_Stats)
+        out.n, out.s, out.q = self.n + other.n, self.s + other.s, self.q + other.q
+        return out
+
+
+def _fisher(pos: _Stats, neg: _Stats) -> tuple[np.ndarray, float, float] | None:
+    """(w (F,), centre, half) of the shrunk Fisher discriminant of two sets given by their
+    statistics, or None if it cannot separate them."""
+    if pos.n < 1 or neg.n < 4:
+        return None
+    mp, mn = pos.s / pos.n, neg.s / neg.n
+    scatter = pos.q - pos.n * np.outer(mp, mp) + neg.q - neg.n * np.outer(mn, mn)
+    cov = scatter / (pos.n + neg.n)
     diag = np.diag(np.maximum(np.diag(cov), 0.0)) + 0.05 * np.eye(len(mp))
     sw = (1.0 - SHRINK) * cov + SHRINK * diag
     w = np.linalg.solve(sw, mp - mn)
@@ -175,7 +198,7 @@ def _sample(z: np.ndarray, uv: np.ndarray) -> np.ndarray:
     idx = np.round(uv).astype(int)
     idx[:, 0] = np.clip(idx[:, 0], 0, w - 1)
     idx[:, 1] = np.clip(idx[:, 1], 0, h - 1)
-    return z[idx[:, 1], idx[:, 0]]
+    return z[idx[:, 1], idx[:, 0]].astype(float)
 
 
 def learn_look(
@@ -191,48 +214,45 @@ def learn_look(
     if len(seeds) < 2:
         return None
     jitter = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], float)
-    pos_of, neg_of = [], []
-    for n, s in enumerate(seeds):
+    gain = np.ones(z.shape[2])
+    gain[:_N_LOG] = 0.0
+    click, pos_of, neg_of, negs_at = [], [], [], []
+    for s in seeds:
         p = _sample(z, s + jitter)
-        gam = [p]
-        for g in GAMMAS:
-            q = p.copy()
-            q[:, :_N_LOG] *= g
-            gam.append(q)
-        pos_of.append(np.vstack(gam))
+        # the same products under a light of other contrast: the log-brightness features scale
+        pos_of.append(_Stats(np.vstack([p] + [p * (gain + g * (1 - gain)) for g in GAMMAS])))
+        click.append(p[0])
         negs = _clear(outline_points(s, fp, box), seeds, fp)
         inside = (negs[:, 0] >= 0) & (negs[:, 0] <= w - 1) & (negs[:, 1] >= 0)
-        inside &= negs[:, 1] <= h - 1
-        neg_of.append(_sample(z, negs[inside]) if np.any(inside) else np.zeros((0, z.shape[2])))
+        negs = negs[inside & (negs[:, 1] <= h - 1)]
+        x = _sample(z, negs) if len(negs) else np.zeros((0, z.shape[2]))
+        negs_at.append(x)
+        neg_of.append(_Stats(x))
     pairs = _clear(np.vstack([pair_midpoints(seeds, fp), scan_points((h, w))]), seeds, fp)
-    extra = _sample(z, pairs) if len(pairs) else np.zeros((0, z.shape[2]))
-    neg_all = np.vstack([*neg_of, extra])
-    if len(neg_all) < 4:
-        return None
+    extra = _Stats(_sample(z, pairs) if len(pairs) else np.zeros((0, z.shape[2])))
+    all_p, all_n = sum(pos_of[1:], pos_of[0]), sum(neg_of, extra)
     # leave one seed out: the model must rank the held-out seed above its own negatives
     wins, held_p, held_n = 0, [], []
     for n in range(len(seeds)):
-        if len(neg_of[n]) == 0:
+        if len(negs_at[n]) == 0:
             continue
-        rest_p = np.vstack([p for k, p in enumerate(pos_of) if k != n])
-        rest_n = np.vstack([extra, *(q for k, q in enumerate(neg_of) if k != n)])
-        fit = _fisher(rest_p, rest_n) if len(rest_n) >= 4 else None
+        fit = _fisher(all_p - pos_of[n], all_n - neg_of[n])
         if fit is None:
             continue
         wv, centre, half = fit
-        sp = float(pos_of[n][0] @ wv - centre) / half
-        sn = (neg_of[n] @ wv - centre) / half
+        sp = float(click[n] @ wv - centre) / half
+        sn = (negs_at[n] @ wv - centre) / half
         wins += sp > float(np.quantile(sn, RANK_QUANTILE))
         held_p.append(sp)
-        held_n.extend(sn.tolist())
+        held_n.append(sn)
     if wins < LOO_SHARE * len(seeds):
         return None
-    fit = _fisher(np.vstack(pos_of), neg_all)
+    fit = _fisher(all_p, all_n)
     if fit is None:
         return None
     wv, centre, half = fit
     # calibrated on the held-out seeds: +1 at their median score, -1 at their negatives' median
-    mp, mn = float(np.median(held_p)), float(np.median(held_n))
+    mp, mn = float(np.median(held_p)), float(np.median(np.concatenate(held_n)))
     if mp - mn <= 1e-6:
         return None
     return LearnedLook(wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z)
