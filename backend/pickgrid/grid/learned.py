@@ -39,33 +39,15 @@ SCAN_SAMPLES = 300  # negatives drawn over the whole scan
 _N_LOG = 5  # the first _N_LOG features scale with the light's gamma (log-brightness features)
 
 
-def _disc(r: float) -> np.ndarray:
-    k = max(1, int(np.ceil(r)))
-    y, x = np.mgrid[-k : k + 1, -k : k + 1]
-    d = (np.hypot(x, y) <= max(r, 0.75)).astype(np.float32)
-    return d / d.sum()
-
-
-def _radial(r0: float, r1: float) -> tuple[np.ndarray, np.ndarray]:
-    """Kernels (kx, ky) whose correlations with (gx, gy) sum to the mean radial gradient over the
-    ring r0 < |d| <= r1 around each pixel (positive: brighter outwards)."""
-    k = max(1, int(np.ceil(r1)))
-    y, x = np.mgrid[-k : k + 1, -k : k + 1].astype(np.float32)
-    d = np.hypot(x, y)
-    m = (d > r0) & (d <= max(r1, r0 + 1.0))
-    n = max(1, int(m.sum()))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        kx = np.where(m, x / np.maximum(d, 1e-6), 0.0) / n
-        ky = np.where(m, y / np.maximum(d, 1e-6), 0.0) / n
-    return kx.astype(np.float32), ky.astype(np.float32)
-
-
 def feature_maps(rgb: np.ndarray, fp: float) -> np.ndarray:
     """(h, w, F) float32 features at every pixel of an image (h, w, 3) whose products are `fp`
-    px across. The first _N_LOG are log-brightness features (they scale with the light's gamma):
-    disc against ring, disc against a window of 2.5 footprints, the disc's spread, and the mean
-    radial log-gradient in the inner and the outer ring; then the log-gradient magnitude in disc
-    and ring, and chromaticity r, g in disc and ring."""
+    px across, as means over squares of the areas of discs and rings around it (box filters: nearly
+    the same at any yaw, a few milliseconds per scan). The first _N_LOG are log-brightness features
+    (they scale with the light's gamma): the brightness profile from the centre outwards (core
+    against disc, disc against ring, ring against the outer ring: by the divergence theorem, the
+    mean radial gradient over each ring), the disc against a window of 2.5 footprints (a lighting
+    gradient cancels), and the disc's spread; then the log-gradient magnitude in disc and ring,
+    and chromaticity r, g in disc and ring."""
     img = rgb.astype(np.float32) + 1.0
     total = img.sum(axis=2)
     log_i = np.log(total)
@@ -74,33 +56,32 @@ def feature_maps(rgb: np.ndarray, fp: float) -> np.ndarray:
     gy = cv2.Sobel(log_i, cv2.CV_32F, 0, 1, ksize=3) / 8.0
     mag = np.sqrt(gx * gx + gy * gy)
     border = cv2.BORDER_REFLECT
-    disc, outer = _disc(0.3 * fp), _disc(0.5 * fp)
-    n_in, n_out = float((disc > 0).sum()), float((outer > 0).sum())
-
-    def mean(x: np.ndarray, k: np.ndarray) -> np.ndarray:
-        return cv2.filter2D(x, cv2.CV_32F, k, borderType=border)
-
+    # squares of the areas of discs of radius 0.15, 0.3, 0.5 and 0.75 footprints
+    sides = [max(1, int(round(1.77 * r * fp)) | 1) for r in (0.15, 0.3, 0.5, 0.75)]
+    for k in range(1, len(sides)):
+        sides[k] = max(sides[k], sides[k - 1] + 2)
     stack = np.dstack([log_i, log_i * log_i, mag, chroma]).astype(np.float32)
-    d_all = mean(stack, disc)
-    r_all = (mean(stack, outer) * n_out - d_all * n_in) / max(n_out - n_in, 1.0)
+    sums = [cv2.boxFilter(stack, -1, (s, s), normalize=False, borderType=border) for s in sides]
+
+    def ring(k: int) -> np.ndarray:  # mean between squares k - 1 and k
+        return (sums[k] - sums[k - 1]) / float(sides[k] ** 2 - sides[k - 1] ** 2)
+
+    core, disc = sums[0] / sides[0] ** 2, sums[1] / sides[1] ** 2
+    ring1, ring2 = ring(2), ring(3)
     wide = max(3, int(round(2.5 * fp)) | 1)
     local = cv2.boxFilter(log_i, -1, (wide, wide), borderType=border)
-    spread = np.sqrt(np.maximum(d_all[..., 1] - d_all[..., 0] ** 2, 0.0))
-    kx0, ky0 = _radial(0.0, 0.3 * fp)
-    kx1, ky1 = _radial(0.3 * fp, 0.6 * fp)
-    rad0 = mean(gx, kx0) + mean(gy, ky0)
-    rad1 = mean(gx, kx1) + mean(gy, ky1)
+    spread = np.sqrt(np.maximum(disc[..., 1] - disc[..., 0] ** 2, 0.0))
     return np.dstack(
         [
-            d_all[..., 0] - r_all[..., 0],
-            d_all[..., 0] - local,
+            core[..., 0] - disc[..., 0],
+            disc[..., 0] - ring1[..., 0],
+            ring1[..., 0] - ring2[..., 0],
+            disc[..., 0] - local,
             spread,
-            rad0,
-            rad1,
-            d_all[..., 2],
-            r_all[..., 2],
-            d_all[..., 3:5],
-            r_all[..., 3:5],
+            disc[..., 2],
+            ring1[..., 2],
+            disc[..., 3:5],
+            ring1[..., 3:5],
         ]
     ).astype(np.float32)
 
