@@ -445,6 +445,8 @@ class Appearance:
                 learned = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0))
                 if near is not None:
                     learned = np.sqrt(learned * near)
+                # "present" only at a centre: a line or an edge that scores alike is no product
+                learned = np.where(self.learned.isolated(), learned, np.minimum(learned, 0.99))
                 self._ratio = learned.astype(np.float32)
         assert self._ratio is not None
         return self._ratio

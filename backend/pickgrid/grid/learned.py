@@ -99,6 +99,21 @@ def outline_points(
     return np.asarray(seed, dtype=float)[None] + np.array(offs)
 
 
+def outline_kernel(fp: float, box: tuple[float, float, float] | None = None) -> np.ndarray:
+    """uint8 kernel of the pixels 0.8 to 1.2 half-sides from the centre of the footprint (box:
+    see `outline_points`; default a disc of diameter `fp`)."""
+    a, b, ang = (fp, fp, 0.0) if box is None else box
+    r = int(np.ceil(0.6 * np.hypot(a, b))) + 1
+    y, x = np.mgrid[-r : r + 1, -r : r + 1].astype(float)
+    c, s = np.cos(ang), np.sin(ang)
+    along, across = (x * c + y * s) / (0.5 * a), (-x * s + y * c) / (0.5 * b)
+    rad = np.hypot(along, across) if box is None else np.maximum(np.abs(along), np.abs(across))
+    k = ((rad >= 0.8) & (rad <= 1.2)).astype(np.uint8)
+    if not k.any():
+        k[0, 0] = 1
+    return k
+
+
 def pair_midpoints(seeds: np.ndarray, fp: float) -> np.ndarray:
     """(M, 2) midpoints of the seed pairs (seeds (N, 2)) closer than 2 x MIN_PITCH footprints:
     a product centred there would be closer than the minimum pitch to both."""
@@ -125,17 +140,38 @@ def _clear(pts: np.ndarray, seeds: np.ndarray, fp: float) -> np.ndarray:
 
 
 class LearnedLook:
-    """The fitted discriminant: `score_map` (h, w) float32, +1 the seeds' mean, -1 the negatives'."""
+    """The fitted discriminant over the standardised features z (h, w, F): `score_map`, +1 where
+    the held-out seeds score (median), -1 where their negatives do; `isolated`, where the score
+    stands above everything on the footprint's outline around it (a product centre, not a line or
+    an edge that scores alike)."""
 
-    def __init__(self, w: np.ndarray, centre: float, half: float, z: np.ndarray) -> None:
+    def __init__(
+        self,
+        w: np.ndarray,
+        centre: float,
+        half: float,
+        z: np.ndarray,
+        fp: float,
+        box: tuple[float, float, float] | None = None,
+    ) -> None:
         self.w, self.centre, self.half, self.z = w, centre, half, z
+        self.fp, self.box = fp, box
         self._map: np.ndarray | None = None
 
     def score_map(self) -> np.ndarray:
+        """(h, w) float32 calibrated score."""
         if self._map is None:
             s = np.einsum("hwf,f->hw", self.z, self.w.astype(np.float32))
             self._map = ((s - self.centre) / self.half).astype(np.float32)
         return self._map
+
+    def isolated(self) -> np.ndarray:
+        """(h, w) bool: the score is above its maximum over the footprint's outline (0.8 to 1.2
+        of the half-sides of the rectangle, or of half a footprint)."""
+        score = self.score_map()
+        ring = outline_kernel(self.fp, self.box)
+        around = cv2.dilate(score, ring, borderType=cv2.BORDER_REPLICATE)
+        return score > around
 
 
 class _Stats:
@@ -236,4 +272,4 @@ def learn_look(
     mp, mn = float(np.median(held_p)), float(np.median(np.concatenate(held_n)))
     if mp - mn <= 1e-6:
         return None
-    return LearnedLook(wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z)
+    return LearnedLook(wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z, fp, box)
