@@ -1,0 +1,113 @@
+"""The per-scan look learned from the clicks (`pickgrid.grid.learned`), on synthetic RGB-only
+photographs: a tray of seedling pots whose look is everywhere on the scan (soil, walls, plants,
+the first pot's patch matching nothing), and round caps in many colours."""
+
+import numpy as np
+import pytest
+
+from pickgrid.grid import suggest_grid
+from pickgrid.grid.evidence import appearance_map
+from pickgrid.grid.learned import feature_maps, learn_look, outline_points, pair_midpoints
+from tests.grid.test_photo_arrays import H, W, camera_for, found, seeds_at
+
+POT_PX = 46.0
+POT = (0.06, 0.06, 0.06)
+
+
+def draw_pots(rows: int, cols: int, pitch: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) uint8 tray of square pots `pitch` px apart, and their centres (rows * cols, 2):
+    brown soil with its own grain and grit in every pot, a green rosette of 5-7 leaves in most
+    (none in the first, so that its patch matches no other pot), dark plastic between them."""
+    rng = np.random.default_rng(seed)
+    img = np.full((H, W, 3), (38.0, 36.0, 34.0)) + rng.normal(0, 4, (H, W, 3))
+    x0, y0 = (W - (cols - 1) * pitch) / 2, (H - (rows - 1) * pitch) / 2
+    centres = np.array([[x0 + j * pitch, y0 + i * pitch] for i in range(rows) for j in range(cols)])
+    yy, xx = np.mgrid[0:H, 0:W]
+    for k, (u, v) in enumerate(centres):
+        on = (np.abs(xx - u) <= POT_PX / 2) & (np.abs(yy - v) <= POT_PX / 2)
+        soil = np.array([95.0, 70.0, 50.0]) * (1 + rng.normal(0, 0.25, (H, W, 1)))
+        img[on] = soil[on]
+        img[on & (rng.random((H, W)) < 0.06)] = (200, 190, 170)
+        if k > 0 and rng.random() < 0.6:
+            n = int(rng.integers(5, 8))
+            r_leaf = rng.uniform(0.1, 0.17) * POT_PX
+            for a in rng.uniform(0, 2 * np.pi) + np.arange(n) * 2 * np.pi / n:
+                cu, cv = u + 0.18 * POT_PX * np.cos(a), v + 0.18 * POT_PX * np.sin(a)
+                img[np.hypot(xx - cu, yy - cv) <= r_leaf] = (80, 170, 60)
+    return np.clip(img, 0, 255).astype(np.uint8), centres
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_row_of_pots_clicked_finds_the_whole_tray_when_every_pot_looks_alike(seed):
+    """The whole first row of a 5 x 6 tray clicked, no depth. Every pot looks like the clicked
+    ones, so the nearest-seed look cannot tell where products are; the first pot's patch (plain
+    soil) matches no other. Before: 17, 29 and 17 of 30 (the lattice stopped at the seeds'
+    extent or short of it)."""
+    rows, cols = 5, 6
+    img, centres = draw_pots(rows, cols, 56.0, seed)
+    seeds = seeds_at(centres[:cols])
+    res = suggest_grid(img, np.zeros((H, W)), camera_for(POT, POT_PX), seeds, POT)
+    assert found(res, centres, 0.25 * POT_PX) == (rows * cols, rows * cols)
+    assert res.to_dict()["evidence"]["appearance"] is True
+
+
+def draw_caps(rows: int, cols: int, pitch: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) uint8 round caps 16 px across in random bright colours, lit from above (brighter
+    at the centre), `pitch` px apart on a dark grey case, and their centres (rows * cols, 2)."""
+    rng = np.random.default_rng(seed)
+    img = np.full((H, W, 3), 60.0) + rng.normal(0, 3, (H, W, 3))
+    x0, y0 = (W - (cols - 1) * pitch) / 2, (H - (rows - 1) * pitch) / 2
+    centres = np.array([[x0 + j * pitch, y0 + i * pitch] for i in range(rows) for j in range(cols)])
+    yy, xx = np.mgrid[0:H, 0:W]
+    for u, v in centres:
+        d = np.hypot(xx - u, yy - v)
+        on = d <= 8.0
+        colour = rng.uniform(40, 255, 3)
+        img[on] = colour * (1.0 - 0.4 * (d[on, None] / 8.0) ** 2)
+    return np.clip(img, 0, 255).astype(np.uint8), centres
+
+
+def test_the_learned_look_finds_caps_of_colours_no_seed_has_and_not_the_gaps():
+    """Caps in many colours, four clicked: the model learns that colour varies among products
+    and scores the centres of caps of other colours above the points between them."""
+    img, centres = draw_caps(8, 10, 20.0, 3)
+    fp = 16.0
+    feats = feature_maps(img, fp)
+    spread = 1.4826 * np.median(
+        np.abs(feats.reshape(-1, feats.shape[2]) - np.median(feats.reshape(-1, feats.shape[2]), 0)),
+        axis=0,
+    )
+    z = feats / np.maximum(spread, 1e-3)
+    seeds = centres[[0, 1, 10, 79]]
+    look = learn_look(z, seeds, fp)
+    assert look is not None
+    score = look.score_map()
+    at = np.round(centres).astype(int)
+    mids = np.round(0.5 * (centres[:-1] + centres[1:])[np.arange(79) % 10 != 9]).astype(int)
+    assert np.mean(score[at[:, 1], at[:, 0]] > 0) >= 0.95
+    assert np.mean(score[mids[:, 1], mids[:, 0]] < 0) >= 0.95
+    # the nearest seed's look, widened by the seeds' many colours, tells the gaps far less well
+    near = appearance_map(img.astype(np.float32), seeds, fp)
+    assert near is not None and near.learned is not None
+    assert np.mean(near.distance_ratio()[mids[:, 1], mids[:, 0]] >= 1.0) > 0.5
+
+
+def test_the_learned_look_says_nothing_where_clicks_are_not_told_from_their_surroundings():
+    """Noise everywhere: held-out seeds rank no higher than the points around them."""
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 255, (H, W, 3)).astype(np.uint8)
+    z = feature_maps(img, 16.0)
+    z = (z - z.mean(axis=(0, 1))) / z.std(axis=(0, 1))
+    seeds = np.array([[100.0, 100.0], [140.0, 100.0], [100.0, 180.0], [300.0, 300.0]])
+    assert learn_look(z, seeds, 16.0) is None
+
+
+def test_negatives_are_never_where_a_product_could_be_centred():
+    """Outline points lie half a footprint from their seed, pair midpoints only between seeds
+    closer than twice the minimum pitch."""
+    seed = np.array([50.0, 60.0])
+    out = outline_points(seed, 20.0)
+    d = np.linalg.norm(out - seed, axis=1)
+    assert len(out) == 8 and d.min() == pytest.approx(10.0) and d.max() == pytest.approx(10 * 2**0.5)
+    seeds = np.array([[0.0, 0.0], [20.0, 0.0], [100.0, 0.0]])
+    np.testing.assert_allclose(pair_midpoints(seeds, 20.0), [[10.0, 0.0]])
