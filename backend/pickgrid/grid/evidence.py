@@ -154,6 +154,18 @@ class Evidence:
             av = np.where(inside, self.appearance.at(rows, cols), np.nan).reshape(n, -1)
             seen = np.isfinite(av).any(axis=1)
             a[seen] = np.max(np.where(np.isfinite(av[seen]), av[seen], -np.inf), axis=1)
+            if self.appearance.learned is not None:
+                # where the learned look can tell neither way, the nearest seed's look decides
+                # alone (or, where that cannot tell either, nothing does)
+                lv = self.appearance.at(rows, cols, which="learned").reshape(n, -1)
+                lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
+                band = (lv >= APPEARANCE_ABSENT) & (lv < 1.0)
+                if self.appearance.distance_tells:
+                    nv = self.appearance.at(rows, cols, which="nearest").reshape(n, -1)
+                    nv = np.max(np.where(inside.reshape(n, -1), nv, -np.inf), axis=1)
+                    a = np.where(band, nv, a)
+                else:
+                    a[band] = np.nan
         out = np.fmax(np.fmax(d, c), a)
         # a look unlike every seed says "absent" unless the first seed's patch matches there (the
         # same tray cell or print with other contents); depth showing no top face always does
@@ -433,6 +445,7 @@ class Appearance:
     distance_tells: bool = True  # whether the nearest-seed distance tells (not too common)
     _ratio: np.ndarray | None = None  # (h', w') float32 `at` of every pixel, computed once
     _near: np.ndarray | None = None
+    _learned: np.ndarray | None = None
 
     def ratio_map(self) -> np.ndarray:
         """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
@@ -442,14 +455,22 @@ class Appearance:
             if self.learned is None:
                 self._ratio = near
             else:
-                learned = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0))
-                if near is not None:
-                    learned = np.sqrt(learned * near)
-                # "present" only at a centre: a line or an edge that scores alike is no product
-                learned = np.where(self.learned.isolated(), learned, np.minimum(learned, 0.99))
-                self._ratio = learned.astype(np.float32)
+                learned = self.learned_ratio()
+                self._ratio = learned if near is None else np.sqrt(learned * near)
         assert self._ratio is not None
         return self._ratio
+
+    def learned_ratio(self) -> np.ndarray:
+        """(h', w') float32 4 ** score of the learned look (`LearnedLook.score_map`): >= 1 from
+        half-way between the held-out seeds' and their negatives' medians, < 0.5 a quarter of the
+        way from the negatives'; "present" only where the score is isolated (a line or an edge
+        that scores alike is no product centre)."""
+        if self._learned is None:
+            assert self.learned is not None
+            r = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0))
+            r = np.where(self.learned.isolated(), r, np.minimum(r, 0.99))
+            self._learned = r.astype(np.float32)
+        return self._learned
 
     def distance_ratio(self) -> np.ndarray:
         """(h', w') float32 bound / distance to the nearest seed's look at every pixel."""
@@ -470,9 +491,12 @@ class Appearance:
             self._near = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
         return self._near
 
-    def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """bound / distance to the nearest seed's look (float32, same shape as `rows`), >= 1 alike."""
-        ratio = self.ratio_map()
+    def at(self, rows: np.ndarray, cols: np.ndarray, which: str = "both") -> np.ndarray:
+        """The look's evidence at evidence-map pixels (float32, same shape as `rows`), >= 1 alike:
+        `ratio_map` ("both"), `distance_ratio` ("nearest") or `learned_ratio` ("learned")."""
+        ratio = {"both": self.ratio_map, "nearest": self.distance_ratio}.get(
+            which, self.learned_ratio
+        )()
         h, w = ratio.shape
         r = np.clip(np.asarray(rows) // self.scale, 0, h - 1)
         c = np.clip(np.asarray(cols) // self.scale, 0, w - 1)
