@@ -108,6 +108,8 @@ def test_negatives_are_never_where_a_product_could_be_centred():
     seed = np.array([50.0, 60.0])
     out = outline_points(seed, 20.0)
     d = np.linalg.norm(out - seed, axis=1)
-    assert len(out) == 8 and d.min() == pytest.approx(10.0) and d.max() == pytest.approx(10 * 2**0.5)
+    assert (
+        len(out) == 8 and d.min() == pytest.approx(10.0) and d.max() == pytest.approx(10 * 2**0.5)
+    )
     seeds = np.array([[0.0, 0.0], [20.0, 0.0], [100.0, 0.0]])
     np.testing.assert_allclose(pair_midpoints(seeds, 20.0), [[10.0, 0.0]])

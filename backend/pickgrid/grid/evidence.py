@@ -16,8 +16,11 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   contrast of disc against ring, and the mean log-gradient magnitude in disc and ring. Every seed's
   descriptor is kept (mixed flavours); a site's distance is to the nearest seed, in units of each
   feature's spread over the scan, and it looks like a product when that distance is within the
-  seeds' own spread (leave-one-out) with a floor. When most of the scan looks like the products the
-  appearance cannot tell and is left out (NaN).
+  seeds' own spread (leave-one-out) with a floor. When most of the scan looks like the products
+  that distance cannot tell. Beside it, a discriminant learned on the scan from the clicks
+  (`pickgrid.grid.learned`: the seeds against points where no product can be centred) tells a
+  product's centre from what lies between products; presence combines the two (`presence`), and
+  the appearance is left out (NaN) only when neither tells.
 
 `presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
 pixel onto the product seen nearby, `detect` lists every product-like peak.
@@ -448,8 +451,10 @@ class Appearance:
     _learned: np.ndarray | None = None
 
     def ratio_map(self) -> np.ndarray:
-        """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
-        one pass over the map per suggestion, so that each `at` is a lookup."""
+        """(h', w') float32 evidence of the look at every pixel, >= 1 alike, < APPEARANCE_ABSENT
+        unlike: the geometric mean of `learned_ratio` and `distance_ratio`, or whichever of the
+        two tells (the nearest-seed look does not when most of the scan is alike). One pass over
+        the map per suggestion, so that each `at` is a lookup."""
         if self._ratio is None:
             near = self.distance_ratio() if self.distance_tells else None
             if self.learned is None:
@@ -494,9 +499,12 @@ class Appearance:
     def at(self, rows: np.ndarray, cols: np.ndarray, which: str = "both") -> np.ndarray:
         """The look's evidence at evidence-map pixels (float32, same shape as `rows`), >= 1 alike:
         `ratio_map` ("both"), `distance_ratio` ("nearest") or `learned_ratio` ("learned")."""
-        ratio = {"both": self.ratio_map, "nearest": self.distance_ratio}.get(
-            which, self.learned_ratio
-        )()
+        if which == "nearest":
+            ratio = self.distance_ratio()
+        elif which == "learned":
+            ratio = self.learned_ratio()
+        else:
+            ratio = self.ratio_map()
         h, w = ratio.shape
         r = np.clip(np.asarray(rows) // self.scale, 0, h - 1)
         c = np.clip(np.asarray(cols) // self.scale, 0, w - 1)
@@ -522,7 +530,9 @@ def appearance_map(
             interpolation=cv2.INTER_AREA,
         )
         seeds_small = (seeds_small - (k - 1) / 2) / k
-    learned = _learned(img, seeds_small, fp / k, None if box is None else (box[0] / k, box[1] / k, box[2]))
+    learned = _learned(
+        img, seeds_small, fp / k, None if box is None else (box[0] / k, box[1] / k, box[2])
+    )
     desc = appearance_maps(img, fp / k)
     h, w = desc.shape[:2]
     idx = np.round(seeds_small).astype(int)
