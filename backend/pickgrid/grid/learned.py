@@ -180,7 +180,8 @@ class _Stats:
 
     def __init__(self, x: np.ndarray) -> None:
         x = np.asarray(x, dtype=float)
-        self.n, self.s, self.q = float(len(x)), x.sum(axis=0), x.T @ x
+        # einsum, not a BLAS product: threads spinning on so small a job cost more than they save
+        self.n, self.s, self.q = float(len(x)), x.sum(axis=0), np.einsum("ni,nj->ij", x, x)
 
     def __sub__(self, other: _Stats) -> _Stats:
         out = _Stats.__new__(_Stats)
