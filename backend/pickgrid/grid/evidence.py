@@ -128,12 +128,17 @@ class Evidence:
         centre = (uvs[:, 0] >= 0) & (uvs[:, 0] < w) & (uvs[:, 1] >= 0) & (uvs[:, 1] < h)
         return np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1), inside, centre
 
-    def presence(self, uv: np.ndarray, radius_frac: float = 0.2) -> np.ndarray:
+    def presence(
+        self, uv: np.ndarray, radius_frac: float = 0.2, material: bool = False
+    ) -> np.ndarray:
         """(N,) evidence of a product at pixels `uv` (N, 2), scaled so that >= 1 means "present".
 
         The best cue within radius_frac * footprint (depth, template, appearance) says "present";
         depth that shows no top face there, or a look unlike every clicked product, says "absent"
         and overrules it. NaN: the scan cannot tell (no depth contrast, no telling look, off the image).
+        material: whether the pixels show what products are made of, centred or not (the gap
+        between two products): the nearest seed's look alone, where it tells, not the learned
+        look of a product's centre.
         """
         if len(uv) == 0:
             return np.zeros(0)
@@ -154,10 +159,11 @@ class Evidence:
             c[c < 1.0] = np.nan  # a weak match is no evidence of absence: prints and contents vary
         a = np.full(n, np.nan)
         if self.appearance is not None:
-            av = np.where(inside, self.appearance.at(rows, cols), np.nan).reshape(n, -1)
+            which = "nearest" if material and self.appearance.distance_tells else "both"
+            av = np.where(inside, self.appearance.at(rows, cols, which), np.nan).reshape(n, -1)
             seen = np.isfinite(av).any(axis=1)
             a[seen] = np.max(np.where(np.isfinite(av[seen]), av[seen], -np.inf), axis=1)
-            if self.appearance.learned is not None:
+            if self.appearance.learned is not None and which == "both":
                 # where the learned look can tell neither way, the nearest seed's look decides
                 # alone (or, where that cannot tell either, nothing does)
                 lv = self.appearance.at(rows, cols, which="learned").reshape(n, -1)

@@ -613,7 +613,7 @@ def _midpoint_presence(xy: np.ndarray, ev: Evidence, frame: _Frame) -> np.ndarra
     out = np.full(len(xy), np.nan)
     inside &= ~_depth_tells(ev, uv)
     if np.any(inside):
-        out[inside] = ev.presence(uv[inside], radius_frac=0.15)
+        out[inside] = ev.presence(uv[inside], radius_frac=0.15, material=True)
     return out
 
 
