@@ -5,23 +5,25 @@ product centre lies at least `MIN_PITCH` footprints from every other, so
 
 - positives : the seed pixels (and the pixels next to them: a click is not exact);
 - negatives : points on the outline of each seed's footprint (half a footprint from its centre:
-  the product's edge, or the gap to its neighbour) and the midpoints of seed pairs closer than
-  2 x MIN_PITCH footprints (no product can be centred there), none nearer than
-  `NEG_CLEARANCE` footprints to a seed.
+  the product's edge, or the gap to its neighbour), the midpoints of seed pairs closer than
+  2 x MIN_PITCH footprints (no product can be centred there) and `SCAN_SAMPLES` points on a
+  regular grid over the scan (a point picked without looking is a centre only rarely), none
+  nearer than `NEG_CLEARANCE` footprints to a seed.
 
-Features (`feature_maps`) do not change when a product turns or the light changes: means over discs
-and rings (yaw), chromaticity and differences of log-brightness (a brightness factor cancels), the
-log-gradient magnitude and its radial component (the brightness profile from the centre outwards,
-whatever the yaw), and the disc's brightness against a wide window (a lighting gradient across the
-tray). Contrast (a gamma of the light) scales the log-brightness features: the positives are added
-again at gammas `GAMMAS`. The features are standardised by their spread over the scan.
+Features (`feature_maps`) do not change when a product turns or the light changes: means over
+squares of the areas of discs and rings (yaw), chromaticity and differences of log-brightness (a
+brightness factor cancels): the brightness profile from the centre outwards, the disc against a
+wide window (a lighting gradient across the tray), the disc's spread, and the log-gradient
+magnitude. Contrast (a gamma of the light) scales the log-brightness features: the positives are
+added again at gammas `GAMMAS`. The features are standardised by their spread over the scan.
 
 The model is Fisher's linear discriminant with strong shrinkage of the pooled covariance towards
 its diagonal (`SHRINK`): a feature that varies among the clicked products (marker colours, mixed
-flavours) gets little weight, since the negatives around each seed share its colour. Its score is
-scaled so that the positives' mean is +1 and the negatives' is -1. It tells only when it separates
-the seeds it was not trained on: leave-one-seed-out, at least `LOO_SHARE` of the held-out seeds must
-score above every one of their own negatives' median; else the model says nothing (None).
+flavours) gets little weight, since the negatives around each seed share its colour. It tells
+only when it separates the seeds it was not trained on: leaving each seed out in turn, at least
+`LOO_SHARE` of the held-out seeds must score above `RANK_QUANTILE` of their own negatives; else
+the model says nothing (None). Its score is calibrated on those held-out scores: +1 at the
+held-out seeds' median, -1 at their negatives' median.
 """
 
 from __future__ import annotations
