@@ -16,8 +16,11 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   contrast of disc against ring, and the mean log-gradient magnitude in disc and ring. Every seed's
   descriptor is kept (mixed flavours); a site's distance is to the nearest seed, in units of each
   feature's spread over the scan, and it looks like a product when that distance is within the
-  seeds' own spread (leave-one-out) with a floor. When most of the scan looks like the products the
-  appearance cannot tell and is left out (NaN).
+  seeds' own spread (leave-one-out) with a floor. When most of the scan looks like the products
+  that distance cannot tell. Beside it, a discriminant learned on the scan from the clicks
+  (`pickgrid.grid.learned`: the seeds against points where no product can be centred) tells a
+  product's centre from what lies between products; presence combines the two (`presence`), and
+  the appearance is left out (NaN) only when neither tells.
 
 `presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
 pixel onto the product seen nearby, `detect` lists every product-like peak.
@@ -35,6 +38,7 @@ import numpy as np
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
 from pickgrid.grid.errors import GridRangeError
+from pickgrid.grid.learned import LearnedLook, feature_maps, learn_look
 
 logger = logging.getLogger(__name__)
 
@@ -124,12 +128,17 @@ class Evidence:
         centre = (uvs[:, 0] >= 0) & (uvs[:, 0] < w) & (uvs[:, 1] >= 0) & (uvs[:, 1] < h)
         return np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1), inside, centre
 
-    def presence(self, uv: np.ndarray, radius_frac: float = 0.2) -> np.ndarray:
+    def presence(
+        self, uv: np.ndarray, radius_frac: float = 0.2, material: bool = False
+    ) -> np.ndarray:
         """(N,) evidence of a product at pixels `uv` (N, 2), scaled so that >= 1 means "present".
 
         The best cue within radius_frac * footprint (depth, template, appearance) says "present";
         depth that shows no top face there, or a look unlike every clicked product, says "absent"
         and overrules it. NaN: the scan cannot tell (no depth contrast, no telling look, off the image).
+        material: whether the pixels show what products are made of, centred or not (the gap
+        between two products): the nearest seed's look alone, where it tells, not the learned
+        look of a product's centre.
         """
         if len(uv) == 0:
             return np.zeros(0)
@@ -150,9 +159,22 @@ class Evidence:
             c[c < 1.0] = np.nan  # a weak match is no evidence of absence: prints and contents vary
         a = np.full(n, np.nan)
         if self.appearance is not None:
-            av = np.where(inside, self.appearance.at(rows, cols), np.nan).reshape(n, -1)
+            which = "nearest" if material and self.appearance.distance_tells else "both"
+            av = np.where(inside, self.appearance.at(rows, cols, which), np.nan).reshape(n, -1)
             seen = np.isfinite(av).any(axis=1)
             a[seen] = np.max(np.where(np.isfinite(av[seen]), av[seen], -np.inf), axis=1)
+            if self.appearance.learned is not None and which == "both":
+                # where the learned look can tell neither way, the nearest seed's look decides
+                # alone (or, where that cannot tell either, nothing does)
+                lv = self.appearance.at(rows, cols, which="learned").reshape(n, -1)
+                lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
+                band = (lv >= APPEARANCE_ABSENT) & (lv < 1.0)
+                if self.appearance.distance_tells:
+                    nv = self.appearance.at(rows, cols, which="nearest").reshape(n, -1)
+                    nv = np.max(np.where(inside.reshape(n, -1), nv, -np.inf), axis=1)
+                    a = np.where(band, nv, a)
+                else:
+                    a[band] = np.nan
         out = np.fmax(np.fmax(d, c), a)
         # a look unlike every seed says "absent" unless the first seed's patch matches there (the
         # same tray cell or print with other contents); depth showing no top face always does
@@ -345,7 +367,10 @@ def build_evidence(
     ncc = None if centre is None else _template_ncc(small_rgb, centre, fp, halves)
     if appearance is None and seeds_uv is not None and len(seeds_uv):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
-        appearance = appearance_map(small_rgb, seeds_small, fp)
+        box_small = None
+        if footprint_box is not None and max(footprint_box[:2]) > 1.3 * min(footprint_box[:2]):
+            box_small = (footprint_box[0] / f, footprint_box[1] / f, footprint_box[2])
+        appearance = appearance_map(small_rgb, seeds_small, fp, box_small)
     return Evidence(
         factor=f,
         footprint_px=fp,
@@ -425,12 +450,42 @@ class Appearance:
     bound: float
     scale: int = 1
 
+    learned: LearnedLook | None = None  # the scan's own discriminant, when it tells
+    distance_tells: bool = True  # whether the nearest-seed distance tells (not too common)
     _ratio: np.ndarray | None = None  # (h', w') float32 `at` of every pixel, computed once
+    _near: np.ndarray | None = None
+    _learned: np.ndarray | None = None
 
     def ratio_map(self) -> np.ndarray:
-        """(h', w') float32 bound / distance to the nearest seed's look at every pixel, >= 1 alike:
-        one pass over the map per suggestion, so that each `at` is a lookup."""
+        """(h', w') float32 evidence of the look at every pixel, >= 1 alike, < APPEARANCE_ABSENT
+        unlike: the geometric mean of `learned_ratio` and `distance_ratio`, or whichever of the
+        two tells (the nearest-seed look does not when most of the scan is alike). One pass over
+        the map per suggestion, so that each `at` is a lookup."""
         if self._ratio is None:
+            near = self.distance_ratio() if self.distance_tells else None
+            if self.learned is None:
+                self._ratio = near
+            else:
+                learned = self.learned_ratio()
+                self._ratio = learned if near is None else np.sqrt(learned * near)
+        assert self._ratio is not None
+        return self._ratio
+
+    def learned_ratio(self) -> np.ndarray:
+        """(h', w') float32 4 ** score of the learned look (`LearnedLook.score_map`): >= 1 from
+        half-way between the held-out seeds' and their negatives' medians, < 0.5 a quarter of the
+        way from the negatives'; "present" only where the score is isolated (a line or an edge
+        that scores alike is no product centre)."""
+        if self._learned is None:
+            assert self.learned is not None
+            r = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0))
+            r = np.where(self.learned.isolated(), r, np.minimum(r, 0.99))
+            self._learned = r.astype(np.float32)
+        return self._learned
+
+    def distance_ratio(self) -> np.ndarray:
+        """(h', w') float32 bound / distance to the nearest seed's look at every pixel."""
+        if self._near is None:
             h, w, f = self.z.shape
             flat = self.z.reshape(-1, f)
             seeds = self.seeds.astype(np.float32)
@@ -444,19 +499,30 @@ class Appearance:
                 np.minimum(d2, row, out=d2)
             d2 = np.maximum(d2 + np.einsum("ij,ij->i", flat, flat), 0.0)
             dist = np.sqrt(d2 / f)
-            self._ratio = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
-        return self._ratio
+            self._near = (self.bound / np.maximum(dist, 1e-6)).astype(np.float32).reshape(h, w)
+        return self._near
 
-    def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """bound / distance to the nearest seed's look (float32, same shape as `rows`), >= 1 alike."""
-        ratio = self.ratio_map()
+    def at(self, rows: np.ndarray, cols: np.ndarray, which: str = "both") -> np.ndarray:
+        """The look's evidence at evidence-map pixels (float32, same shape as `rows`), >= 1 alike:
+        `ratio_map` ("both"), `distance_ratio` ("nearest") or `learned_ratio` ("learned")."""
+        if which == "nearest":
+            ratio = self.distance_ratio()
+        elif which == "learned":
+            ratio = self.learned_ratio()
+        else:
+            ratio = self.ratio_map()
         h, w = ratio.shape
         r = np.clip(np.asarray(rows) // self.scale, 0, h - 1)
         c = np.clip(np.asarray(cols) // self.scale, 0, w - 1)
         return ratio[r, c]
 
 
-def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) -> Appearance | None:
+def appearance_map(
+    small_rgb: np.ndarray,
+    seeds_small: np.ndarray,
+    fp: float,
+    box: tuple[float, float, float] | None = None,
+) -> Appearance | None:
     """The seeds' look over a downscaled image whose products are `fp` px across (`Appearance`, with
     products about APPEARANCE_PX across); None when most of the scan looks alike or no seed is on it.
     The bound is the larger of APPEARANCE_FLOOR and APPEARANCE_LOO x the seeds' largest
@@ -470,6 +536,9 @@ def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) ->
             interpolation=cv2.INTER_AREA,
         )
         seeds_small = (seeds_small - (k - 1) / 2) / k
+    learned = _learned(
+        img, seeds_small, fp / k, None if box is None else (box[0] / k, box[1] / k, box[2])
+    )
     desc = appearance_maps(img, fp / k)
     h, w = desc.shape[:2]
     idx = np.round(seeds_small).astype(int)
@@ -490,11 +559,22 @@ def appearance_map(small_rgb: np.ndarray, seeds_small: np.ndarray, fp: float) ->
         )
     # seeds that look alike give the same distances: one stands for each group
     keep = [n for n in range(len(seeds)) if not np.any(gaps[n, :n] < 0.25)]
-    look = Appearance(z=z, seeds=seeds[keep], bound=bound, scale=k)
-    rows, cols = np.mgrid[0 : h * k : 3 * k, 0 : w * k : 3 * k]
-    if float(np.mean(look.at(rows, cols) >= 1.0)) > APPEARANCE_TOO_COMMON:
+    look = Appearance(z=z, seeds=seeds[keep], bound=bound, scale=k, learned=learned)
+    near = look.distance_ratio()[::3, ::3]
+    look.distance_tells = float(np.mean(near >= 1.0)) <= APPEARANCE_TOO_COMMON
+    if not look.distance_tells and learned is None:
         return None
     return look
+
+
+def _learned(img, seeds, fp: float, box) -> LearnedLook | None:
+    """The scan's own discriminant (`pickgrid.grid.learned`) over its standardised features."""
+    feats = feature_maps(img, fp)
+    stride = max(1, int(np.sqrt(feats.shape[0] * feats.shape[1] / 1500.0)))
+    sample = feats[::stride, ::stride].reshape(-1, feats.shape[2])
+    spread = 1.4826 * np.median(np.abs(sample - np.median(sample, axis=0)), axis=0)
+    z = (feats / np.maximum(spread, 1e-3)).astype(np.float32)
+    return learn_look(z, seeds, fp, box)
 
 
 def _ring(inner: float, outer: float) -> np.ndarray:
