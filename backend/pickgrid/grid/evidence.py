@@ -55,6 +55,11 @@ APPEARANCE_ABSENT = 0.5  # below this a site's look says "no product" whatever e
 APPEARANCE_TOO_COMMON = (
     0.8  # share of the scan looking like a product above which looks cannot tell
 )
+REPEAT_NCC = 0.3  # profile correlation below which the image does not repeat under a step
+REPEAT_MARGIN = 0.5  # it repeats when the correlation also stands this far above half the step's
+REPEAT_SEARCH = 0.1  # steps: the repeat is looked for this far along the step either way
+REPEAT_TEXTURE = 3.0  # 8-bit grey spread below which a profile is plain (cannot tell)
+REPEAT_SAMPLES = (16, 8)  # profile samples along the step and across the band
 _RAY_CACHE: dict[tuple, np.ndarray] = {}
 
 
@@ -68,6 +73,9 @@ class Evidence:
     appearance: Appearance | None = None  # >= 1 "looks like a clicked product", computed on demand
     depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
     nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
+    # (h, w) float32 downscaled grey image for `repetition`; None where the other cues tell at
+    # the seeds (then a site they are silent on is unlike the clicked products, not unseen)
+    grey: np.ndarray | None = None
     _localisation: np.ndarray | None = None
     # (2,) full-resolution pixels from a localisation peak to the product's centre as the
     # labeller clicks it: the template is cut around the first click, so every peak carries
@@ -194,6 +202,79 @@ class Evidence:
             score[k] = peak[k]
         return out, score
 
+    def repetition(self, a_uv: np.ndarray, b_uv: np.ndarray) -> np.ndarray:
+        """(N,) whether the image repeats from pixels `a_uv` (N, 2) to `b_uv` (N, 2) (full resolution),
+        scaled like `presence` (>= 1: it repeats, NaN: cannot tell).
+
+        The grey profile along the step e = b - a, one step long and averaged over a band one
+        footprint wide across it (a tray's walls, rims and gaps show in it; a plant or a print
+        varying inside the cell averages out), is correlated (NCC) with the profile at b (the best
+        of shifts within REPEAT_SEARCH steps along e) and with the profile at a + e / 2. A tray of
+        cells, pots or products repeats under its lattice step and not under half of it: it
+        repeats (value 1 + NCC(b) - NCC(a + e/2)) where NCC(b) >= REPEAT_NCC and stands at least
+        REPEAT_MARGIN above NCC(a + e/2); it does not (value NCC(b), below 1) where
+        NCC(b) < REPEAT_NCC; NaN in between (the image repeats under half the step nearly as
+        well: a mesh, a background finer than the lattice), where
+        a profile is plain (REPEAT_TEXTURE: table, a textureless face)
+        or leaves the image.
+        """
+        step, half = self.repetition_ncc(a_uv, b_uv)
+        return repeat_value(step, half)
+
+    def repetition_ncc(self, a_uv: np.ndarray, b_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(NCC(b), NCC(a + e/2)) (N,) each as in `repetition`; NaN where it cannot tell (no grey
+        image, a plain profile, off the image)."""
+        a = np.asarray(a_uv, dtype=float).reshape(-1, 2)
+        b = np.asarray(b_uv, dtype=float).reshape(-1, 2)
+        if self.grey is None or len(a) == 0:
+            return np.full(len(a), np.nan), np.full(len(a), np.nan)
+        e = b - a
+        shifts = np.linspace(-REPEAT_SEARCH, REPEAT_SEARCH, 5)
+        starts = np.stack([a, a + 0.5 * e] + [b + t * e for t in shifts])  # (2 + S, N, 2)
+        prof = self._profiles(starts, e)  # (2 + S, N, L)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            centred = prof - prof.mean(axis=2, keepdims=True)
+            unit = centred / np.sqrt((centred**2).sum(axis=2))[..., None]
+            spread = prof.std(axis=2)
+        plain = np.any(~np.isfinite(spread) | (spread < REPEAT_TEXTURE), axis=0)
+        ncc = np.einsum("nl,snl->sn", unit[0], unit[1:])  # half, then the shifts of b
+        shifted = np.where(np.isfinite(ncc[1:]), ncc[1:], -np.inf)
+        step = shifted.max(axis=0)
+        half = ncc[0]
+        known = ~plain & np.isfinite(step) & np.isfinite(half)
+        return np.where(known, step, np.nan), np.where(known, half, np.nan)
+
+    def _profiles(self, starts: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """(S, N, L) grey profiles centred at pixels `starts` (S, N, 2) along steps `e` (N, 2) (full
+        resolution), one step long, averaged over a band one footprint wide; NaN off the image."""
+        n_along, n_across = REPEAT_SAMPLES
+        length = np.linalg.norm(e, axis=1, keepdims=True)
+        d = e / np.maximum(length, 1e-9)
+        across = np.column_stack([-d[:, 1], d[:, 0]])
+        t = (np.arange(n_along) + 0.5) / n_along - 0.5  # (L,) in steps
+        q = ((np.arange(n_across) + 0.5) / n_across - 0.5) * self.footprint_px * self.factor
+        pts = (
+            starts[:, :, None, None, :]
+            + t[None, None, :, None, None] * e[None, :, None, None, :]
+            + q[None, None, None, :, None] * across[None, :, None, None, :]
+        )  # (S, N, L, Q, 2) full resolution
+        small = self.to_small(pts.reshape(-1, 2)).astype(np.float32)
+        grey = self.grey
+        assert grey is not None
+        cols = n_along * n_across  # one map row per profile: OpenCV maps stay below 32767 rows
+        vals = cv2.remap(
+            grey,
+            np.ascontiguousarray(small[:, 0].reshape(-1, cols)),
+            np.ascontiguousarray(small[:, 1].reshape(-1, cols)),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=np.nan,
+        ).reshape(pts.shape[:-1])
+        h, w = grey.shape
+        off = (small[:, 0] < 0) | (small[:, 0] > w - 1) | (small[:, 1] < 0) | (small[:, 1] > h - 1)
+        vals = np.where(off.reshape(pts.shape[:-1]), np.nan, vals)
+        return vals.mean(axis=3)
+
     def sample(self, uv: np.ndarray) -> np.ndarray:
         """Localisation values (N,) at pixels `uv` (N, 2), nearest downscaled pixel; NaN off the image."""
         L = self.localisation()
@@ -222,6 +303,20 @@ class Evidence:
         uv_small = np.column_stack([u, v]).astype(float)[order]
         uv_small += _subpixels(L, v[order], u[order])
         return self.to_full(uv_small) + self.offset, vals[order]
+
+
+def repeat_value(step: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Presence-like values (N,) from repetition correlations (N,) (`Evidence.repetition`): >= 1
+    the image repeats under the step and not under half of it, below 1 it does not, NaN
+    cannot tell (either NaN, or it repeats under half the step nearly as well)."""
+    step, half = np.asarray(step, dtype=float), np.asarray(half, dtype=float)
+    out = np.full(step.shape, np.nan)
+    known = np.isfinite(step) & np.isfinite(half)
+    repeats = known & (step >= REPEAT_NCC) & (step - half >= REPEAT_MARGIN)
+    breaks = known & (step < REPEAT_NCC)
+    out[repeats] = 1.0 + (step - half)[repeats]
+    out[breaks] = step[breaks]
+    return out
 
 
 def anchor_offset(ev: Evidence, clicks: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
@@ -346,7 +441,7 @@ def build_evidence(
     if appearance is None and seeds_uv is not None and len(seeds_uv):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
         appearance = appearance_map(small_rgb, seeds_small, fp)
-    return Evidence(
+    ev = Evidence(
         factor=f,
         footprint_px=fp,
         valid=valid,
@@ -356,6 +451,19 @@ def build_evidence(
         depth_contrast=float(np.mean(np.isfinite(depth_match))),
         nms_kernel=nms_kernel,
     )
+    if seeds_uv is not None and _blind_at_seeds(ev, np.asarray(seeds_uv, dtype=float)):
+        ev.grey = cv2.cvtColor(small_rgb, cv2.COLOR_RGB2GRAY)
+    return ev
+
+
+def _blind_at_seeds(ev: Evidence, seeds_uv: np.ndarray) -> bool:
+    """Whether depth, template and look cannot tell at most of the clicked products: presence is
+    NaN at more than half of the seeds after the first (the template's own). Only then does the
+    image's repetition speak (`Evidence.repetition`)."""
+    others = seeds_uv.reshape(-1, 2)[1:]
+    if len(others) == 0:
+        return False
+    return float(np.mean(~np.isfinite(ev.presence(others, radius_frac=0.25)))) > 0.5
 
 
 def _rotated_rect(a: float, b: float, angle: float) -> np.ndarray:

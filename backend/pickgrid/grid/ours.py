@@ -42,7 +42,7 @@ from scipy.ndimage import distance_transform_edt
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
-from pickgrid.grid.evidence import Evidence, anchor_offset, build_evidence
+from pickgrid.grid.evidence import Evidence, anchor_offset, build_evidence, repeat_value
 from pickgrid.grid.lattice import (
     PlaneLattice,
     PlaneWarp,
@@ -274,11 +274,25 @@ def _score(ev: Evidence, frame: _Frame, xy: np.ndarray) -> float:
     return float(np.sum(present) - 0.5 * np.sum(absent))
 
 
-def _choose(periods: list[float], scores: list[float]) -> int:
-    """Index of the best-scoring candidate; a tie goes to the largest period (fewest assumptions)."""
+def _repeat_vote(ev: Evidence, frame: _Frame, xy: np.ndarray, prev: np.ndarray) -> float:
+    """Whether the image repeats under a candidate lattice: +1 it does (and not under half the
+    step), -0.5 it does not, 0 cannot tell. The repetition correlations from each node's
+    neighbour one lattice step away, `prev` (N, 2), to the node, `xy` (N, 2) (plane points),
+    averaged over the pairs that tell, decide once (`repeat_value`)."""
+    step, half = ev.repetition_ncc(frame.pixels(prev), frame.pixels(xy))
+    known = np.isfinite(step) & np.isfinite(half)
+    if not np.any(known):
+        return 0.0
+    value = repeat_value(np.array([step[known].mean()]), np.array([half[known].mean()]))[0]
+    return 0.0 if not np.isfinite(value) else (1.0 if value >= 1.0 else -0.5)
+
+
+def _choose(periods: list[float], scores: list[float], votes: list[float]) -> int:
+    """Index of the best-scoring candidate; among ties the one under which the image repeats
+    (`_repeat_vote`), then the largest period (fewest assumptions)."""
     best = max(scores)
     ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
-    return max(ok, key=lambda k: periods[k])
+    return max(ok, key=lambda k: (votes[k], periods[k]))
 
 
 def row_step(
@@ -295,14 +309,18 @@ def row_step(
     cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
     if not cands:
         return fp + prior_gap, float(xs[0]), "prior"
-    scores = []
+    scores, votes = [], []
     for s, _ in cands:
         if deadline is not None:
             deadline.check("the step along u")
         k = np.round(xs / s)
         nodes = np.arange(k.min(), min(k.max(), k.min() + MAX_SITES) + 1) * s
-        scores.append(_score(ev, frame, np.column_stack([nodes, np.zeros(len(nodes))])))
-    s = cands[_choose([c[0] for c in cands], scores)][0]
+        prev = np.where(np.arange(len(nodes)) == 0, nodes + s, nodes - s)
+        zero = np.zeros(len(nodes))
+        at, before = np.column_stack([nodes, zero]), np.column_stack([prev, zero])
+        scores.append(_score(ev, frame, at))
+        votes.append(_repeat_vote(ev, frame, at, before))
+    s = cands[_choose([c[0] for c in cands], scores, votes)][0]
     k = np.round(xs / s)
     if len(np.unique(k)) < 2:
         return s, float(xs[0]), "prior"
@@ -368,7 +386,7 @@ def second_axis(
         ):
             if s2 >= lo:
                 options.append((s2, _lattice_from(a1, s1, s2, stagger, 0.0)))
-    scores = []
+    scores, votes = [], []
     for _, lat in options:
         if deadline is not None:
             deadline.check("the row spacing")
@@ -377,13 +395,17 @@ def second_axis(
         i_lo, i_hi = ij[:, 0].min(), ij[:, 0].max()
         if (i_hi - i_lo + 1) * (j_hi - j_lo + 1) > MAX_SITES:
             scores.append(-np.inf)
+            votes.append(0.0)
             continue
         box = np.array([(i, j) for i in range(i_lo, i_hi + 1) for j in range(j_lo, j_hi + 1)])
+        # each node's neighbour one row down (one row up for the lowest row)
+        below = box - np.where(box[:, 1:] == j_lo, -1, 1) * np.array([[0, 1]])
         scores.append(_score(ev, frame, lat.at(box)))
+        votes.append(_repeat_vote(ev, frame, lat.at(box), lat.at(below)))
     best = max(scores)
     ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
-    # a tie: rectangular before staggered, then the largest row spacing
-    k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, -options[k][0]))
+    # a tie: the image repeating under it, rectangular before staggered, the largest spacing
+    k = min(ok, key=lambda k: (-votes[k], options[k][1].stagger != 0.0, -options[k][0]))
     return options[k][1], source
 
 
@@ -514,6 +536,9 @@ def extent(
         nominal = warp.apply(lat.at(cand))
         guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
+        open_ = _unspanned(cand, ij_seeds)
+        if np.any(open_):
+            pres[open_] = _repeats_from_accepted(pres[open_], cand[open_], guess[open_], pos, ev, frame)
         xy, snapped = _onto_products(ev, frame, guess)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
@@ -545,6 +570,54 @@ def extent(
     )
     points = np.array([pos[(int(i), int(j))] for i, j in cells])
     return ij_seeds, cells, box_out, told, points
+
+
+def _unspanned(cand: np.ndarray, ij_seeds: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether cells `cand` (K, 2) lie within the seeds' index range along every axis
+    the seeds span (two distinct indices or more), i.e. beyond it only along an axis they do not
+    span (one row of clicks says nothing about how many rows there are)."""
+    out = np.ones(len(cand), dtype=bool)
+    for k in (0, 1):
+        lo, hi = ij_seeds[:, k].min(), ij_seeds[:, k].max()
+        if hi > lo:
+            out &= (cand[:, k] >= lo) & (cand[:, k] <= hi)
+    return out
+
+
+def _repeats_from_accepted(
+    pres: np.ndarray, cand: np.ndarray, xy: np.ndarray, pos: dict, ev: Evidence, frame: _Frame
+) -> np.ndarray:
+    """Presence (K,) at new sites `cand` (K, 2) at plane points `xy` (K, 2) where the scan told,
+    else the best repetition of the image from an accepted 4-neighbour (else 8-neighbour), at
+    `pos`, to the site: the array goes on where it looks the way it does one step back."""
+    unknown = np.nonzero(~np.isfinite(pres))[0]
+    if len(unknown) == 0:
+        return pres
+    owner, src, dst = [], [], []
+    for k in unknown:
+        i, j = int(cand[k, 0]), int(cand[k, 1])
+        nbs = [(i + a, j + b) for a, b in _NEIGHBOURS if (i + a, j + b) in pos]
+        four = [c for c in nbs if c[0] == i or c[1] == j]
+        for c in four or nbs:
+            owner.append(k)
+            src.append(pos[c])
+            dst.append(xy[k])
+    out = pres.copy()
+    if not owner:
+        return out
+    step, half = ev.repetition_ncc(frame.pixels(np.array(src)), frame.pixels(np.array(dst)))
+    known = np.isfinite(step) & np.isfinite(half)
+    if not np.any(known):
+        return out
+    # the ring as a whole must repeat (its mean correlations), then each site on its own
+    ring = repeat_value(np.array([step[known].mean()]), np.array([half[known].mean()]))[0]
+    if not ring >= 1.0:
+        return out
+    rep = repeat_value(step, half)
+    for k, r in zip(owner, rep, strict=True):
+        if np.isfinite(r):
+            out[k] = r if not np.isfinite(out[k]) else max(out[k], r)
+    return out
 
 
 def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
