@@ -42,7 +42,13 @@ from scipy.ndimage import distance_transform_edt
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
-from pickgrid.grid.evidence import Evidence, anchor_offset, build_evidence, repeat_value
+from pickgrid.grid.evidence import (
+    REPEAT_NCC,
+    Evidence,
+    anchor_offset,
+    build_evidence,
+    repeat_value,
+)
 from pickgrid.grid.lattice import (
     PlaneLattice,
     PlaneWarp,
@@ -288,11 +294,13 @@ def _repeat_vote(ev: Evidence, frame: _Frame, xy: np.ndarray, prev: np.ndarray) 
 
 
 def _choose(periods: list[float], scores: list[float], votes: list[float]) -> int:
-    """Index of the best-scoring candidate; among ties the one under which the image repeats
-    (`_repeat_vote`), then the largest period (fewest assumptions)."""
-    best = max(scores)
-    ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
-    return max(ok, key=lambda k: (votes[k], periods[k]))
+    """Index of the best candidate by its nodes' score plus its repetition vote (`_repeat_vote`:
+    the image counts as one node's evidence); a tie goes to the largest period (fewest
+    assumptions)."""
+    total = [sc + v for sc, v in zip(scores, votes, strict=True)]
+    best = max(total)
+    ok = [k for k, sc in enumerate(total) if sc >= best - 1e-9]
+    return max(ok, key=lambda k: periods[k])
 
 
 def row_step(
@@ -402,10 +410,11 @@ def second_axis(
         below = box - np.where(box[:, 1:] == j_lo, -1, 1) * np.array([[0, 1]])
         scores.append(_score(ev, frame, lat.at(box)))
         votes.append(_repeat_vote(ev, frame, lat.at(box), lat.at(below)))
-    best = max(scores)
-    ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
-    # a tie: the image repeating under it, rectangular before staggered, the largest spacing
-    k = min(ok, key=lambda k: (-votes[k], options[k][1].stagger != 0.0, -options[k][0]))
+    total = [sc + v for sc, v in zip(scores, votes, strict=True)]
+    best = max(total)
+    ok = [k for k, sc in enumerate(total) if sc >= best - 1e-9]
+    # a tie: rectangular before staggered, then the largest row spacing
+    k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, -options[k][0]))
     return options[k][1], source
 
 
@@ -609,14 +618,18 @@ def _repeats_from_accepted(
     known = np.isfinite(step) & np.isfinite(half)
     if not np.any(known):
         return out
-    # the ring as a whole must repeat (its mean correlations), then each site on its own
+    # the ring's pairs decide together (their mean correlations: a plant or a label varying
+    # from cell to cell averages out), and a site whose own pairs all break does not continue it
     ring = repeat_value(np.array([step[known].mean()]), np.array([half[known].mean()]))[0]
     if not ring >= 1.0:
         return out
-    rep = repeat_value(step, half)
-    for k, r in zip(owner, rep, strict=True):
-        if np.isfinite(r):
-            out[k] = r if not np.isfinite(out[k]) else max(out[k], r)
+    owner_a = np.array(owner)
+    breaks = np.isfinite(step) & (step < REPEAT_NCC)
+    told = np.bincount(owner_a, weights=known, minlength=len(pres)) > 0
+    broken = np.bincount(owner_a, weights=breaks, minlength=len(pres)) >= np.bincount(
+        owner_a, weights=known, minlength=len(pres)
+    )
+    out[told & ~broken & ~np.isfinite(pres)] = ring
     return out
 
 
