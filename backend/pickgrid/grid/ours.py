@@ -547,7 +547,9 @@ def extent(
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
         open_ = _unspanned(cand, ij_seeds)
         if np.any(open_):
-            pres[open_] = _repeats_from_accepted(pres[open_], cand[open_], guess[open_], pos, ev, frame)
+            pres[open_] = _repeats_from_accepted(
+                pres[open_], cand[open_], guess[open_], pos, ev, frame
+            )
         xy, snapped = _onto_products(ev, frame, guess)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
