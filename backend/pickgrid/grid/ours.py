@@ -545,12 +545,16 @@ def extent(
         nominal = warp.apply(lat.at(cand))
         guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
-        open_ = _unspanned(cand, ij_seeds)
+        open_ = _unspanned(cand, ij_seeds) & ~np.isfinite(pres)
         if np.any(open_):
             pres[open_] = _repeats_from_accepted(
                 pres[open_], cand[open_], guess[open_], pos, ev, frame
             )
         xy, snapped = _onto_products(ev, frame, guess)
+        # the repetition says a product stands one step on, not where on it: such a site keeps
+        # its predicted place and is not "located" (no perspective refit on it)
+        by_repeat = open_ & np.isfinite(pres)
+        xy[by_repeat], snapped[by_repeat] = guess[by_repeat], False
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
         if sharp:  # depth, where it tells, speaks for itself; elsewhere the template must locate
