@@ -19,6 +19,10 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   seeds' own spread (leave-one-out) with a floor. When most of the scan looks like the products the
   appearance cannot tell and is left out (NaN).
 
+- grey : the downscaled grey image, kept only where the cues above cannot tell at most seeds (a
+  tray whose whole scan looks like its products): `repetition` says whether the image repeats
+  from one site to another one lattice step on, and not under half that step.
+
 `presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
 pixel onto the product seen nearby, `detect` lists every product-like peak.
 """

@@ -8,16 +8,20 @@
    seed's patch, and every seed's yaw- and lighting-invariant look; its peaks are product detections.
 4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
    periods [0.92, 3.5] x the footprint along u. Each candidate's nodes between the extreme points are
-   scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell); the best score wins and
-   a tie goes to the largest period, so that d/2 or d/3 wins only when the sites in between show
-   products (a footprint never fits below 0.92 of itself).
+   scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell), plus one vote from
+   the image's repetition under the step (`Evidence.repetition`); the best total wins and a tie
+   goes to the largest period, so that d/2 or d/3 wins only when the sites in between show products
+   or the image repeats at that step and not at half of it (a footprint never fits below 0.92 of
+   itself).
 5. Second axis: row spacing the same way from the perpendicular offsets; the row shift from the
    seeds' phases decides rectangular, hexagonal (every other row shifted by half) or oblique (each row
    shifted by sigma) packing; v is not forced perpendicular to u.
 6. Least-squares fit of origin and both lattice vectors over every point with its integer index.
 7. Extent, site by site: the cells of the seeds' index box the scan does not show empty, then every
    neighbouring site the scan shows a product on, in rings, until none is added (a flood fill over
-   the lattice, so the outline follows the products, whatever the lattice's own axes are).
+   the lattice, so the outline follows the products, whatever the lattice's own axes are). Where
+   the scan cannot tell at a site past the seeds along an axis they do not span, the image's
+   repetition from the accepted neighbours can.
 8. Suggestions snap onto the product seen nearby; a seed's suggestion stays within `SEED_SNAP` of
    the click.
 
