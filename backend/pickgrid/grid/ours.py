@@ -8,16 +8,20 @@
    seed's patch, and every seed's yaw- and lighting-invariant look; its peaks are product detections.
 4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
    periods [0.92, 3.5] x the footprint along u. Each candidate's nodes between the extreme points are
-   scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell); the best score wins and
-   a tie goes to the largest period, so that d/2 or d/3 wins only when the sites in between show
-   products (a footprint never fits below 0.92 of itself).
+   scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell), plus one vote from
+   the image's repetition under the step (`Evidence.repetition`); the best total wins and a tie
+   goes to the largest period, so that d/2 or d/3 wins only when the sites in between show products
+   or the image repeats at that step and not at half of it (a footprint never fits below 0.92 of
+   itself).
 5. Second axis: row spacing the same way from the perpendicular offsets; the row shift from the
    seeds' phases decides rectangular, hexagonal (every other row shifted by half) or oblique (each row
    shifted by sigma) packing; v is not forced perpendicular to u.
 6. Least-squares fit of origin and both lattice vectors over every point with its integer index.
 7. Extent, site by site: the cells of the seeds' index box the scan does not show empty, then every
    neighbouring site the scan shows a product on, in rings, until none is added (a flood fill over
-   the lattice, so the outline follows the products, whatever the lattice's own axes are).
+   the lattice, so the outline follows the products, whatever the lattice's own axes are). Where
+   the scan cannot tell at a site past the seeds along an axis they do not span, the image's
+   repetition from the accepted neighbours can.
 8. Suggestions snap onto the product seen nearby; a seed's suggestion stays within `SEED_SNAP` of
    the click.
 
@@ -42,7 +46,13 @@ from scipy.ndimage import distance_transform_edt
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
-from pickgrid.grid.evidence import Evidence, anchor_offset, build_evidence
+from pickgrid.grid.evidence import (
+    REPEAT_NCC,
+    Evidence,
+    anchor_offset,
+    build_evidence,
+    repeat_value,
+)
 from pickgrid.grid.lattice import (
     PlaneLattice,
     PlaneWarp,
@@ -274,10 +284,26 @@ def _score(ev: Evidence, frame: _Frame, xy: np.ndarray) -> float:
     return float(np.sum(present) - 0.5 * np.sum(absent))
 
 
-def _choose(periods: list[float], scores: list[float]) -> int:
-    """Index of the best-scoring candidate; a tie goes to the largest period (fewest assumptions)."""
-    best = max(scores)
-    ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
+def _repeat_vote(ev: Evidence, frame: _Frame, xy: np.ndarray, prev: np.ndarray) -> float:
+    """Whether the image repeats under a candidate lattice: +1 it does (and not under half the
+    step), -0.5 it does not, 0 cannot tell. The repetition correlations from each node's
+    neighbour one lattice step away, `prev` (N, 2), to the node, `xy` (N, 2) (plane points),
+    averaged over the pairs that tell, decide once (`repeat_value`)."""
+    step, half = ev.repetition_ncc(frame.pixels(prev), frame.pixels(xy))
+    known = np.isfinite(step) & np.isfinite(half)
+    if not np.any(known):
+        return 0.0
+    value = repeat_value(np.array([step[known].mean()]), np.array([half[known].mean()]))[0]
+    return 0.0 if not np.isfinite(value) else (1.0 if value >= 1.0 else -0.5)
+
+
+def _choose(periods: list[float], scores: list[float], votes: list[float]) -> int:
+    """Index of the best candidate by its nodes' score plus its repetition vote (`_repeat_vote`:
+    the image counts as one node's evidence); a tie goes to the largest period (fewest
+    assumptions)."""
+    total = [sc + v for sc, v in zip(scores, votes, strict=True)]
+    best = max(total)
+    ok = [k for k, sc in enumerate(total) if sc >= best - 1e-9]
     return max(ok, key=lambda k: periods[k])
 
 
@@ -295,14 +321,18 @@ def row_step(
     cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
     if not cands:
         return fp + prior_gap, float(xs[0]), "prior"
-    scores = []
+    scores, votes = [], []
     for s, _ in cands:
         if deadline is not None:
             deadline.check("the step along u")
         k = np.round(xs / s)
         nodes = np.arange(k.min(), min(k.max(), k.min() + MAX_SITES) + 1) * s
-        scores.append(_score(ev, frame, np.column_stack([nodes, np.zeros(len(nodes))])))
-    s = cands[_choose([c[0] for c in cands], scores)][0]
+        prev = np.where(np.arange(len(nodes)) == 0, nodes + s, nodes - s)
+        zero = np.zeros(len(nodes))
+        at, before = np.column_stack([nodes, zero]), np.column_stack([prev, zero])
+        scores.append(_score(ev, frame, at))
+        votes.append(_repeat_vote(ev, frame, at, before))
+    s = cands[_choose([c[0] for c in cands], scores, votes)][0]
     k = np.round(xs / s)
     if len(np.unique(k)) < 2:
         return s, float(xs[0]), "prior"
@@ -368,7 +398,7 @@ def second_axis(
         ):
             if s2 >= lo:
                 options.append((s2, _lattice_from(a1, s1, s2, stagger, 0.0)))
-    scores = []
+    scores, votes = [], []
     for _, lat in options:
         if deadline is not None:
             deadline.check("the row spacing")
@@ -377,11 +407,16 @@ def second_axis(
         i_lo, i_hi = ij[:, 0].min(), ij[:, 0].max()
         if (i_hi - i_lo + 1) * (j_hi - j_lo + 1) > MAX_SITES:
             scores.append(-np.inf)
+            votes.append(0.0)
             continue
         box = np.array([(i, j) for i in range(i_lo, i_hi + 1) for j in range(j_lo, j_hi + 1)])
+        # each node's neighbour one row down (one row up for the lowest row)
+        below = box - np.where(box[:, 1:] == j_lo, -1, 1) * np.array([[0, 1]])
         scores.append(_score(ev, frame, lat.at(box)))
-    best = max(scores)
-    ok = [k for k, sc in enumerate(scores) if sc >= best - 1e-9]
+        votes.append(_repeat_vote(ev, frame, lat.at(box), lat.at(below)))
+    total = [sc + v for sc, v in zip(scores, votes, strict=True)]
+    best = max(total)
+    ok = [k for k, sc in enumerate(total) if sc >= best - 1e-9]
     # a tie: rectangular before staggered, then the largest row spacing
     k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, -options[k][0]))
     return options[k][1], source
@@ -514,7 +549,16 @@ def extent(
         nominal = warp.apply(lat.at(cand))
         guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
+        open_ = _unspanned(cand, ij_seeds) & ~np.isfinite(pres)
+        if np.any(open_):
+            pres[open_] = _repeats_from_accepted(
+                pres[open_], cand[open_], guess[open_], pos, ev, frame
+            )
         xy, snapped = _onto_products(ev, frame, guess)
+        # the repetition says a product stands one step on, not where on it: such a site keeps
+        # its predicted place and is not "located" (no perspective refit on it)
+        by_repeat = open_ & np.isfinite(pres)
+        xy[by_repeat], snapped[by_repeat] = guess[by_repeat], False
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
         if sharp:  # depth, where it tells, speaks for itself; elsewhere the template must locate
@@ -545,6 +589,58 @@ def extent(
     )
     points = np.array([pos[(int(i), int(j))] for i, j in cells])
     return ij_seeds, cells, box_out, told, points
+
+
+def _unspanned(cand: np.ndarray, ij_seeds: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether cells `cand` (K, 2) lie within the seeds' index range along every axis
+    the seeds span (two distinct indices or more), i.e. beyond it only along an axis they do not
+    span (one row of clicks says nothing about how many rows there are)."""
+    out = np.ones(len(cand), dtype=bool)
+    for k in (0, 1):
+        lo, hi = ij_seeds[:, k].min(), ij_seeds[:, k].max()
+        if hi > lo:
+            out &= (cand[:, k] >= lo) & (cand[:, k] <= hi)
+    return out
+
+
+def _repeats_from_accepted(
+    pres: np.ndarray, cand: np.ndarray, xy: np.ndarray, pos: dict, ev: Evidence, frame: _Frame
+) -> np.ndarray:
+    """Presence (K,) at new sites `cand` (K, 2) at plane points `xy` (K, 2) where the scan told,
+    else the best repetition of the image from an accepted 4-neighbour (else 8-neighbour), at
+    `pos`, to the site: the array goes on where it looks the way it does one step back."""
+    unknown = np.nonzero(~np.isfinite(pres))[0]
+    if len(unknown) == 0:
+        return pres
+    owner, src, dst = [], [], []
+    for k in unknown:
+        i, j = int(cand[k, 0]), int(cand[k, 1])
+        nbs = [(i + a, j + b) for a, b in _NEIGHBOURS if (i + a, j + b) in pos]
+        four = [c for c in nbs if c[0] == i or c[1] == j]
+        for c in four or nbs:
+            owner.append(k)
+            src.append(pos[c])
+            dst.append(xy[k])
+    out = pres.copy()
+    if not owner:
+        return out
+    step, half = ev.repetition_ncc(frame.pixels(np.array(src)), frame.pixels(np.array(dst)))
+    known = np.isfinite(step) & np.isfinite(half)
+    if not np.any(known):
+        return out
+    # the ring's pairs decide together (their mean correlations: a plant or a label varying
+    # from cell to cell averages out), and a site whose own pairs all break does not continue it
+    ring = repeat_value(np.array([step[known].mean()]), np.array([half[known].mean()]))[0]
+    if not ring >= 1.0:
+        return out
+    owner_a = np.array(owner)
+    breaks = np.isfinite(step) & (step < REPEAT_NCC)
+    told = np.bincount(owner_a, weights=known, minlength=len(pres)) > 0
+    broken = np.bincount(owner_a, weights=breaks, minlength=len(pres)) >= np.bincount(
+        owner_a, weights=known, minlength=len(pres)
+    )
+    out[told & ~broken & ~np.isfinite(pres)] = ring
+    return out
 
 
 def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
