@@ -45,6 +45,8 @@ ANCHOR_PEAK = 0.5  # a seed's template peak this high tells where the template s
 MATCH_CONTRAST = 0.3  # a window whose spread is below this share of the patch's matches nothing
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
 RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
+SHAPE_SHARE = 0.5  # share of the seeds the mean shape template must locate to count at all
+LOCATED_PEAK = 0.35  # a template peak this high locates a product (SNAP_LOCAL in ours)
 MIN_CONTRAST = 0.1  # a snap target must stand this far above the median of its search window
 CONTRAST_FOOTPRINTS = 2.5  # window (in footprints) in which depth must show something off the face
 MIN_CONTRAST_SHARE = 0.04  # share of valid pixels off the pick face for depth to tell anything
@@ -65,6 +67,7 @@ class Evidence:
     valid: np.ndarray  # (h, w) float32 share of valid depth
     depth_match: np.ndarray  # (h, w) float32, NaN where there is (almost) no depth
     ncc: np.ndarray | None  # (h, w) float32 in [-1, 1], or None without texture
+    shape_ncc: np.ndarray | None = None  # (h, w) float32: the seeds' mean shape template's NCC
     appearance: Appearance | None = None  # >= 1 "looks like a clicked product", computed on demand
     depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
     nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
@@ -148,6 +151,13 @@ class Evidence:
                 / NCC_PRESENT
             )
             c[c < 1.0] = np.nan  # a weak match is no evidence of absence: prints and contents vary
+        if self.shape_ncc is not None:  # the seeds' shape, where it locates them better
+            sh = (
+                np.max(np.where(inside, self.shape_ncc[rows, cols], -1.0).reshape(n, -1), axis=1)
+                / NCC_PRESENT
+            )
+            sh[sh < 1.0] = np.nan
+            c = np.fmax(c, sh)
         a = np.full(n, np.nan)
         if self.appearance is not None:
             av = np.where(inside, self.appearance.at(rows, cols), np.nan).reshape(n, -1)
@@ -343,6 +353,22 @@ def build_evidence(
         halves = (0.5 * (fa * c + fb * sn), 0.5 * (fa * sn + fb * c))
         nms_kernel = _rotated_rect(0.8 * fa, 0.8 * fb, footprint_box[2])
     ncc = None if centre is None else _template_ncc(small_rgb, centre, fp, halves)
+    shape_ncc = None
+    if seeds_uv is not None and len(seeds_uv) >= 2:
+        seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
+        square = footprint_box is None or max(footprint_box[:2]) <= 1.3 * min(footprint_box[:2])
+        shape_ncc, shape_share = shape_template_ncc(
+            small_rgb, seeds_small, fp, halves, quarter_turns=square
+        )
+        r = max(1, int(round(0.18 * fp)))
+        first_share = 0.0 if ncc is None else float(np.mean(_peaks_near(ncc, seeds_small[1:], r)))
+        # the shape speaks only where it finds the seeds (each from the others' template) more
+        # often than the first seed's own patch does: prints that differ from product to product
+        if shape_ncc is not None and (shape_share <= first_share or shape_share < SHAPE_SHARE):
+            shape_ncc = None
+        logger.debug(
+            "shape template: locates %.2f of the seeds, first patch %.2f", shape_share, first_share
+        )
     if appearance is None and seeds_uv is not None and len(seeds_uv):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
         appearance = appearance_map(small_rgb, seeds_small, fp)
@@ -352,6 +378,7 @@ def build_evidence(
         valid=valid,
         depth_match=depth_match,
         ncc=ncc,
+        shape_ncc=shape_ncc,
         appearance=appearance,
         depth_contrast=float(np.mean(np.isfinite(depth_match))),
         nms_kernel=nms_kernel,
@@ -566,3 +593,93 @@ def _template_ncc(
     out = np.full((h, w), -1.0, dtype=np.float32)
     out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = res
     return out
+
+
+def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
+    """(h, w) float32: each colour channel minus its local mean over its local spread (Gaussian
+    windows of ~0.6 footprint), the largest of the three. A product's outline, the gaps around it
+    and its highlights come out alike whatever its colour; the print's hue does not count."""
+    sigma = 0.6 * fp
+    img = small_rgb.astype(np.float32)
+    mean = cv2.GaussianBlur(img, (0, 0), sigma)
+    sq = cv2.GaussianBlur(img * img, (0, 0), sigma)
+    spread = np.sqrt(np.maximum(sq - mean * mean, 1.0))
+    return np.max((img - mean) / spread, axis=2).astype(np.float32)
+
+
+def _shape_patches(
+    img: np.ndarray, seeds_small: np.ndarray, hx: int, hy: int, turns: tuple[int, ...]
+) -> list[list[np.ndarray]]:
+    """Per seed (seeds_small (N, 2), small pixels) its standardised (2 hy + 1, 2 hx + 1) patches of
+    `img`, one per quarter turn in `turns`; an empty list for a seed too near the border."""
+    h, w = img.shape
+    out: list[list[np.ndarray]] = []
+    for u, v in np.round(np.asarray(seeds_small, dtype=float)).astype(int):
+        if u - hx < 0 or v - hy < 0 or u + hx >= w or v + hy >= h:
+            out.append([])
+            continue
+        p = img[v - hy : v + hy + 1, u - hx : u + hx + 1]
+        p = (p - p.mean()) / max(float(p.std()), 1e-6)
+        out.append([np.rot90(p, k) for k in turns])
+    return out
+
+
+def _ncc_map(img: np.ndarray, tmpl: np.ndarray) -> np.ndarray:
+    """(h, w) float32 NCC of `tmpl` centred on each pixel of `img`, -1 where it does not fit."""
+    h, w = img.shape
+    hy, hx = tmpl.shape[0] // 2, tmpl.shape[1] // 2
+    res = np.nan_to_num(
+        cv2.matchTemplate(img, tmpl.astype(np.float32), cv2.TM_CCOEFF_NORMED), nan=-1.0
+    )
+    out = np.full((h, w), -1.0, dtype=np.float32)
+    out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = res
+    return out
+
+
+def _peaks_near(m: np.ndarray, uv: np.ndarray, r: int) -> np.ndarray:
+    """(N,) bool: whether map `m` (h, w) has a distinct peak (>= LOCATED_PEAK, MIN_CONTRAST above
+    the window's median) within `r` small pixels of each of `uv` (N, 2) small pixels."""
+    h, w = m.shape
+    out = np.zeros(len(uv), dtype=bool)
+    for k, (u, v) in enumerate(np.round(np.asarray(uv, dtype=float)).astype(int)):
+        win = m[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1]
+        if win.size:
+            peak = float(win.max())
+            out[k] = peak >= LOCATED_PEAK and peak - float(np.median(win)) >= MIN_CONTRAST
+    return out
+
+
+def shape_template_ncc(
+    small_rgb: np.ndarray,
+    seeds_small: np.ndarray,
+    fp: float,
+    halves: tuple[float, float] | None = None,
+    quarter_turns: bool = True,
+) -> tuple[np.ndarray | None, float]:
+    """The seeds' mean shape template: its NCC map (h, w) over the scan, and the share of the seeds
+    that the template of the *other* seeds locates (leave-one-out, a peak within 0.18 footprints).
+
+    Every seed's patch (seeds_small (N, 2), small pixels; footprint-sized, `halves` as in
+    `_template_ncc`) of the contrast-normalised image (`contrast_normalised`) is standardised,
+    turned by 0 and 180 degrees (and 90, 270 with `quarter_turns`: a square or round footprint
+    turns freely) and averaged: one print's colour and pattern average out, the product's outline
+    and the gaps around it stay. (None, 0) with fewer than 2 seeds on the image."""
+    half = max(3, int(round(0.5 * fp)))
+    hx, hy = (
+        (half, half) if halves is None else (max(3, round(halves[0])), max(3, round(halves[1])))
+    )
+    if quarter_turns:
+        hx = hy = max(hx, hy)
+    img = contrast_normalised(small_rgb, fp)
+    patches = _shape_patches(img, seeds_small, hx, hy, (0, 1, 2, 3) if quarter_turns else (0, 2))
+    have = [k for k, p in enumerate(patches) if p]
+    if len(have) < 2:
+        return None, 0.0
+    r = max(1, int(round(0.18 * fp)))
+    hits = []
+    for k in have:  # leave-one-out: a template of the others must find this seed
+        others = [q for j in have if j != k for q in patches[j]]
+        m = _ncc_map(img, np.mean(others, axis=0))
+        hits.append(bool(_peaks_near(m, np.asarray(seeds_small)[k : k + 1], r)[0]))
+    tmpl = np.mean([q for k in have for q in patches[k]], axis=0)
+    return _ncc_map(img, tmpl), float(np.mean(hits))
