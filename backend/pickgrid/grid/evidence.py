@@ -72,6 +72,7 @@ class Evidence:
     depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
     nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
     _localisation: np.ndarray | None = None
+    _shape_localisation: np.ndarray | None = None
     # (2,) full-resolution pixels from a localisation peak to the product's centre as the
     # labeller clicks it: the template is cut around the first click, so every peak carries
     # that click's own offset from the product's centre (`anchor_offset`)
@@ -178,11 +179,33 @@ class Evidence:
         Returns the new pixels (N, 2), full resolution, sub-pixel, and the peak values (N,); NaN
         (pixel left as it is) off the image or where the window is flat (nothing distinct to snap to).
         """
+        return self._locate_on(self.localisation(), uv, radius_frac, self.offset)
+
+    def locate_best(self, uv: np.ndarray, radius_frac: float) -> tuple[np.ndarray, np.ndarray]:
+        """`locate`, or where the seeds' shape template is in use (`shape_ncc`) and depth cannot
+        tell, the shape's peak when it matches the product there better than the localisation
+        map's does: a product whose print is unlike the first seed's is located by its outline."""
+        moved, score = self.locate(uv, radius_frac)
+        if self.shape_ncc is None:
+            return moved, score
+        if self._shape_localisation is None:
+            depth_tells = np.isfinite(self.depth_match)
+            self._shape_localisation = np.where(
+                depth_tells, self.localisation(), self.shape_ncc
+            ).astype(np.float32)
+        # the mean template is centred on the clicks themselves: no anchor offset
+        moved_s, score_s = self._locate_on(self._shape_localisation, uv, radius_frac, np.zeros(2))
+        better = np.nan_to_num(score_s, nan=-np.inf) > np.nan_to_num(score, nan=-np.inf)
+        return np.where(better[:, None], moved_s, moved), np.where(better, score_s, score)
+
+    def _locate_on(
+        self, L: np.ndarray, uv: np.ndarray, radius_frac: float, offset: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """`locate` on map `L` (h, w), peaks moved by `offset` (2,) full-resolution pixels."""
         out = np.array(uv, dtype=float, copy=True).reshape(-1, 2)
         score = np.full(len(out), np.nan)
         if len(out) == 0:
             return out, score
-        L = self.localisation()
         rows, cols, inside, centre = self._windows(out, radius_frac)
         n = len(rows)
         vals = np.where(inside, L[rows, cols], np.nan).reshape(n, -1)
@@ -200,7 +223,7 @@ class Evidence:
         k = np.nonzero(ok)[0]
         if len(k):
             sub = np.column_stack([pu[k], pv[k]]) + _subpixels(L, pv[k], pu[k])
-            out[k] = self.to_full(sub) + self.offset
+            out[k] = self.to_full(sub) + offset
             score[k] = peak[k]
         return out, score
 
@@ -357,17 +380,33 @@ def build_evidence(
     if seeds_uv is not None and len(seeds_uv) >= 2:
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
         square = footprint_box is None or max(footprint_box[:2]) <= 1.3 * min(footprint_box[:2])
-        shape_ncc, shape_share = shape_template_ncc(
-            small_rgb, seeds_small, fp, halves, quarter_turns=square
-        )
+        shape = shape_template(small_rgb, seeds_small, fp, halves, quarter_turns=square)
         r = max(1, int(round(0.18 * fp)))
-        first_share = 0.0 if ncc is None else float(np.mean(_peaks_near(ncc, seeds_small[1:], r)))
+        first_share = (
+            0.0 if ncc is None else float(np.mean(_peaks_near(ncc, seeds_small[1:], r)[0]))
+        )
+        shape_share = 0.0 if shape is None else float(np.mean(shape.located))
         # the shape speaks only where it finds the seeds (each from the others' template) more
         # often than the first seed's own patch does: prints that differ from product to product
-        if shape_ncc is not None and (shape_share <= first_share or shape_share < SHAPE_SHARE):
-            shape_ncc = None
+        first_peak = -1.0
+        if ncc is not None:
+            first_peak = float(np.mean(_peaks_near(ncc, seeds_small[1:], r)[1]))
+        shape_peak = -1.0 if shape is None else float(np.mean(shape.peaks))
+        # the shape speaks only where it matches the seeds (each from the others' template) better
+        # than the first seed's own patch matches them, and locates at least as many: products
+        # whose print differs from one to the next (markers in many colours)
+        if (
+            shape is not None
+            and shape_peak > first_peak
+            and shape_share >= max(first_share, SHAPE_SHARE)
+        ):
+            shape_ncc = shape.ncc()
         logger.debug(
-            "shape template: locates %.2f of the seeds, first patch %.2f", shape_share, first_share
+            "shape template: locates %.2f of the seeds (peak %.2f), first patch %.2f (%.2f)",
+            shape_share,
+            shape_peak,
+            first_share,
+            first_peak,
         )
     if appearance is None and seeds_uv is not None and len(seeds_uv):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
@@ -596,15 +635,35 @@ def _template_ncc(
 
 
 def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
-    """(h, w) float32: each colour channel minus its local mean over its local spread (Gaussian
-    windows of ~0.6 footprint), the largest of the three. A product's outline, the gaps around it
-    and its highlights come out alike whatever its colour; the print's hue does not count."""
-    sigma = 0.6 * fp
+    """(h, w) float32: each colour channel minus its local mean over its local spread (squares of
+    about two footprints), the largest of the three. A product's outline, the gaps around it and
+    its highlights come out alike whatever its colour; the print's hue does not count."""
+    side = max(3, int(round(2.0 * fp)) | 1)
     img = small_rgb.astype(np.float32)
-    mean = cv2.GaussianBlur(img, (0, 0), sigma)
-    sq = cv2.GaussianBlur(img * img, (0, 0), sigma)
+    mean = cv2.boxFilter(img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
+    sq = cv2.boxFilter(img * img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
     spread = np.sqrt(np.maximum(sq - mean * mean, 1.0))
     return np.max((img - mean) / spread, axis=2).astype(np.float32)
+
+
+@dataclass
+class ShapeTemplate:
+    """The seeds' mean shape (`shape_template`): img (h, w) the contrast-normalised scan, tmpl the
+    template (2 hy + 1, 2 hx + 1), and per seed on the image whether the template of the other
+    seeds locates it (located (K,) bool) and its peak there (peaks (K,)); plain (h, w) bool where
+    the scan's own contrast over the template's window is below MATCH_CONTRAST of the seeds'."""
+
+    img: np.ndarray
+    tmpl: np.ndarray
+    located: np.ndarray
+    peaks: np.ndarray
+    plain: np.ndarray
+
+    def ncc(self) -> np.ndarray:
+        """(h, w) float32 NCC of the template centred on every pixel; -1 where it does not fit and
+        on plain windows (contrast normalisation would make noise on a plain frame look like an
+        outline)."""
+        return np.where(self.plain, -1.0, _ncc_map(self.img, self.tmpl)).astype(np.float32)
 
 
 def _shape_patches(
@@ -628,42 +687,50 @@ def _ncc_map(img: np.ndarray, tmpl: np.ndarray) -> np.ndarray:
     """(h, w) float32 NCC of `tmpl` centred on each pixel of `img`, -1 where it does not fit."""
     h, w = img.shape
     hy, hx = tmpl.shape[0] // 2, tmpl.shape[1] // 2
+    out = np.full((h, w), -1.0, dtype=np.float32)
+    if h < tmpl.shape[0] or w < tmpl.shape[1]:
+        return out
     res = np.nan_to_num(
         cv2.matchTemplate(img, tmpl.astype(np.float32), cv2.TM_CCOEFF_NORMED), nan=-1.0
     )
-    out = np.full((h, w), -1.0, dtype=np.float32)
     out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = res
     return out
 
 
-def _peaks_near(m: np.ndarray, uv: np.ndarray, r: int) -> np.ndarray:
-    """(N,) bool: whether map `m` (h, w) has a distinct peak (>= LOCATED_PEAK, MIN_CONTRAST above
-    the window's median) within `r` small pixels of each of `uv` (N, 2) small pixels."""
-    h, w = m.shape
-    out = np.zeros(len(uv), dtype=bool)
+def _distinct_peak(win: np.ndarray) -> tuple[bool, float]:
+    """Whether a window of a template map holds a distinct peak (>= LOCATED_PEAK, MIN_CONTRAST
+    above the window's median), and that peak."""
+    peak = float(win.max())
+    return peak >= LOCATED_PEAK and peak - float(np.median(win)) >= MIN_CONTRAST, peak
+
+
+def _peaks_near(m: np.ndarray, uv: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) bool: whether map `m` (h, w) has a distinct peak within `r` small pixels of each of `uv`
+    (N, 2) small pixels (`_distinct_peak`), and (N,) those peaks (-1 off the map)."""
+    out, peaks = np.zeros(len(uv), dtype=bool), np.full(len(uv), -1.0)
     for k, (u, v) in enumerate(np.round(np.asarray(uv, dtype=float)).astype(int)):
         win = m[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1]
         if win.size:
-            peak = float(win.max())
-            out[k] = peak >= LOCATED_PEAK and peak - float(np.median(win)) >= MIN_CONTRAST
-    return out
+            out[k], peaks[k] = _distinct_peak(win)
+    return out, peaks
 
 
-def shape_template_ncc(
+def shape_template(
     small_rgb: np.ndarray,
     seeds_small: np.ndarray,
     fp: float,
     halves: tuple[float, float] | None = None,
     quarter_turns: bool = True,
-) -> tuple[np.ndarray | None, float]:
-    """The seeds' mean shape template: its NCC map (h, w) over the scan, and the share of the seeds
-    that the template of the *other* seeds locates (leave-one-out, a peak within 0.18 footprints).
+) -> ShapeTemplate | None:
+    """The seeds' mean shape template, checked leave-one-out on the seeds; None with fewer than 2
+    seeds on the image.
 
     Every seed's patch (seeds_small (N, 2), small pixels; footprint-sized, `halves` as in
     `_template_ncc`) of the contrast-normalised image (`contrast_normalised`) is standardised,
     turned by 0 and 180 degrees (and 90, 270 with `quarter_turns`: a square or round footprint
     turns freely) and averaged: one print's colour and pattern average out, the product's outline
-    and the gaps around it stay. (None, 0) with fewer than 2 seeds on the image."""
+    and the gaps around it stay. Each seed is then looked for with the template of the others
+    only (a peak within 0.18 footprints), on a window around it, not over the whole scan."""
     half = max(3, int(round(0.5 * fp)))
     hx, hy = (
         (half, half) if halves is None else (max(3, round(halves[0])), max(3, round(halves[1])))
@@ -674,12 +741,25 @@ def shape_template_ncc(
     patches = _shape_patches(img, seeds_small, hx, hy, (0, 1, 2, 3) if quarter_turns else (0, 2))
     have = [k for k, p in enumerate(patches) if p]
     if len(have) < 2:
-        return None, 0.0
+        return None
     r = max(1, int(round(0.18 * fp)))
-    hits = []
-    for k in have:  # leave-one-out: a template of the others must find this seed
-        others = [q for j in have if j != k for q in patches[j]]
-        m = _ncc_map(img, np.mean(others, axis=0))
-        hits.append(bool(_peaks_near(m, np.asarray(seeds_small)[k : k + 1], r)[0]))
-    tmpl = np.mean([q for k in have for q in patches[k]], axis=0)
-    return _ncc_map(img, tmpl), float(np.mean(hits))
+    padded = cv2.copyMakeBorder(img, hy + r, hy + r, hx + r, hx + r, cv2.BORDER_REFLECT)
+    located, peaks = np.zeros(len(have), dtype=bool), np.zeros(len(have))
+    for n, k in enumerate(have):  # leave-one-out: a template of the others must find this seed
+        others = np.mean([q for j in have if j != k for q in patches[j]], axis=0)
+        u, v = np.round(np.asarray(seeds_small, dtype=float)[k]).astype(int)
+        crop = padded[v : v + 2 * (hy + r) + 1, u : u + 2 * (hx + r) + 1]
+        res = cv2.matchTemplate(crop, others.astype(np.float32), cv2.TM_CCOEFF_NORMED)
+        located[n], peaks[n] = _distinct_peak(np.nan_to_num(res, nan=-1.0))
+    tmpl = np.mean([q for k in have for q in patches[k]], axis=0).astype(np.float32)
+    if float(tmpl.std()) < 1e-3:
+        return None
+    rgb = small_rgb.astype(np.float32)
+    win = (2 * hx + 1, 2 * hy + 1)
+    mean = cv2.boxFilter(rgb, -1, win, borderType=cv2.BORDER_REFLECT)
+    sq = cv2.boxFilter(rgb * rgb, -1, win, borderType=cv2.BORDER_REFLECT)
+    spread = np.sqrt(np.maximum(sq - mean * mean, 0.0)).max(axis=2)
+    idx = np.round(np.asarray(seeds_small, dtype=float)[have]).astype(int)
+    seed_spread = float(np.median(spread[idx[:, 1], idx[:, 0]]))
+    plain = spread < MATCH_CONTRAST * seed_spread
+    return ShapeTemplate(img=img, tmpl=tmpl, located=located, peaks=peaks, plain=plain)

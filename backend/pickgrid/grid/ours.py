@@ -774,7 +774,7 @@ def snap_cells(
     # a flat top face's depth peak is broad, a template's is sharp: that one may pull further
     reach = SNAP_MAX if ev.ncc is None else SNAP_MAX_TEMPLATE
     radius = min(0.3 * min(grid.steps), reach * fp) / fp
-    moved, score = ev.locate(uv, radius)
+    moved, score = ev.locate_best(uv, radius)
     good = np.nan_to_num(score, nan=-1.0) >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
     if clicks is not None and np.any(seed_row >= 0):
         moved = _limit_seed_moves(grid, camera, uv, moved, seed_row >= 0)
