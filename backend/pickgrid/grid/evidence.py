@@ -377,7 +377,11 @@ def build_evidence(
         nms_kernel = _rotated_rect(0.8 * fa, 0.8 * fb, footprint_box[2])
     ncc = None if centre is None else _template_ncc(small_rgb, centre, fp, halves)
     shape_ncc = None
-    if seeds_uv is not None and len(seeds_uv) >= 2:
+    if (
+        seeds_uv is not None
+        and len(seeds_uv) >= 2
+        and not _depth_tells_at(depth_match, seeds_uv, f)
+    ):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
         square = footprint_box is None or max(footprint_box[:2]) <= 1.3 * min(footprint_box[:2])
         shape = shape_template(small_rgb, seeds_small, fp, halves, quarter_turns=square)
@@ -422,6 +426,16 @@ def build_evidence(
         depth_contrast=float(np.mean(np.isfinite(depth_match))),
         nms_kernel=nms_kernel,
     )
+
+
+def _depth_tells_at(depth_match: np.ndarray, seeds_uv: np.ndarray, f: int) -> bool:
+    """Whether depth has contrast (its matched filter is known) at most of the seeds (full-resolution
+    pixels (N, 2)) on evidence maps downscaled by `f`: depth then locates the products' top faces
+    whatever their print, and the seeds' shape is not needed."""
+    h, w = depth_match.shape
+    idx = np.round((np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f).astype(int)
+    idx = np.clip(idx, 0, [w - 1, h - 1])
+    return bool(np.mean(np.isfinite(depth_match[idx[:, 1], idx[:, 0]])) > 0.5)
 
 
 def _rotated_rect(a: float, b: float, angle: float) -> np.ndarray:

@@ -514,7 +514,8 @@ def extent(
         nominal = warp.apply(lat.at(cand))
         guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
-        xy, snapped = _onto_products(ev, frame, guess)
+        # each new site's product is located by whichever template matches it better
+        xy, snapped = _onto_products(ev, frame, guess, best=True)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
         if sharp:  # depth, where it tells, speaks for itself; elsewhere the template must locate
@@ -678,12 +679,12 @@ def _predicted(lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict) 
 
 
 def _onto_products(
-    ev: Evidence, frame: _Frame, xy: np.ndarray, radius_frac: float = 0.18
+    ev: Evidence, frame: _Frame, xy: np.ndarray, radius_frac: float = 0.18, best: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """Plane points (K, 2) moved onto a distinct product centre seen within `radius_frac`
     footprints, and whether each was (K,) bool."""
     uv = frame.pixels(xy)
-    moved, peak = ev.locate(uv, radius_frac)
+    moved, peak = ev.locate_best(uv, radius_frac) if best else ev.locate(uv, radius_frac)
     good = np.isfinite(peak) & (peak >= SNAP_LOCAL)
     hit = np.zeros(len(xy), dtype=bool)
     if not np.any(good):
