@@ -10,6 +10,11 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   footprints fewer than `MIN_CONTRAST_SHARE` of the valid pixels lie off the pick face (flat items in
   a tray, a tight bin, a flat depth image);
 - ncc : normalised cross-correlation with the patch around the first seed (when it has texture);
+- shape_ncc : where depth cannot tell at the seeds, NCC with the seeds' mean shape: every seed's
+  patch of the contrast-normalised scan (`contrast_normalised`), turned and averaged, so that
+  prints that differ from product to product (markers in many colours) average out and the
+  outline stays (`shape_template`); kept only where it matches the seeds (each from the others'
+  template) better than the first seed's patch does, else None;
 - appearance : how much each site looks like one of the clicked products, from a descriptor that
   does not change when a product turns or the light changes across the tray (`appearance_maps`):
   chromaticity r/(r+g+b), g/(r+g+b) inside a disc and in the ring around it, the log-brightness
@@ -20,7 +25,8 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   appearance cannot tell and is left out (NaN).
 
 `presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
-pixel onto the product seen nearby, `detect` lists every product-like peak.
+pixel onto the product seen nearby (`locate_best`: onto the shape's peak where that matches
+better), `detect` lists every product-like peak.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@
    camera pose gives the table frame and the product size its height.
 2. Seeds go onto the plane (ray intersection, no depth needed at the seed pixel itself).
 3. Evidence (`pickgrid.grid.evidence`): top-face depth where the scan has depth contrast, the first
-   seed's patch, and every seed's yaw- and lighting-invariant look; its peaks are product detections.
+   seed's patch, the seeds' shared shape (where their prints differ), and every seed's yaw- and
+   lighting-invariant look; its peaks are product detections.
 4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
    periods [0.92, 3.5] x the footprint along u. Each candidate's nodes between the extreme points are
    scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell); the best score wins and
