@@ -10,6 +10,11 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   footprints fewer than `MIN_CONTRAST_SHARE` of the valid pixels lie off the pick face (flat items in
   a tray, a tight bin, a flat depth image);
 - ncc : normalised cross-correlation with the patch around the first seed (when it has texture);
+- shape_ncc : where depth cannot tell at the seeds, NCC with the seeds' mean shape: every seed's
+  patch of the contrast-normalised scan (`contrast_normalised`), turned and averaged, so that
+  prints that differ from product to product (markers in many colours) average out and the
+  outline stays (`shape_template`); kept only where it matches the seeds (each from the others'
+  template) better than the first seed's patch does, else None;
 - appearance : how much each site looks like one of the clicked products, from a descriptor that
   does not change when a product turns or the light changes across the tray (`appearance_maps`):
   chromaticity r/(r+g+b), g/(r+g+b) inside a disc and in the ring around it, the log-brightness
@@ -27,7 +32,8 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   from one site to another one lattice step on, and not under half that step.
 
 `presence` says whether a product stands at a pixel (NaN: the scan cannot tell), `locate` moves a
-pixel onto the product seen nearby, `detect` lists every product-like peak.
+pixel onto the product seen nearby (`locate_best`: onto the shape's peak where that matches
+better), `detect` lists every product-like peak.
 """
 
 from __future__ import annotations
@@ -53,6 +59,8 @@ ANCHOR_PEAK = 0.5  # a seed's template peak this high tells where the template s
 MATCH_CONTRAST = 0.3  # a window whose spread is below this share of the patch's matches nothing
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
 RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
+SHAPE_SHARE = 0.5  # share of the seeds the mean shape template must locate to count at all
+LOCATED_PEAK = 0.35  # a template peak this high locates a product (SNAP_LOCAL in ours)
 MIN_CONTRAST = 0.1  # a snap target must stand this far above the median of its search window
 CONTRAST_FOOTPRINTS = 2.5  # window (in footprints) in which depth must show something off the face
 MIN_CONTRAST_SHARE = 0.04  # share of valid pixels off the pick face for depth to tell anything
@@ -78,6 +86,7 @@ class Evidence:
     valid: np.ndarray  # (h, w) float32 share of valid depth
     depth_match: np.ndarray  # (h, w) float32, NaN where there is (almost) no depth
     ncc: np.ndarray | None  # (h, w) float32 in [-1, 1], or None without texture
+    shape_ncc: np.ndarray | None = None  # (h, w) float32: the seeds' mean shape template's NCC
     appearance: Appearance | None = None  # >= 1 "looks like a clicked product", computed on demand
     depth_contrast: float = 1.0  # share of the scan where depth can tell (0: flat or no depth)
     nms_kernel: np.ndarray | None = None  # uint8: an elongated product's footprint, for `detect`
@@ -85,6 +94,7 @@ class Evidence:
     # the seeds (then a site they are silent on is unlike the clicked products, not unseen)
     grey: np.ndarray | None = None
     _localisation: np.ndarray | None = None
+    _shape_localisation: np.ndarray | None = None
     # (2,) full-resolution pixels from a localisation peak to the product's centre as the
     # labeller clicks it: the template is cut around the first click, so every peak carries
     # that click's own offset from the product's centre (`anchor_offset`)
@@ -169,6 +179,13 @@ class Evidence:
                 / NCC_PRESENT
             )
             c[c < 1.0] = np.nan  # a weak match is no evidence of absence: prints and contents vary
+        if self.shape_ncc is not None:  # the seeds' shape, where it locates them better
+            sh = (
+                np.max(np.where(inside, self.shape_ncc[rows, cols], -1.0).reshape(n, -1), axis=1)
+                / NCC_PRESENT
+            )
+            sh[sh < 1.0] = np.nan
+            c = np.fmax(c, sh)
         a = np.full(n, np.nan)
         if self.appearance is not None:
             which = "nearest" if material and self.appearance.distance_tells else "both"
@@ -202,11 +219,33 @@ class Evidence:
         Returns the new pixels (N, 2), full resolution, sub-pixel, and the peak values (N,); NaN
         (pixel left as it is) off the image or where the window is flat (nothing distinct to snap to).
         """
+        return self._locate_on(self.localisation(), uv, radius_frac, self.offset)
+
+    def locate_best(self, uv: np.ndarray, radius_frac: float) -> tuple[np.ndarray, np.ndarray]:
+        """`locate`, or where the seeds' shape template is in use (`shape_ncc`) and depth cannot
+        tell, the shape's peak when it matches the product there better than the localisation
+        map's does: a product whose print is unlike the first seed's is located by its outline."""
+        moved, score = self.locate(uv, radius_frac)
+        if self.shape_ncc is None:
+            return moved, score
+        if self._shape_localisation is None:
+            depth_tells = np.isfinite(self.depth_match)
+            self._shape_localisation = np.where(
+                depth_tells, self.localisation(), self.shape_ncc
+            ).astype(np.float32)
+        # the mean template is centred on the clicks themselves: no anchor offset
+        moved_s, score_s = self._locate_on(self._shape_localisation, uv, radius_frac, np.zeros(2))
+        better = np.nan_to_num(score_s, nan=-np.inf) > np.nan_to_num(score, nan=-np.inf)
+        return np.where(better[:, None], moved_s, moved), np.where(better, score_s, score)
+
+    def _locate_on(
+        self, L: np.ndarray, uv: np.ndarray, radius_frac: float, offset: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """`locate` on map `L` (h, w), peaks moved by `offset` (2,) full-resolution pixels."""
         out = np.array(uv, dtype=float, copy=True).reshape(-1, 2)
         score = np.full(len(out), np.nan)
         if len(out) == 0:
             return out, score
-        L = self.localisation()
         rows, cols, inside, centre = self._windows(out, radius_frac)
         n = len(rows)
         vals = np.where(inside, L[rows, cols], np.nan).reshape(n, -1)
@@ -224,7 +263,7 @@ class Evidence:
         k = np.nonzero(ok)[0]
         if len(k):
             sub = np.column_stack([pu[k], pv[k]]) + _subpixels(L, pv[k], pu[k])
-            out[k] = self.to_full(sub) + self.offset
+            out[k] = self.to_full(sub) + offset
             score[k] = peak[k]
         return out, score
 
@@ -464,6 +503,42 @@ def build_evidence(
         halves = (0.5 * (fa * c + fb * sn), 0.5 * (fa * sn + fb * c))
         nms_kernel = _rotated_rect(0.8 * fa, 0.8 * fb, footprint_box[2])
     ncc = None if centre is None else _template_ncc(small_rgb, centre, fp, halves)
+    shape_ncc = None
+    if (
+        seeds_uv is not None
+        and len(seeds_uv) >= 2
+        and not _depth_tells_at(depth_match, seeds_uv, f)
+    ):
+        seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
+        square = footprint_box is None or max(footprint_box[:2]) <= 1.3 * min(footprint_box[:2])
+        shape = shape_template(small_rgb, seeds_small, fp, halves, quarter_turns=square)
+        r = max(1, int(round(0.18 * fp)))
+        first_share = (
+            0.0 if ncc is None else float(np.mean(_peaks_near(ncc, seeds_small[1:], r)[0]))
+        )
+        shape_share = 0.0 if shape is None else float(np.mean(shape.located))
+        # the shape speaks only where it finds the seeds (each from the others' template) more
+        # often than the first seed's own patch does: prints that differ from product to product
+        first_peak = -1.0
+        if ncc is not None:
+            first_peak = float(np.mean(_peaks_near(ncc, seeds_small[1:], r)[1]))
+        shape_peak = -1.0 if shape is None else float(np.mean(shape.peaks))
+        # the shape speaks only where it matches the seeds (each from the others' template) better
+        # than the first seed's own patch matches them, and locates at least as many: products
+        # whose print differs from one to the next (markers in many colours)
+        if (
+            shape is not None
+            and shape_peak > first_peak
+            and shape_share >= max(first_share, SHAPE_SHARE)
+        ):
+            shape_ncc = shape.ncc()
+        logger.debug(
+            "shape template: locates %.2f of the seeds (peak %.2f), first patch %.2f (%.2f)",
+            shape_share,
+            shape_peak,
+            first_share,
+            first_peak,
+        )
     if appearance is None and seeds_uv is not None and len(seeds_uv):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
         box_small = None
@@ -476,6 +551,7 @@ def build_evidence(
         valid=valid,
         depth_match=depth_match,
         ncc=ncc,
+        shape_ncc=shape_ncc,
         appearance=appearance,
         depth_contrast=float(np.mean(np.isfinite(depth_match))),
         nms_kernel=nms_kernel,
@@ -493,6 +569,16 @@ def _blind_at_seeds(ev: Evidence, seeds_uv: np.ndarray) -> bool:
     if len(others) == 0:
         return False
     return float(np.mean(~np.isfinite(ev.presence(others, radius_frac=0.25)))) > 0.5
+
+
+def _depth_tells_at(depth_match: np.ndarray, seeds_uv: np.ndarray, f: int) -> bool:
+    """Whether depth has contrast (its matched filter is known) at most of the seeds (full-resolution
+    pixels (N, 2)) on evidence maps downscaled by `f`: depth then locates the products' top faces
+    whatever their print, and the seeds' shape is not needed."""
+    h, w = depth_match.shape
+    idx = np.round((np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f).astype(int)
+    idx = np.clip(idx, 0, [w - 1, h - 1])
+    return bool(np.mean(np.isfinite(depth_match[idx[:, 1], idx[:, 0]])) > 0.5)
 
 
 def _rotated_rect(a: float, b: float, angle: float) -> np.ndarray:
@@ -758,3 +844,134 @@ def _template_ncc(
     out = np.full((h, w), -1.0, dtype=np.float32)
     out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = res
     return out
+
+
+def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
+    """(h, w) float32: each colour channel minus its local mean over its local spread (squares of
+    about two footprints), the largest of the three. A product's outline, the gaps around it and
+    its highlights come out alike whatever its colour; the print's hue does not count."""
+    side = max(3, int(round(2.0 * fp)) | 1)
+    img = small_rgb.astype(np.float32)
+    mean = cv2.boxFilter(img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
+    sq = cv2.boxFilter(img * img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
+    spread = np.sqrt(np.maximum(sq - mean * mean, 1.0))
+    return np.max((img - mean) / spread, axis=2).astype(np.float32)
+
+
+@dataclass
+class ShapeTemplate:
+    """The seeds' mean shape (`shape_template`): img (h, w) the contrast-normalised scan, tmpl the
+    template (2 hy + 1, 2 hx + 1), and per seed on the image whether the template of the other
+    seeds locates it (located (K,) bool) and its peak there (peaks (K,)); plain (h, w) bool where
+    the scan's own contrast over the template's window is below MATCH_CONTRAST of the seeds'."""
+
+    img: np.ndarray
+    tmpl: np.ndarray
+    located: np.ndarray
+    peaks: np.ndarray
+    plain: np.ndarray
+
+    def ncc(self) -> np.ndarray:
+        """(h, w) float32 NCC of the template centred on every pixel; -1 where it does not fit and
+        on plain windows (contrast normalisation would make noise on a plain frame look like an
+        outline)."""
+        return np.where(self.plain, -1.0, _ncc_map(self.img, self.tmpl)).astype(np.float32)
+
+
+def _shape_patches(
+    img: np.ndarray, seeds_small: np.ndarray, hx: int, hy: int, turns: tuple[int, ...]
+) -> list[list[np.ndarray]]:
+    """Per seed (seeds_small (N, 2), small pixels) its standardised (2 hy + 1, 2 hx + 1) patches of
+    `img`, one per quarter turn in `turns`; an empty list for a seed too near the border."""
+    h, w = img.shape
+    out: list[list[np.ndarray]] = []
+    for u, v in np.round(np.asarray(seeds_small, dtype=float)).astype(int):
+        if u - hx < 0 or v - hy < 0 or u + hx >= w or v + hy >= h:
+            out.append([])
+            continue
+        p = img[v - hy : v + hy + 1, u - hx : u + hx + 1]
+        p = (p - p.mean()) / max(float(p.std()), 1e-6)
+        out.append([np.rot90(p, k) for k in turns])
+    return out
+
+
+def _ncc_map(img: np.ndarray, tmpl: np.ndarray) -> np.ndarray:
+    """(h, w) float32 NCC of `tmpl` centred on each pixel of `img`, -1 where it does not fit."""
+    h, w = img.shape
+    hy, hx = tmpl.shape[0] // 2, tmpl.shape[1] // 2
+    out = np.full((h, w), -1.0, dtype=np.float32)
+    if h < tmpl.shape[0] or w < tmpl.shape[1]:
+        return out
+    res = np.nan_to_num(
+        cv2.matchTemplate(img, tmpl.astype(np.float32), cv2.TM_CCOEFF_NORMED), nan=-1.0
+    )
+    out[hy : hy + res.shape[0], hx : hx + res.shape[1]] = res
+    return out
+
+
+def _distinct_peak(win: np.ndarray) -> tuple[bool, float]:
+    """Whether a window of a template map holds a distinct peak (>= LOCATED_PEAK, MIN_CONTRAST
+    above the window's median), and that peak."""
+    peak = float(win.max())
+    return peak >= LOCATED_PEAK and peak - float(np.median(win)) >= MIN_CONTRAST, peak
+
+
+def _peaks_near(m: np.ndarray, uv: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) bool: whether map `m` (h, w) has a distinct peak within `r` small pixels of each of `uv`
+    (N, 2) small pixels (`_distinct_peak`), and (N,) those peaks (-1 off the map)."""
+    out, peaks = np.zeros(len(uv), dtype=bool), np.full(len(uv), -1.0)
+    for k, (u, v) in enumerate(np.round(np.asarray(uv, dtype=float)).astype(int)):
+        win = m[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1]
+        if win.size:
+            out[k], peaks[k] = _distinct_peak(win)
+    return out, peaks
+
+
+def shape_template(
+    small_rgb: np.ndarray,
+    seeds_small: np.ndarray,
+    fp: float,
+    halves: tuple[float, float] | None = None,
+    quarter_turns: bool = True,
+) -> ShapeTemplate | None:
+    """The seeds' mean shape template, checked leave-one-out on the seeds; None with fewer than 2
+    seeds on the image.
+
+    Every seed's patch (seeds_small (N, 2), small pixels; footprint-sized, `halves` as in
+    `_template_ncc`) of the contrast-normalised image (`contrast_normalised`) is standardised,
+    turned by 0 and 180 degrees (and 90, 270 with `quarter_turns`: a square or round footprint
+    turns freely) and averaged: one print's colour and pattern average out, the product's outline
+    and the gaps around it stay. Each seed is then looked for with the template of the others
+    only (a peak within 0.18 footprints), on a window around it, not over the whole scan."""
+    half = max(3, int(round(0.5 * fp)))
+    hx, hy = (
+        (half, half) if halves is None else (max(3, round(halves[0])), max(3, round(halves[1])))
+    )
+    if quarter_turns:
+        hx = hy = max(hx, hy)
+    img = contrast_normalised(small_rgb, fp)
+    patches = _shape_patches(img, seeds_small, hx, hy, (0, 1, 2, 3) if quarter_turns else (0, 2))
+    have = [k for k, p in enumerate(patches) if p]
+    if len(have) < 2:
+        return None
+    r = max(1, int(round(0.18 * fp)))
+    padded = cv2.copyMakeBorder(img, hy + r, hy + r, hx + r, hx + r, cv2.BORDER_REFLECT)
+    located, peaks = np.zeros(len(have), dtype=bool), np.zeros(len(have))
+    for n, k in enumerate(have):  # leave-one-out: a template of the others must find this seed
+        others = np.mean([q for j in have if j != k for q in patches[j]], axis=0)
+        u, v = np.round(np.asarray(seeds_small, dtype=float)[k]).astype(int)
+        crop = padded[v : v + 2 * (hy + r) + 1, u : u + 2 * (hx + r) + 1]
+        res = cv2.matchTemplate(crop, others.astype(np.float32), cv2.TM_CCOEFF_NORMED)
+        located[n], peaks[n] = _distinct_peak(np.nan_to_num(res, nan=-1.0))
+    tmpl = np.mean([q for k in have for q in patches[k]], axis=0).astype(np.float32)
+    if float(tmpl.std()) < 1e-3:
+        return None
+    rgb = small_rgb.astype(np.float32)
+    win = (2 * hx + 1, 2 * hy + 1)
+    mean = cv2.boxFilter(rgb, -1, win, borderType=cv2.BORDER_REFLECT)
+    sq = cv2.boxFilter(rgb * rgb, -1, win, borderType=cv2.BORDER_REFLECT)
+    spread = np.sqrt(np.maximum(sq - mean * mean, 0.0)).max(axis=2)
+    idx = np.round(np.asarray(seeds_small, dtype=float)[have]).astype(int)
+    seed_spread = float(np.median(spread[idx[:, 1], idx[:, 0]]))
+    plain = spread < MATCH_CONTRAST * seed_spread
+    return ShapeTemplate(img=img, tmpl=tmpl, located=located, peaks=peaks, plain=plain)

@@ -5,7 +5,8 @@
    camera pose gives the table frame and the product size its height.
 2. Seeds go onto the plane (ray intersection, no depth needed at the seed pixel itself).
 3. Evidence (`pickgrid.grid.evidence`): top-face depth where the scan has depth contrast, the first
-   seed's patch, and every seed's yaw- and lighting-invariant look; its peaks are product detections.
+   seed's patch, the seeds' shared shape (where their prints differ), and every seed's yaw- and
+   lighting-invariant look; its peaks are product detections.
 4. Step along u (first two seeds): Rayleigh periodogram of the row's seeds and detections over
    periods [0.92, 3.5] x the footprint along u. Each candidate's nodes between the extreme points are
    scored on the scan (+1 a product there, -0.5 none, 0 where it cannot tell), plus one vote from
@@ -554,7 +555,8 @@ def extent(
             pres[open_] = _repeats_from_accepted(
                 pres[open_], cand[open_], guess[open_], pos, ev, frame
             )
-        xy, snapped = _onto_products(ev, frame, guess)
+        # each new site's product is located by whichever template matches it better
+        xy, snapped = _onto_products(ev, frame, guess, best=True)
         # the repetition says a product stands one step on, not where on it: such a site keeps
         # its predicted place and is not "located" (no perspective refit on it)
         by_repeat = open_ & np.isfinite(pres)
@@ -774,12 +776,12 @@ def _predicted(lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict) 
 
 
 def _onto_products(
-    ev: Evidence, frame: _Frame, xy: np.ndarray, radius_frac: float = 0.18
+    ev: Evidence, frame: _Frame, xy: np.ndarray, radius_frac: float = 0.18, best: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """Plane points (K, 2) moved onto a distinct product centre seen within `radius_frac`
     footprints, and whether each was (K,) bool."""
     uv = frame.pixels(xy)
-    moved, peak = ev.locate(uv, radius_frac)
+    moved, peak = ev.locate_best(uv, radius_frac) if best else ev.locate(uv, radius_frac)
     good = np.isfinite(peak) & (peak >= SNAP_LOCAL)
     hit = np.zeros(len(xy), dtype=bool)
     if not np.any(good):
@@ -870,7 +872,7 @@ def snap_cells(
     # a flat top face's depth peak is broad, a template's is sharp: that one may pull further
     reach = SNAP_MAX if ev.ncc is None else SNAP_MAX_TEMPLATE
     radius = min(0.3 * min(grid.steps), reach * fp) / fp
-    moved, score = ev.locate(uv, radius)
+    moved, score = ev.locate_best(uv, radius)
     good = np.nan_to_num(score, nan=-1.0) >= (SNAP_NCC if ev.ncc is not None else SNAP_DEPTH)
     if clicks is not None and np.any(seed_row >= 0):
         moved = _limit_seed_moves(grid, camera, uv, moved, seed_row >= 0)
