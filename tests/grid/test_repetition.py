@@ -6,11 +6,18 @@ thin black walls between the cells. The seeds' look is "too common" and the firs
 matches no other cell, so neither tells a site with a product from one between two. Before the
 repetition evidence the step choice fell back to the largest step compatible with the corners
 (a third of the row, 17 of 48 cells) and one clicked row stayed one row (8 of 48).
+
+Two later cues tell this tray too: the look learned on the scan (a cell's centre against its
+walls, `pickgrid.grid.learned`) and the seeds' shape template (the walls around every cell). The
+repetition speaks only where presence cannot tell at most seeds, so its own test leaves those two
+out (as on a photograph where neither fits), and a second test checks that it stays silent where
+the learned look tells.
 """
 
 import numpy as np
 import pytest
 
+from pickgrid.grid import evidence as evidence_module
 from pickgrid.grid import suggest_grid
 from pickgrid.grid.evidence import REPEAT_NCC, Evidence
 
@@ -52,15 +59,17 @@ def _found(result, truth: np.ndarray) -> tuple[int, int]:
     return int(np.sum(d.min(axis=1) < 0.25 * FOOTPRINT_PX)), len(uv)
 
 
-@pytest.mark.parametrize(
-    "cells",
-    [
-        [(0, 0), (0, COLS - 1), (ROWS - 1, COLS - 1), (ROWS - 1, 0)],  # corners: the step
-        [(0, j) for j in range(COLS)],  # one row: the row spacing and the extent
-    ],
-    ids=["corners", "row"],
-)
-def test_a_tray_that_looks_alike_everywhere_is_found_by_its_repetition(cells):
+CELLS = {
+    "corners": [(0, 0), (0, COLS - 1), (ROWS - 1, COLS - 1), (ROWS - 1, 0)],  # the step
+    "row": [(0, j) for j in range(COLS)],  # one row: the row spacing and the extent
+}
+
+
+@pytest.mark.parametrize("cells", list(CELLS.values()), ids=list(CELLS))
+def test_a_tray_that_looks_alike_everywhere_is_found_by_its_repetition(cells, monkeypatch):
+    # the learned look and the seeds' shape left out: neither then tells, only the repetition
+    monkeypatch.setattr(evidence_module, "_learned", lambda *args: None)
+    monkeypatch.setattr(evidence_module, "shape_template", lambda *args, **kwargs: None)
     rgb, truth = draw_tray()
     seeds = seeds_at(truth[[i * COLS + j for i, j in cells]])
     result = suggest_grid(
@@ -69,6 +78,25 @@ def test_a_tray_that_looks_alike_everywhere_is_found_by_its_repetition(cells):
     assert result.evidence["appearance"] is False  # the look cannot tell here
     hit, count = _found(result, truth)
     assert hit >= 44, (hit, count)  # was 17 (corners) and 8 (row) of 48
+    assert count <= 50, (hit, count)
+
+
+@pytest.mark.parametrize("cells", list(CELLS.values()), ids=list(CELLS))
+def test_the_repetition_stays_silent_where_the_learned_look_tells(cells, monkeypatch):
+    blind = []
+    spoke = evidence_module._blind_at_seeds
+    monkeypatch.setattr(
+        evidence_module, "_blind_at_seeds", lambda ev, uv: blind.append(spoke(ev, uv)) or blind[-1]
+    )
+    rgb, truth = draw_tray()
+    seeds = seeds_at(truth[[i * COLS + j for i, j in cells]])
+    result = suggest_grid(
+        rgb, np.zeros((H, W)), camera_for(SIZE, FOOTPRINT_PX), seeds, SIZE, method="ours"
+    )
+    assert result.evidence["appearance"] is True  # the learned look tells a centre from a wall
+    assert blind and not any(blind)  # so the image's repetition is not asked
+    hit, count = _found(result, truth)
+    assert hit >= 44, (hit, count)
     assert count <= 50, (hit, count)
 
 
