@@ -8,7 +8,8 @@ import pytest
 from pickgrid.grid import suggest_grid
 from pickgrid.grid.evidence import appearance_map
 from pickgrid.grid.learned import feature_maps, learn_look, outline_points, pair_midpoints
-from tests.grid.test_photo_arrays import H, W, camera_for, found, seeds_at
+from tests.grid.test_photo_arrays import H, W, camera_for, draw_peas, found, seeds_at
+from tests.grid.test_shape_evidence import CORNERS, GRID, PITCH, _evidence
 
 POT_PX = 46.0
 POT = (0.06, 0.06, 0.06)
@@ -113,3 +114,23 @@ def test_negatives_are_never_where_a_product_could_be_centred():
     )
     seeds = np.array([[0.0, 0.0], [20.0, 0.0], [100.0, 0.0]])
     np.testing.assert_allclose(pair_midpoints(seeds, 20.0), [[10.0, 0.0]])
+
+
+def test_a_first_patch_match_does_not_rescue_a_site_the_learned_look_says_is_no_centre():
+    """Peas on a white table: where the first pea's patch matches a point of the table (as it
+    matches a saucer's shaded rim in a photograph) that the learned look says is no product's
+    centre, and whose look is unlike every seed, the site is absent; the seeds' shape, checked on
+    every seed, still rescues a site whose colour no seed has."""
+    ev = _evidence(draw_peas(GRID), CORNERS)
+    assert ev.appearance is not None and ev.appearance.learned is not None
+    table = GRID[:3] + [0.5 * PITCH, -1.5 * PITCH]  # above the first row, between columns
+    rows, cols, _, _ = ev._windows(table, 0.25)
+    learned = ev.appearance.at(rows, cols, which="learned").reshape(len(table), -1)
+    assert np.all(learned.max(axis=1) < 0.5)  # the learned look: no centre there
+    assert ev.ncc is not None
+    ev.ncc[rows, cols] = 0.9  # the first pea's patch matches there
+    assert np.all(ev.presence(table, radius_frac=0.25) < 1.0)  # was 1.6: "a product"
+    ev.shape_ncc = np.full_like(ev.ncc, -1.0)
+    ev.shape_ncc[rows, cols] = 0.9  # the seeds' shape matches there: a product of a new colour
+    assert np.all(ev.presence(table, radius_frac=0.25) >= 1.0)
+    assert np.all(ev.presence(GRID[:3], radius_frac=0.25) >= 1.0)  # the clicked row's peas

@@ -179,14 +179,17 @@ class Evidence:
                 / NCC_PRESENT
             )
             c[c < 1.0] = np.nan  # a weak match is no evidence of absence: prints and contents vary
+        sh = np.full(n, np.nan)
         if self.shape_ncc is not None:  # the seeds' shape, where it locates them better
             sh = (
                 np.max(np.where(inside, self.shape_ncc[rows, cols], -1.0).reshape(n, -1), axis=1)
                 / NCC_PRESENT
             )
             sh[sh < 1.0] = np.nan
-            c = np.fmax(c, sh)
+        first = c
+        c = np.fmax(c, sh)
         a = np.full(n, np.nan)
+        not_centre = np.zeros(n, dtype=bool)  # the learned look says "not a product's centre"
         if self.appearance is not None:
             which = "nearest" if material and self.appearance.distance_tells else "both"
             av = np.where(inside, self.appearance.at(rows, cols, which), np.nan).reshape(n, -1)
@@ -198,6 +201,7 @@ class Evidence:
                 lv = self.appearance.at(rows, cols, which="learned").reshape(n, -1)
                 lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
                 band = (lv >= APPEARANCE_ABSENT) & (lv < 1.0)
+                not_centre = np.isfinite(lv) & (lv < APPEARANCE_ABSENT)
                 if self.appearance.distance_tells:
                     nv = self.appearance.at(rows, cols, which="nearest").reshape(n, -1)
                     nv = np.max(np.where(inside.reshape(n, -1), nv, -np.inf), axis=1)
@@ -205,9 +209,13 @@ class Evidence:
                 else:
                     a[band] = np.nan
         out = np.fmax(np.fmax(d, c), a)
-        # a look unlike every seed says "absent" unless the first seed's patch matches there (the
-        # same tray cell or print with other contents); depth showing no top face always does
-        unlike = np.isfinite(a) & (a < APPEARANCE_ABSENT) & ~(np.isfinite(c) & (c >= 1.0))
+        # a look unlike every seed says "absent" unless a template matches there: the seeds' shape
+        # (checked on every seed) always, the first seed's patch (the same tray cell or print with
+        # other contents) only where the learned look does not say that no product is centred
+        # there (it is learned on this scan to tell centres whatever their colour; one patch also
+        # matches a rim, an edge or a shadow); depth showing no top face always says "absent"
+        rescued = (np.isfinite(first) & ~not_centre) | np.isfinite(sh)
+        unlike = np.isfinite(a) & (a < APPEARANCE_ABSENT) & ~rescued
         out = np.where(unlike, np.fmin(a, out), out)
         out = np.where(np.isfinite(d) & (d < 0.5), d, out)
         out[~centre] = np.nan
