@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pickgrid.cli import _calibration, build_parser
+from pickgrid.cli import _calibration, build_parser, limit_blas_threads
 
 
 def _run(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -110,3 +110,20 @@ def test_secrets_are_masked_in_log_lines() -> None:
     assert mask_secrets(line) == (
         '127.0.0.1:5 - "GET /api/ws?token=***&x=1 HTTP/1.1" 101; Authorization: Bearer ***'
     )
+
+
+def test_blas_runs_one_thread_unless_the_operator_says_otherwise() -> None:
+    environ: dict[str, str] = {}
+    limit_blas_threads(environ)
+    assert environ == {"OPENBLAS_NUM_THREADS": "1"}
+    mine = {"OPENBLAS_NUM_THREADS": "4"}
+    limit_blas_threads(mine)
+    assert mine == {"OPENBLAS_NUM_THREADS": "4"}
+    # the setting is read when numpy loads: the command line must not load it before main runs
+    loaded = subprocess.run(
+        [sys.executable, "-c", "import sys, pickgrid.cli; print('numpy' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert loaded.stdout.strip() == "False", loaded.stderr
