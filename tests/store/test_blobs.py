@@ -6,6 +6,7 @@ import hashlib
 from pathlib import Path
 
 import pytest
+from sqlalchemy import event, select
 from sqlalchemy.orm import Session
 
 from pickgrid.store.blobs import BlobStore, BlobWriter
@@ -39,6 +40,34 @@ def test_unknown_or_malformed_blob_is_not_found(tmp_path: Path) -> None:
         store.read("0" * 64)
     with pytest.raises(NotFound):
         store.read("../../etc/passwd")
+
+
+def test_writer_writes_every_file_before_its_first_sql_write(
+    tmp_path: Path, session: Session
+) -> None:
+    """A file's fsync must not happen inside the write transaction (SQLite: under the lock)."""
+    store = BlobStore(tmp_path / "blobs")
+    colour, depth = b"colour bytes", b"depth bytes"
+    on_disk_at_insert: list[bool] = []
+
+    def before(_conn, _cursor, statement, *_args) -> None:  # type: ignore[no-untyped-def]
+        if statement.lstrip().upper().startswith("INSERT"):
+            on_disk_at_insert.append(
+                all(store.path_of(hashlib.sha256(b).hexdigest()).exists() for b in (colour, depth))
+            )
+
+    event.listen(session.get_bind(), "before_cursor_execute", before)
+    try:
+        with BlobWriter(store, session) as writer:
+            shas = writer.put_all(
+                [(colour, "image/png"), (depth, "image/png"), (colour, "image/png")]
+            )
+            writer.commit()
+    finally:
+        event.remove(session.get_bind(), "before_cursor_execute", before)
+    assert shas == [hashlib.sha256(b).hexdigest() for b in (colour, depth, colour)]
+    assert on_disk_at_insert == [True]  # one INSERT, after both files
+    assert {b.sha256 for b in session.scalars(select(Blob))} == set(shas)
 
 
 def test_writer_removes_the_files_it_created_when_the_request_fails(

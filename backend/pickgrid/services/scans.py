@@ -55,15 +55,15 @@ def upload(
     check_same_size(colour, depth_raw)
     writer = BlobWriter(state.blobs, session)
     try:
+        rgb_type = "image/png" if rgb_bytes[:4] == b"\x89PNG" else "image/jpeg"
+        rgb_blob, depth_blob = writer.put_all([(rgb_bytes, rgb_type), (depth_bytes, "image/png")])
         scan = scans.create_scan(
             session,
             width=colour.shape[1],
             height=colour.shape[0],
             camera=camera.to_dict(),
-            rgb_blob=writer.put(
-                rgb_bytes, "image/png" if rgb_bytes[:4] == b"\x89PNG" else "image/jpeg"
-            ),
-            depth_blob=writer.put(depth_bytes, "image/png"),
+            rgb_blob=rgb_blob,
+            depth_blob=depth_blob,
             kind=parsed.kind,
             product_id=_product_id(parsed.product_id),
             cell=parsed.cell,

@@ -147,18 +147,31 @@ class BlobWriter:
         self.created: set[str] = set()  # those whose file this request wrote
 
     def put(self, data: bytes, content_type: str) -> str:
-        sha, created = self.store.write(data)
-        self.written[sha] = data
-        if created:
-            self.created.add(sha)
+        return self.put_all([(data, content_type)])[0]
+
+    def put_all(self, blobs: list[tuple[bytes, str]]) -> list[str]:
+        """Store (data, content type) pairs; their hashes in order. Every file is written (and
+        fsynced) before the first row is inserted: with SQLite the insert takes the writer lock,
+        which every other write of the process waits for until this request commits."""
+        shas = []
+        for data, _ in blobs:
+            sha, created = self.store.write(data)
+            self.written[sha] = data
+            if created:
+                self.created.add(sha)
+            shas.append(sha)
         dialect = self.session.get_bind().dialect.name
         insert = postgresql.insert if dialect == "postgresql" else sqlite.insert
+        rows = {
+            sha: {"sha256": sha, "size": len(data), "content_type": content_type}
+            for sha, (data, content_type) in zip(shas, blobs, strict=True)
+        }  # one row per hash: the same bytes twice are one blob
         self.session.execute(
             insert(Blob)
-            .values(sha256=sha, size=len(data), content_type=content_type)
+            .values(list(rows.values()))
             .on_conflict_do_nothing(index_elements=["sha256"])
         )
-        return sha
+        return shas
 
     def commit(self) -> None:
         """Commit the session, then make sure every file its rows name is (still) on disk."""
