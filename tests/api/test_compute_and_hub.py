@@ -95,6 +95,36 @@ def test_a_dead_worker_is_replaced_and_the_suggestion_still_answered(
         pool.shutdown()
 
 
+def _worker_cache() -> tuple[int, int]:
+    """(in a worker) (decoded colour images, depth maps) held in its cache."""
+    from pickgrid.api import compute
+
+    assert compute._worker_images is not None
+    return compute._worker_images.cached()
+
+
+def test_a_prefetch_decodes_the_scan_in_a_worker_before_any_suggestion(
+    stored_scan: tuple[Path, ScanRef, np.ndarray],
+) -> None:
+    blob_dir, ref, seeds = stored_scan
+    images = ScanImages(BlobStore(blob_dir))
+    assert not ComputePool(blob_dir, images, workers=0).prefetch(ref)  # nothing to warm
+    pool = ComputePool(blob_dir, images, workers=1)
+    try:
+        assert pool.prefetch(ref)
+        assert not pool.prefetch(ref)  # the worker (still starting) has one to do already
+        pool.shutdown()  # waits for the prefetch; the next call starts another pool
+        assert pool.prefetch(ref)
+        executor = pool._pool()
+        assert executor.submit(_worker_cache).result() == (1, 1)  # FIFO: after the prefetch
+        pooled = pool.suggest(ref, seeds, time_budget=None)
+        assert executor.submit(_worker_cache).result() == (1, 1)  # the suggestion decoded none
+        assert pooled.suggestions == pool.suggest(ref, seeds, time_budget=None).suggestions
+        assert images.cached() == (0, 0)  # the API process decoded nothing
+    finally:
+        pool.shutdown()
+
+
 def test_events_from_many_threads_reach_every_client_in_order() -> None:
     async def scenario() -> list[list[str]]:
         hub = Hub()

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from pickgrid.api.compute import ScanRef
 from tests.api import scanfactory as sf
 from tests.conftest import LiveServer
 
@@ -189,6 +190,24 @@ def test_two_labellers_never_get_the_same_scan(server: LiveServer) -> None:
     with ThreadPoolExecutor(6) as pool:
         taken = [scan_id for scan_id in pool.map(take, tokens) if scan_id is not None]
     assert len(taken) == len(set(taken)) == 6
+
+
+def test_a_leased_scan_is_prefetched_for_the_grid_workers(
+    server: LiveServer, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    state = server.app.state.pickgrid  # type: ignore[attr-defined]
+    asked: list[ScanRef] = []
+    monkeypatch.setattr(state.compute, "prefetch", asked.append)
+    with server.client() as admin:
+        other_id = sf.new_scan(admin, cell="prefetch-cell")
+        rgb = admin.get(f"/api/scans/{other_id}/rgb").content
+    with server.client(server.token("labeller")) as labeller:
+        leased = labeller.post(f"/api/scans/{other_id}/lease", json={})
+        assert leased.status_code == 200
+        assert len(asked) == 1 and state.blobs.read(asked[0].rgb_blob) == rgb
+        assert labeller.post("/api/queue/next", json={}).json()["id"] == other_id  # its own
+        assert len(asked) == 2 and asked[1] == asked[0]
+        labeller.post(f"/api/scans/{other_id}/release")
 
 
 def test_labeller_gets_back_its_own_leased_scan_first(server: LiveServer) -> None:

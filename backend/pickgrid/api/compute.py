@@ -9,6 +9,11 @@ processes, so that they do not hold the API process's GIL while its other reques
 Only the scan's blob names and camera cross to the worker, not its 7 MB of decoded arrays. The pool
 is started on first use (a spawned process imports numpy, OpenCV and the grid core: about a second)
 and shut down with the app. `workers=0` computes in the calling thread instead.
+
+    lease of a scan --prefetch(scan)--> a worker decodes its images into its cache (about 30 ms
+        of one core), while the labeller looks at the scan, so that the first suggestion on it
+        does not wait for the decoding (at most one prefetch per worker at a time: a burst of
+        leases must not queue ahead of the suggestions; one skipped is decoded on demand).
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import logging
 import multiprocessing
 import os
 import threading
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +73,13 @@ def _suggest_on(
     return suggest_grid(images.rgb(scan), images.depth_m(scan), camera_of(scan), seeds, **options)
 
 
+def _prefetch_task(scan: ScanRef) -> None:
+    """(in a worker) Decode the scan's images into the worker's cache."""
+    assert _worker_images is not None, "the worker was started without _init_worker"
+    _worker_images.rgb(scan)
+    _worker_images.depth_m(scan)
+
+
 class ComputePool:
     """A lazily started process pool for the grid core's suggestions (thread-safe)."""
 
@@ -77,6 +89,7 @@ class ComputePool:
         self.workers = default_workers() if workers is None else workers
         self._executor: Executor | None = None
         self._lock = threading.Lock()
+        self._prefetching = 0  # prefetches submitted and not yet done
 
     def _pool(self) -> Executor:
         with self._lock:
@@ -115,6 +128,30 @@ class ComputePool:
             except BrokenProcessPool:
                 self._replace(pool, attempt)
         raise AssertionError("unreachable")
+
+    def prefetch(self, scan: ScanRef) -> bool:
+        """Have a worker decode `scan`'s images now (returns at once); False when skipped: no
+        worker processes, or every worker already has a prefetch to do."""
+        if self.workers == 0:
+            return False
+        with self._lock:
+            if self._prefetching >= self.workers:
+                return False
+            self._prefetching += 1
+        try:
+            future = self._pool().submit(_prefetch_task, scan)
+        except (BrokenProcessPool, RuntimeError):  # a dead pool (the next suggestion replaces it)
+            self._prefetch_done(None)  # or one shut down with the app
+            return False
+        future.add_done_callback(self._prefetch_done)
+        return True
+
+    def _prefetch_done(self, future: Future[None] | None) -> None:
+        with self._lock:
+            self._prefetching -= 1
+        if future is not None and not future.cancelled() and future.exception() is not None:
+            # e.g. a missing blob: the suggestion that needs it reports it
+            logger.warning("prefetching a scan's images failed: %r", future.exception())
 
     def _replace(self, broken: Executor, attempt: int) -> None:
         """Forget a pool whose worker died (the next call starts another); raise on the 2nd time."""

@@ -7,12 +7,22 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, File, Form, Query, Response, UploadFile
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, IdPath, Labeller, Robot, SessionDep, StateDep
+from pickgrid.api.compute import ScanRef
+from pickgrid.api.deps import (
+    AnyRole,
+    AppState,
+    IdPath,
+    Labeller,
+    Robot,
+    SessionDep,
+    StateDep,
+)
 from pickgrid.api.scan_data import colourised_depth
 from pickgrid.api.uploads import encode_png
 from pickgrid.api.views import scan_out, scans_out
 from pickgrid.services import scans as service
 from pickgrid.store import events, scans
+from pickgrid.store.models import Scan
 
 router = APIRouter(prefix="/api", tags=["scans"])
 
@@ -107,6 +117,7 @@ def next_scan(
         return Response(status_code=204)
     out = scan_out(session, scan)
     session.commit()
+    _prefetch(state, scan)
     return out
 
 
@@ -126,7 +137,14 @@ def lease_scan(
     )
     scan = scans.lease_scan(session, scan_id, user.id, lease)
     session.commit()
+    _prefetch(state, scan)
     return scan_out(session, scan)
+
+
+def _prefetch(state: AppState, scan: Scan) -> None:
+    """Its labeller will ask for grid suggestions: a grid worker decodes its images meanwhile."""
+    if state.compute is not None:
+        state.compute.prefetch(ScanRef(scan.rgb_blob, scan.depth_blob, scan.camera))
 
 
 @router.post("/scans/{scan_id}/release", response_model=schemas.ScanOut)
