@@ -58,6 +58,15 @@ BAD_UPLOADS = {
         422,
     ),
     "rgb is grey": (dict(rgb=sf.png(np.zeros((sf.HEIGHT, sf.WIDTH), np.uint8))), 422),
+    # both wrong: the colour's error is the one reported (the depth is decoded alongside)
+    "rgb not an image, depth 8-bit": (
+        dict(rgb=b"not an image", depth_png=sf.png(np.zeros((sf.HEIGHT, sf.WIDTH), np.uint8))),
+        415,
+    ),
+    "rgb grey, depth not an image": (
+        dict(rgb=sf.png(np.zeros((sf.HEIGHT, sf.WIDTH), np.uint8)), depth_png=b"nothing"),
+        422,
+    ),
     "rgb is 16-bit": (dict(rgb=sf.png(np.zeros((sf.HEIGHT, sf.WIDTH, 3), np.uint16))), 422),
     "sizes differ": (dict(depth_png=sf.png(sf.depth(width=32))), 422),
     "meta not json": (dict(meta_raw="{camera:"), 422),
@@ -128,6 +137,8 @@ def test_bad_upload_gets_clear_4xx_and_writes_nothing(server: LiveServer, admin,
     response = sf.upload(admin, **kwargs)
     assert response.status_code == status, response.text
     assert isinstance(response.json()["detail"], str | list) and response.json()["detail"]
+    if case.startswith("rgb") and "depth" in case:
+        assert response.json()["detail"].startswith("rgb:"), response.text
     assert _counts(server) == before
 
 

@@ -3,6 +3,8 @@ neither), and a labeller's own review: reopen a submitted scan, their submission
 
 from __future__ import annotations
 
+from concurrent import futures
+
 import numpy as np
 from fastapi import UploadFile
 from sqlalchemy.orm import Session
@@ -13,6 +15,7 @@ from pickgrid.api.errors import UploadError
 from pickgrid.api.forms import check_same_size
 from pickgrid.api.uploads import decode_colour, decode_depth, encode_png, parse_meta, read_upload
 from pickgrid.api.views import scan_out
+from pickgrid.config import Settings
 from pickgrid.geometry import CameraModel
 from pickgrid.services import notify
 from pickgrid.store import review, scans, suggestions
@@ -26,6 +29,14 @@ def _product_id(raw: int | str | None) -> int | None:
     if raw.isascii() and raw.isdigit():  # ASCII digits only: '١٢' is no id
         return int(raw)
     raise UploadError(422, f"meta.product_id: expected a product id, got {raw!r}")
+
+
+DECODERS = futures.ThreadPoolExecutor(4, thread_name_prefix="upload-depth")  # depth decoding
+
+
+def _read_depth(depth: UploadFile, settings: Settings) -> tuple[bytes, np.ndarray]:
+    depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
+    return depth_bytes, decode_depth(depth_bytes, "depth", settings.max_image_pixels)
 
 
 def upload(
@@ -45,13 +56,20 @@ def upload(
     parsed = parse_meta(meta, schemas.ScanMeta)
     camera = CameraModel.from_dict(parsed.camera.model_dump())
     rgb_bytes = read_upload(rgb, "rgb", settings.max_upload_bytes)
-    colour = decode_colour(rgb_bytes, "rgb", settings.max_image_pixels)
-    if depth is None:
+    # the depth is read and decoded on another thread meanwhile (OpenCV lets go of the GIL);
+    # the colour's error, if any, is still the one reported
+    depth_job = None if depth is None else DECODERS.submit(_read_depth, depth, settings)
+    try:
+        colour = decode_colour(rgb_bytes, "rgb", settings.max_image_pixels)
+    except BaseException:
+        if depth_job is not None:
+            futures.wait([depth_job])  # it reads the upload, which is closed after the request
+        raise
+    if depth_job is None:
         depth_raw = np.zeros(colour.shape[:2], np.uint16)
         depth_bytes = encode_png(depth_raw)
     else:
-        depth_bytes = read_upload(depth, "depth", settings.max_upload_bytes)
-        depth_raw = decode_depth(depth_bytes, "depth", settings.max_image_pixels)
+        depth_bytes, depth_raw = depth_job.result()
     check_same_size(colour, depth_raw)
     writer = BlobWriter(state.blobs, session)
     try:
