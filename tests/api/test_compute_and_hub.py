@@ -95,12 +95,12 @@ def test_a_dead_worker_is_replaced_and_the_suggestion_still_answered(
         pool.shutdown()
 
 
-def _worker_cache() -> tuple[int, int]:
-    """(in a worker) (decoded colour images, depth maps) held in its cache."""
+def _worker_decodes() -> tuple[int, int]:
+    """(in a worker) (colour images, depth maps) it has decoded."""
     from pickgrid.api import compute
 
     assert compute._worker_images is not None
-    return compute._worker_images.cached()
+    return compute._worker_images.decodes()
 
 
 def test_a_prefetch_decodes_the_scan_in_a_worker_before_any_suggestion(
@@ -116,11 +116,11 @@ def test_a_prefetch_decodes_the_scan_in_a_worker_before_any_suggestion(
         pool.shutdown()  # waits for the prefetch; the next call starts another pool
         assert pool.prefetch(ref)
         executor = pool._pool()
-        assert executor.submit(_worker_cache).result() == (1, 1)  # FIFO: after the prefetch
+        assert executor.submit(_worker_decodes).result() == (1, 1)  # FIFO: after the prefetch
         pooled = pool.suggest(ref, seeds, time_budget=None)
-        assert executor.submit(_worker_cache).result() == (1, 1)  # the suggestion decoded none
+        assert executor.submit(_worker_decodes).result() == (1, 1)  # the suggestion decoded none
         assert pooled.suggestions == pool.suggest(ref, seeds, time_budget=None).suggestions
-        assert images.cached() == (0, 0)  # the API process decoded nothing
+        assert images.decodes() == (0, 0)  # the API process decoded nothing
     finally:
         pool.shutdown()
 

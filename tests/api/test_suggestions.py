@@ -152,9 +152,12 @@ def test_a_repeat_tray_is_suggested_in_the_background_and_announced_live(
                 if event["type"] == "suggestions.ready" and event["scan_id"] == scan_id:
                     return scan_id, early, event
 
+    images = server.app.state.pickgrid.images  # type: ignore[attr-defined]
+    before = images.decodes()
     scan_id, early, event = run_async(scenario())
     assert early == {"status": "pending", "reason": None, "suggestions": []}
     assert event["status"] == "ready"
+    assert images.decodes() == before  # computed in a grid worker, off the API process's GIL
     body = suggestions(labeller, scan_id)
     assert body["status"] == "ready"
     assert {s["source"] for s in body["suggestions"]} == {"repeat"}

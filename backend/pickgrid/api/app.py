@@ -75,8 +75,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         models=ObjectModels(blobs),
     )
     state = app.state.pickgrid
-    state.repeat = RepeatRunner(state.sessions, state.images, state.hub)
     state.compute = ComputePool(settings.blob_dir, state.images, settings.compute_workers)
+    state.repeat = RepeatRunner(state.sessions, state.images, state.hub, compute=state.compute)
     install_error_handlers(app)
     for module in (
         health,

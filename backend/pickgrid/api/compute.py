@@ -1,5 +1,6 @@
-"""CPU-heavy calls of the numeric core (a grid suggestion: about 100 ms of one core) in worker
-processes, so that they do not hold the API process's GIL while its other requests wait.
+"""CPU-heavy calls of the numeric core (a grid suggestion: about 100 ms of one core; a scan's repeat
+suggestions, computed after its upload) in worker processes, so that they do not hold the API
+process's GIL while its other requests wait.
 
     route thread --suggest(scan, seeds)--> ComputePool --(spawned process)--> _suggest_task:
         the worker decodes the scan's blobs (its own LRU cache, from the blob directory every
@@ -33,8 +34,11 @@ import anyio.to_thread
 import numpy as np
 
 from pickgrid.api.scan_data import ScanImages, camera_of
+from pickgrid.geometry import wrap_angle
 from pickgrid.grid import GridResult, suggest_grid
+from pickgrid.repeat import Exemplar, detect_repeats, learn_appearance
 from pickgrid.store.blobs import BlobStore
+from pickgrid.store.models import SuggestionStatus
 
 logger = logging.getLogger(__name__)
 
@@ -71,6 +75,52 @@ def _suggest_on(
     images: ScanImages, scan: ScanRef, seeds: np.ndarray, options: dict[str, Any]
 ) -> GridResult:
     return suggest_grid(images.rgb(scan), images.depth_m(scan), camera_of(scan), seeds, **options)
+
+
+@dataclass(frozen=True)
+class RepeatInput:
+    """A scan's repeat suggestions to compute: the product's size (width, length, height) metres
+    and its earlier scans, each with its accepted picks (N, 3) u, v, yaw."""
+
+    scan: ScanRef
+    size: tuple[float, float, float]
+    earlier: list[tuple[ScanRef, np.ndarray]]
+
+
+RepeatOutcome = tuple[str, str | None, list[dict[str, Any]]]  # status, reason, suggestions
+
+
+def _repeat_task(job: RepeatInput) -> RepeatOutcome:
+    """(in a worker) `repeat_on` with the worker's decoded images."""
+    assert _worker_images is not None, "the worker was started without _init_worker"
+    return repeat_on(_worker_images, job)
+
+
+def repeat_on(images: ScanImages, job: RepeatInput) -> RepeatOutcome:
+    """(status, reason, suggestions) of `job.scan`: the product's look learnt from the earlier
+    scans' picks, found on it (`pickgrid.repeat`); suggestions off the image are dropped.
+    RepeatError when the inputs cannot be used."""
+    exemplars = [
+        Exemplar(images.rgb(ref), images.depth_m(ref), camera_of(ref), picks)
+        for ref, picks in job.earlier
+    ]
+    rgb, depth = images.rgb(job.scan), images.depth_m(job.scan)
+    if not exemplars:
+        return SuggestionStatus.none.value, "no accepted labels on earlier scans", []
+    result = detect_repeats(learn_appearance(exemplars, job.size), rgb, depth, camera_of(job.scan))
+    H, W = rgb.shape[:2]
+    items = [
+        {
+            "u": s.u,
+            "v": s.v,
+            "yaw": float(wrap_angle(s.yaw)),
+            "score": round(s.score, 4),
+            "position": [float(x) for x in s.position],
+        }
+        for s in result.suggestions
+        if -0.5 <= s.u <= W - 0.5 and -0.5 <= s.v <= H - 0.5
+    ]
+    return result.status, result.reason, items
 
 
 def _prefetch_task(scan: ScanRef) -> None:
@@ -112,6 +162,18 @@ class ComputePool:
             pool = self._pool()
             try:
                 return pool.submit(_suggest_task, scan, seeds, options).result()
+            except BrokenProcessPool:
+                self._replace(pool, attempt)
+        raise AssertionError("unreachable")
+
+    def repeat(self, job: RepeatInput) -> RepeatOutcome:
+        """`repeat_on(job)` in a worker process (blocks the calling thread, not the GIL)."""
+        if self.workers == 0:
+            return repeat_on(self._images, job)
+        for attempt in (1, 2):
+            pool = self._pool()
+            try:
+                return pool.submit(_repeat_task, job).result()
             except BrokenProcessPool:
                 self._replace(pool, attempt)
         raise AssertionError("unreachable")

@@ -1,8 +1,9 @@
 """Repeat suggestions computed in the background, after the upload that asked for them committed.
 
 `RepeatRunner.submit(scan_id)` queues the computation on a small thread pool and returns at once.
-The computation loads the product's earlier labelled scans, learns its look, finds it on the new
-scan (`pickgrid.repeat`), stores ready or none, and publishes `suggestions.ready` over the hub. It
+The computation reads the product's earlier labelled scans; a grid worker process (`api.compute`)
+decodes their images, learns the product's look and finds it on the new scan (`pickgrid.repeat`),
+off this process's GIL; the thread stores ready or none and publishes `suggestions.ready`. It
 never leaves a row pending: any error stores none with the reason, and a sweeper thread takes up
 rows left pending by a crash or a restart (older than STALE_SECONDS), giving up after MAX_ATTEMPTS.
 """
@@ -13,15 +14,14 @@ import logging
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import timedelta
-from typing import Any
 
 import numpy as np
 from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
-from pickgrid.api.scan_data import ScanImages, camera_of
-from pickgrid.geometry import wrap_angle
-from pickgrid.repeat import Exemplar, RepeatError, detect_repeats, learn_appearance
+from pickgrid.api.compute import ComputePool, RepeatInput, RepeatOutcome, ScanRef, repeat_on
+from pickgrid.api.scan_data import ScanImages
+from pickgrid.repeat import RepeatError
 from pickgrid.services import notify
 from pickgrid.store import suggestions as store
 from pickgrid.store.models import Product, Scan, SuggestionStatus
@@ -43,10 +43,12 @@ class RepeatRunner:
         hub: Hub,
         stale_seconds: float = STALE_SECONDS,
         sweep_seconds: float = SWEEP_SECONDS,
+        compute: ComputePool | None = None,
     ) -> None:
         self._sessions = sessions
-        self._images = images
+        self._images = images  # without a compute pool: the images are decoded here
         self._hub = hub
+        self._compute = compute
         self._stale = timedelta(seconds=stale_seconds)
         self._sweep_seconds = sweep_seconds
         self._pool: ThreadPoolExecutor | None = None
@@ -119,40 +121,29 @@ class RepeatRunner:
         )  # fmt: skip
         notify.suggestions_ready(self._hub, scan_id, status)
 
-    def compute(self, scan_id: int) -> tuple[str, str | None, list[dict[str, Any]]]:
-        """(status, reason, suggestions) of one scan, from its product's earlier accepted picks."""
+    def compute(self, scan_id: int) -> RepeatOutcome:
+        """(status, reason, suggestions) of one scan, from its product's earlier accepted picks:
+        the rows are read here, the images decoded and the product found in a grid worker
+        process (`ComputePool.repeat`; in this thread without one)."""
         with self._sessions() as session:
             scan = session.get_one(Scan, scan_id)
             if scan.product_id is None:
                 return SuggestionStatus.none.value, store.NO_PRODUCT, []
             product = session.get_one(Product, scan.product_id)
-            size = (product.width, product.length, product.height)
-            exemplars = [
-                Exemplar(
-                    self._images.rgb(earlier),
-                    self._images.depth_m(earlier),
-                    camera_of(earlier),
-                    np.array([[label.u, label.v, label.yaw] for label in labels], dtype=float),
-                )
-                for earlier, labels in store.earlier_picks(session, scan)
-            ]
-            rgb, depth, camera = self._images.rgb(scan), self._images.depth_m(scan), camera_of(scan)
-        if not exemplars:
-            return SuggestionStatus.none.value, "no accepted labels on earlier scans", []
-        result = detect_repeats(learn_appearance(exemplars, size), rgb, depth, camera)
-        H, W = rgb.shape[:2]
-        items = [
-            {
-                "u": s.u,
-                "v": s.v,
-                "yaw": float(wrap_angle(s.yaw)),
-                "score": round(s.score, 4),
-                "position": [float(x) for x in s.position],
-            }
-            for s in result.suggestions
-            if -0.5 <= s.u <= W - 0.5 and -0.5 <= s.v <= H - 0.5
-        ]
-        return result.status, result.reason, items
+            job = RepeatInput(
+                _ref(scan),
+                (product.width, product.length, product.height),
+                [
+                    (
+                        _ref(earlier),
+                        np.array([[label.u, label.v, label.yaw] for label in labels], dtype=float),
+                    )
+                    for earlier, labels in store.earlier_picks(session, scan)
+                ],
+            )
+        if self._compute is not None:
+            return self._compute.repeat(job)
+        return repeat_on(self._images, job)
 
     def sweep_once(self) -> list[int]:
         """Queue the scans whose repeat row a crash or a restart left pending; their ids."""
@@ -171,6 +162,10 @@ class RepeatRunner:
             except Exception:
                 logger.exception("repeat sweep failed")
             self._stop.wait(self._sweep_seconds)
+
+
+def _ref(scan: Scan) -> ScanRef:
+    return ScanRef(scan.rgb_blob, scan.depth_blob, scan.camera)
 
 
 def _log_failure(future: Future[None]) -> None:

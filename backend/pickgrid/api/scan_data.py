@@ -53,9 +53,9 @@ class ScanImages:
         depth.setflags(write=False)
         return depth
 
-    def cached(self) -> tuple[int, int]:
-        """(colour images, depth maps in metres) held decoded."""
-        return self._rgb.cache_info().currsize, self._depth_m.cache_info().currsize
+    def decodes(self) -> tuple[int, int]:
+        """(colour images, depth maps in metres) decoded so far (each cache miss)."""
+        return self._rgb.cache_info().misses, self._depth_m.cache_info().misses
 
     def rgb(self, scan: ScanBlobs) -> np.ndarray:
         return self._rgb(scan.rgb_blob)
