@@ -1,5 +1,6 @@
-"""CPU-heavy calls of the numeric core (a grid suggestion: about 100 ms of one core) in worker
-processes, so that they do not hold the API process's GIL while its other requests wait.
+"""CPU-heavy calls of the numeric core (a grid suggestion: about 100 ms of one core; a scan's repeat
+suggestions, computed after its upload) in worker processes, so that they do not hold the API
+process's GIL while its other requests wait.
 
     route thread --suggest(scan, seeds)--> ComputePool --(spawned process)--> _suggest_task:
         the worker decodes the scan's blobs (its own LRU cache, from the blob directory every
@@ -9,6 +10,11 @@ processes, so that they do not hold the API process's GIL while its other reques
 Only the scan's blob names and camera cross to the worker, not its 7 MB of decoded arrays. The pool
 is started on first use (a spawned process imports numpy, OpenCV and the grid core: about a second)
 and shut down with the app. `workers=0` computes in the calling thread instead.
+
+    lease of a scan --prefetch(scan)--> a worker decodes its images into its cache (about 30 ms
+        of one core), while the labeller looks at the scan, so that the first suggestion on it
+        does not wait for the decoding (at most one prefetch per worker at a time: a burst of
+        leases must not queue ahead of the suggestions; one skipped is decoded on demand).
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import logging
 import multiprocessing
 import os
 import threading
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,8 +34,11 @@ import anyio.to_thread
 import numpy as np
 
 from pickgrid.api.scan_data import ScanImages, camera_of
+from pickgrid.geometry import wrap_angle
 from pickgrid.grid import GridResult, suggest_grid
+from pickgrid.repeat import Exemplar, detect_repeats, learn_appearance
 from pickgrid.store.blobs import BlobStore
+from pickgrid.store.models import SuggestionStatus
 
 logger = logging.getLogger(__name__)
 
@@ -68,6 +77,59 @@ def _suggest_on(
     return suggest_grid(images.rgb(scan), images.depth_m(scan), camera_of(scan), seeds, **options)
 
 
+@dataclass(frozen=True)
+class RepeatInput:
+    """A scan's repeat suggestions to compute: the product's size (width, length, height) metres
+    and its earlier scans, each with its accepted picks (N, 3) u, v, yaw."""
+
+    scan: ScanRef
+    size: tuple[float, float, float]
+    earlier: list[tuple[ScanRef, np.ndarray]]
+
+
+RepeatOutcome = tuple[str, str | None, list[dict[str, Any]]]  # status, reason, suggestions
+
+
+def _repeat_task(job: RepeatInput) -> RepeatOutcome:
+    """(in a worker) `repeat_on` with the worker's decoded images."""
+    assert _worker_images is not None, "the worker was started without _init_worker"
+    return repeat_on(_worker_images, job)
+
+
+def repeat_on(images: ScanImages, job: RepeatInput) -> RepeatOutcome:
+    """(status, reason, suggestions) of `job.scan`: the product's look learnt from the earlier
+    scans' picks, found on it (`pickgrid.repeat`); suggestions off the image are dropped.
+    RepeatError when the inputs cannot be used."""
+    exemplars = [
+        Exemplar(images.rgb(ref), images.depth_m(ref), camera_of(ref), picks)
+        for ref, picks in job.earlier
+    ]
+    rgb, depth = images.rgb(job.scan), images.depth_m(job.scan)
+    if not exemplars:
+        return SuggestionStatus.none.value, "no accepted labels on earlier scans", []
+    result = detect_repeats(learn_appearance(exemplars, job.size), rgb, depth, camera_of(job.scan))
+    H, W = rgb.shape[:2]
+    items = [
+        {
+            "u": s.u,
+            "v": s.v,
+            "yaw": float(wrap_angle(s.yaw)),
+            "score": round(s.score, 4),
+            "position": [float(x) for x in s.position],
+        }
+        for s in result.suggestions
+        if -0.5 <= s.u <= W - 0.5 and -0.5 <= s.v <= H - 0.5
+    ]
+    return result.status, result.reason, items
+
+
+def _prefetch_task(scan: ScanRef) -> None:
+    """(in a worker) Decode the scan's images into the worker's cache."""
+    assert _worker_images is not None, "the worker was started without _init_worker"
+    _worker_images.rgb(scan)
+    _worker_images.depth_m(scan)
+
+
 class ComputePool:
     """A lazily started process pool for the grid core's suggestions (thread-safe)."""
 
@@ -77,6 +139,7 @@ class ComputePool:
         self.workers = default_workers() if workers is None else workers
         self._executor: Executor | None = None
         self._lock = threading.Lock()
+        self._prefetching = 0  # prefetches submitted and not yet done
 
     def _pool(self) -> Executor:
         with self._lock:
@@ -103,6 +166,18 @@ class ComputePool:
                 self._replace(pool, attempt)
         raise AssertionError("unreachable")
 
+    def repeat(self, job: RepeatInput) -> RepeatOutcome:
+        """`repeat_on(job)` in a worker process (blocks the calling thread, not the GIL)."""
+        if self.workers == 0:
+            return repeat_on(self._images, job)
+        for attempt in (1, 2):
+            pool = self._pool()
+            try:
+                return pool.submit(_repeat_task, job).result()
+            except BrokenProcessPool:
+                self._replace(pool, attempt)
+        raise AssertionError("unreachable")
+
     async def suggest_async(self, scan: ScanRef, seeds: np.ndarray, **options: Any) -> GridResult:
         """`suggest`, awaited on the event loop: no request thread waits for the worker (a burst
         of suggestions would otherwise hold the threads every other request needs)."""
@@ -115,6 +190,30 @@ class ComputePool:
             except BrokenProcessPool:
                 self._replace(pool, attempt)
         raise AssertionError("unreachable")
+
+    def prefetch(self, scan: ScanRef) -> bool:
+        """Have a worker decode `scan`'s images now (returns at once); False when skipped: no
+        worker processes, or every worker already has a prefetch to do."""
+        if self.workers == 0:
+            return False
+        with self._lock:
+            if self._prefetching >= self.workers:
+                return False
+            self._prefetching += 1
+        try:
+            future = self._pool().submit(_prefetch_task, scan)
+        except (BrokenProcessPool, RuntimeError):  # a dead pool (the next suggestion replaces it)
+            self._prefetch_done(None)  # or one shut down with the app
+            return False
+        future.add_done_callback(self._prefetch_done)
+        return True
+
+    def _prefetch_done(self, future: Future[None] | None) -> None:
+        with self._lock:
+            self._prefetching -= 1
+        if future is not None and not future.cancelled() and future.exception() is not None:
+            # e.g. a missing blob: the suggestion that needs it reports it
+            logger.warning("prefetching a scan's images failed: %r", future.exception())
 
     def _replace(self, broken: Executor, attempt: int) -> None:
         """Forget a pool whose worker died (the next call starts another); raise on the 2nd time."""
