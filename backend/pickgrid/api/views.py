@@ -10,7 +10,7 @@ from functools import lru_cache
 
 from fastapi import Response
 from pydantic import BaseModel
-from sqlalchemy import Text, cast, select
+from sqlalchemy import Text, bindparam, cast, select
 from sqlalchemy.orm import Session
 
 from pickgrid import contract
@@ -49,6 +49,7 @@ _LABEL_ROW = (
     cast(Label.created_at, Text),  # naive UTC "YYYY-MM-DD HH:MM:SS[.ffffff]"
     cast(Label.updated_at, Text),
 )
+_SCAN_LABELS = select(*_LABEL_ROW).where(Label.scan_id == bindparam("scan_id")).order_by(Label.id)
 
 
 def labels_json(session: Session, scan_id: int) -> bytes:
@@ -59,9 +60,7 @@ def labels_json(session: Session, scan_id: int) -> bytes:
     decoding and no validation of what the database just gave (tests/api/test_labels.py checks
     that the values equal label_out's).
     """
-    rows = session.execute(
-        select(*_LABEL_ROW).where(Label.scan_id == scan_id).order_by(Label.id)
-    ).all()
+    rows = session.execute(_SCAN_LABELS, {"scan_id": scan_id}).all()
     pi, two_pi, text = math.pi, _TWO_PI, _text
     items = [
         f'{{"id":{id_},"scan_id":{scan},"kind":{text(kind)},"u":{float(u)!r},"v":{float(v)!r},'

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import insert, select
 from sqlalchemy.orm import Session
 
-from pickgrid.store.models import Event, User
+from pickgrid.store.models import Event, User, utcnow
 
 EVENT_TYPES = {
     "scan.shown",
@@ -29,6 +29,27 @@ def record(
     event = Event(type=type_, user_id=user_id, scan_id=scan_id, payload=payload)
     session.add(event)
     return event
+
+
+_INSERT = insert(Event.__table__)  # built once: every label change appends through it
+
+
+def append(
+    session: Session, type_: str, user_id: int | None, rows: list[tuple[int | None, dict[str, Any]]]
+) -> None:
+    """Append one `type_` event per (scan_id, payload) in `rows`, written at once in one INSERT
+    (no ORM objects: the label routes log every change, and a unit-of-work flush per event costs
+    more than the change itself)."""
+    if not rows:
+        return
+    at = utcnow()
+    session.execute(
+        _INSERT,
+        [
+            {"type": type_, "user_id": user_id, "scan_id": scan_id, "payload": payload, "at": at}
+            for scan_id, payload in rows
+        ],
+    )
 
 
 def last_of(session: Session, type_: str, scan_id: int) -> tuple[Event, str | None] | None:

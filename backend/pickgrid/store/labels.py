@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -26,6 +26,15 @@ def _check_inside(scan: Scan, u: float, v: float) -> None:
         raise Invalid(f"label ({u:.1f}, {v:.1f}) lies outside the {scan.width}x{scan.height} image")
 
 
+# The hot path's statements, built once (building one anew, SQLAlchemy derives its cache key again:
+# more CPU than a small query costs to run).
+_LABELS_WITH_SCANS = (
+    select(Label, Scan)
+    .join(Scan, Scan.id == Label.scan_id)
+    .where(Label.id.in_(bindparam("ids", expanding=True)))
+)
+
+
 def get_label(session: Session, label_id: int) -> Label:
     label = session.get(Label, label_id)
     if label is None:
@@ -39,9 +48,7 @@ def load_with_scans(session: Session, label_ids: Sequence[int]) -> list[tuple[La
     a label change would otherwise read each label, then its scan."""
     if not label_ids:
         return []
-    rows = session.execute(
-        select(Label, Scan).join(Scan, Scan.id == Label.scan_id).where(Label.id.in_(label_ids))
-    ).all()
+    rows = session.execute(_LABELS_WITH_SCANS, {"ids": list(label_ids)}).all()
     return [(label, scan) for label, scan in rows]
 
 
@@ -104,17 +111,23 @@ def create_labels(
         session.flush()
     except IntegrityError as exc:  # the same key sent twice at once: the first one made it
         raise Conflict(f"a label of scan {scan.id} with this client key is being created") from exc
-    for label in created:
-        events.record(
-            session,
-            "label.created",
-            user_id,
-            scan.id,
-            label_id=label.id,
-            kind=label.kind,
-            source=label.source,
-            status=label.status,
-        )
+    events.append(
+        session,
+        "label.created",
+        user_id,
+        [
+            (
+                scan.id,
+                {
+                    "label_id": label.id,
+                    "kind": label.kind,
+                    "source": label.source,
+                    "status": label.status,
+                },
+            )
+            for label in created
+        ],
+    )
     return result, created
 
 
@@ -123,6 +136,7 @@ def patch_labels(
 ) -> list[Label]:
     """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes; all or nothing."""
     labels = []
+    logged: list[tuple[int | None, dict[str, Any]]] = []
     for change in changes:
         label = get_label(session, change["id"])
         scan = session.get(Scan, label.scan_id)
@@ -136,16 +150,10 @@ def patch_labels(
         for key, value in fields.items():
             setattr(label, key, value)
         label.updated_at = utcnow()
-        events.record(
-            session,
-            "label.updated",
-            user_id,
-            label.scan_id,
-            label_id=label.id,
-            fields=sorted(fields),
-        )
+        logged.append((label.scan_id, {"label_id": label.id, "fields": sorted(fields)}))
         labels.append(label)
     session.flush()
+    events.append(session, "label.updated", user_id, logged)
     return labels
 
 
@@ -156,7 +164,12 @@ def delete_labels(session: Session, label_ids: Iterable[int], user_id: int | Non
         scan = session.get(Scan, label.scan_id)
         assert scan is not None
         _check_editable(scan)
-        events.record(session, "label.deleted", user_id, label.scan_id, label_id=label.id)
         session.delete(label)
     session.flush()
+    events.append(
+        session,
+        "label.deleted",
+        user_id,
+        [(label.scan_id, {"label_id": label.id}) for label in labels],
+    )
     return labels

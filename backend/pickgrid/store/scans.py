@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import case, null, select, update
+from sqlalchemy import bindparam, case, null, select, update
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, selectinload
@@ -15,12 +15,25 @@ from pickgrid.store.db import is_postgres
 from pickgrid.store.errors import Invalid, LeaseLost, NotFound, StaleVersion
 from pickgrid.store.models import Cell, Product, Role, Scan, ScanStatus, User, utcnow
 
+# built once: the label routes look a scan up on every request (see store/labels)
+_SCAN_BY_ID = select(Scan).where(Scan.id == bindparam("scan_id"))
+_SCAN_EXISTS = select(Scan.id).where(Scan.id == bindparam("scan_id"))
+
 
 def get_scan(session: Session, scan_id: int) -> Scan:
-    scan = session.get(Scan, scan_id)
+    if Session.identity_key(Scan, scan_id) in session.identity_map:
+        scan = session.get(Scan, scan_id)
+    else:  # (session.get builds its SELECT anew each time: about twice the CPU of this one)
+        scan = session.scalar(_SCAN_BY_ID, {"scan_id": scan_id})
     if scan is None:
         raise NotFound(f"scan {scan_id} does not exist")
     return scan
+
+
+def check_scan_exists(session: Session, scan_id: int) -> None:
+    """NotFound unless the scan exists (one indexed lookup; no row is loaded)."""
+    if session.scalar(_SCAN_EXISTS, {"scan_id": scan_id}) is None:
+        raise NotFound(f"scan {scan_id} does not exist")
 
 
 def cell_by_name(session: Session, name: str, create: bool = True) -> Cell:

@@ -12,7 +12,7 @@ import hashlib
 import hmac
 import secrets
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from pickgrid.store.errors import Conflict, Forbidden, Invalid, NotFound
@@ -48,11 +48,17 @@ def create_user(
     return user, token
 
 
+# Built once: every request with a token runs it, and building the statement anew costs more
+# CPU than running it (SQLAlchemy derives its cache key from the statement each time).
+_USER_BY_TOKEN = select(User).where(
+    User.token_hash == bindparam("token_hash"), User.active.is_(True)
+)
+
+
 def user_for_token(session: Session, token: str) -> User | None:
-    user = session.scalar(
-        select(User).where(User.token_hash == hash_token(token), User.active.is_(True))
-    )
-    if user is not None and hmac.compare_digest(user.token_hash, hash_token(token)):
+    token_hash = hash_token(token)
+    user = session.scalar(_USER_BY_TOKEN, {"token_hash": token_hash})
+    if user is not None and hmac.compare_digest(user.token_hash, token_hash):
         return user
     return None
 

@@ -33,7 +33,7 @@ def create_labels(
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
 def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Response:
-    scans.get_scan(session, scan_id)
+    scans.check_scan_exists(session, scan_id)
     return Response(labels_json(session, scan_id), media_type="application/json")
 
 
