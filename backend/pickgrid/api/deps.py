@@ -82,8 +82,9 @@ async def get_current_user(
         raise HTTPException(401, "missing bearer token", headers={"WWW-Authenticate": "Bearer"})
     known = request.scope.get(AUTHENTICATED)
     if known is not None and known[0] == credentials.credentials:
-        # RequestLimits looked this token up a moment ago: adopt its row, no second query
-        return session.merge(known[1], load=False)
+        # RequestLimits looked this token up a moment ago: adopt its detached row, no query
+        session.add(known[1])
+        return known[1]
     user = await anyio.to_thread.run_sync(user_for_token, session, credentials.credentials)
     if user is None:
         raise HTTPException(401, "unknown token", headers={"WWW-Authenticate": "Bearer"})

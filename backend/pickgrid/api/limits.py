@@ -24,8 +24,7 @@ from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from pickgrid.api import jsonsafe
-from pickgrid.store.models import User
-from pickgrid.store.users import user_for_token
+from pickgrid.store.users import token_owner
 
 logger = logging.getLogger(__name__)
 
@@ -134,16 +133,8 @@ class RequestLimits:
             return _reply(401, "missing bearer token", challenge)
         if "\x00" in token:
             return _reply(401, "unknown token", challenge)
-        state = scope["app"].state.pickgrid
-
-        def known() -> User | None:
-            with state.sessions() as session:
-                user = user_for_token(session, token)
-                if user is not None:
-                    session.expunge(user)
-                return user
-
-        user = await anyio.to_thread.run_sync(known)
+        engine = scope["app"].state.engine
+        user = await anyio.to_thread.run_sync(token_owner, engine, token)
         if user is None:
             return _reply(401, "unknown token", challenge)
         scope[AUTHENTICATED] = (token, user)  # deps.get_current_user takes it from here

@@ -12,8 +12,8 @@ import hashlib
 import hmac
 import secrets
 
-from sqlalchemy import bindparam, select
-from sqlalchemy.orm import Session
+from sqlalchemy import Engine, bindparam, select
+from sqlalchemy.orm import Session, make_transient_to_detached
 
 from pickgrid.store.errors import Conflict, Forbidden, Invalid, NotFound
 from pickgrid.store.models import Role, User
@@ -61,6 +61,25 @@ def user_for_token(session: Session, token: str) -> User | None:
     if user is not None and hmac.compare_digest(user.token_hash, token_hash):
         return user
     return None
+
+
+_TOKEN_OWNER = select(User.__table__).where(
+    User.__table__.c.token_hash == bindparam("token_hash"), User.__table__.c.active.is_(True)
+)
+
+
+def token_owner(engine: Engine, token: str) -> User | None:
+    """The active user of `token` as a detached row (in no session; `Session.add` adopts it
+    without a query). Read on a bare connection, without a session or the ORM's loading: the
+    request gate runs this before every request that carries a body."""
+    token_hash = hash_token(token)
+    with engine.connect() as connection:
+        row = connection.execute(_TOKEN_OWNER, {"token_hash": token_hash}).mappings().first()
+    if row is None or not hmac.compare_digest(row["token_hash"], token_hash):
+        return None
+    user = User(**row)
+    make_transient_to_detached(user)  # as if loaded: no pending changes, an identity key
+    return user
 
 
 def ensure_admin(session: Session, token: str) -> User:
