@@ -45,7 +45,7 @@ from pickgrid.contract import Event
 from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
-from pickgrid.store.db import make_engine, make_session_factory
+from pickgrid.store.db import make_engine, make_session_factory, reader
 from pickgrid.store.migrate import upgrade
 from pickgrid.store.users import ensure_admin
 
@@ -66,6 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     engine = make_engine(settings.resolved_database_url)
     blobs = BlobStore(settings.blob_dir)
     app.state.engine = engine
+    app.state.reader = reader(engine)  # the request gate's token lookups
     app.state.pickgrid = AppState(
         settings=settings,
         sessions=make_session_factory(engine),

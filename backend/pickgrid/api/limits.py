@@ -133,8 +133,8 @@ class RequestLimits:
             return _reply(401, "missing bearer token", challenge)
         if "\x00" in token:
             return _reply(401, "unknown token", challenge)
-        engine = scope["app"].state.engine
-        user = await anyio.to_thread.run_sync(token_owner, engine, token)
+        reader = scope["app"].state.reader
+        user = await anyio.to_thread.run_sync(token_owner, reader, token)
         if user is None:
             return _reply(401, "unknown token", challenge)
         scope[AUTHENTICATED] = (token, user)  # deps.get_current_user takes it from here

@@ -113,6 +113,15 @@ def sqlite_settings(engine: Engine) -> dict[str, str]:
         }
 
 
+def reader(engine: Engine) -> Engine:
+    """`engine` for single reads outside any transaction: on PostgreSQL its connections run in
+    autocommit, so a lookup is one round trip, not BEGIN, SELECT, ROLLBACK (SQLite opens no
+    transaction for a read anyway)."""
+    if engine.dialect.name == "postgresql":
+        return engine.execution_options(isolation_level="AUTOCOMMIT")
+    return engine
+
+
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(engine, expire_on_commit=False)
 

@@ -34,7 +34,9 @@ def create_labels(
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
 def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Response:
     scans.check_scan_exists(session, scan_id)
-    return Response(labels_json(session, scan_id), media_type="application/json")
+    body = labels_json(session, scan_id)
+    session.close()  # here, in the route's thread: else get_session rolls back in another hop
+    return Response(body, media_type="application/json")
 
 
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)
