@@ -48,14 +48,15 @@ async def get_state(request: Request) -> AppState:
     return request.app.state.pickgrid
 
 
-async def get_session(state: Annotated[AppState, Depends(get_state)]) -> AsyncIterator[Session]:
+async def get_session(request: Request) -> AsyncIterator[Session]:
     """A session per request; routes commit what they change, anything else rolls back.
 
     (async: making a session does no I/O, and closing one does only while it holds a PostgreSQL
     connection, i.e. when the route did not commit; then it goes to a worker thread. A sync
-    dependency would cost two thread hops per request.)
+    dependency would cost two thread hops per request. The state is read from the request, not
+    through `get_state`: every sub-dependency FastAPI solves costs CPU on every request.)
     """
-    session = state.sessions()
+    session = request.app.state.pickgrid.sessions()
     try:
         yield session
     finally:
@@ -85,7 +86,10 @@ async def get_current_user(
         # RequestLimits looked this token up a moment ago: adopt its detached row, no query
         session.add(known[1])
         return known[1]
-    user = await anyio.to_thread.run_sync(user_for_token, session, credentials.credentials)
+    if _local(session):  # an indexed SQLite read: cheaper here than a thread hop
+        user = user_for_token(session, credentials.credentials)
+    else:
+        user = await anyio.to_thread.run_sync(user_for_token, session, credentials.credentials)
     if user is None:
         raise HTTPException(401, "unknown token", headers={"WWW-Authenticate": "Bearer"})
     return user
@@ -98,7 +102,13 @@ def require(*roles: Role) -> Callable[[User], Awaitable[User]]:
     """A dependency that lets through users with one of `roles` (admin always)."""
     allowed = {role.value for role in roles} | {Role.admin.value}
 
-    async def check(user: CurrentUser) -> User:  # no I/O: runs on the event loop
+    async def check(
+        request: Request,
+        session: SessionDep,
+        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+    ) -> User:
+        # get_current_user called, not depended on: one sub-dependency less to solve per request
+        user = await get_current_user(request, session, credentials)
         if user.role not in allowed:
             raise HTTPException(
                 403, f"role {user.role!r} may not do this; needs one of {sorted(allowed)}"

@@ -24,6 +24,7 @@ from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from pickgrid.api import jsonsafe
+from pickgrid.store.db import reads_inline
 from pickgrid.store.users import token_owner
 
 logger = logging.getLogger(__name__)
@@ -134,7 +135,10 @@ class RequestLimits:
         if "\x00" in token:
             return _reply(401, "unknown token", challenge)
         reader = scope["app"].state.reader
-        user = await anyio.to_thread.run_sync(token_owner, reader, token)
+        if reads_inline(reader):
+            user = token_owner(reader, token)
+        else:
+            user = await anyio.to_thread.run_sync(token_owner, reader, token)
         if user is None:
             return _reply(401, "unknown token", challenge)
         scope[AUTHENTICATED] = (token, user)  # deps.get_current_user takes it from here

@@ -113,6 +113,13 @@ def sqlite_settings(engine: Engine) -> dict[str, str]:
         }
 
 
+def reads_inline(engine: Engine) -> bool:
+    """Whether one indexed read may run on the event loop itself rather than in a worker thread
+    (a thread hop costs about 50 us of CPU): SQLite's are, in WAL mode never waiting for a writer,
+    tens of microseconds of CPU with no network wait; PostgreSQL's wait for a round trip."""
+    return engine.dialect.name == "sqlite"
+
+
 def reader(engine: Engine) -> Engine:
     """`engine` for single reads outside any transaction: on PostgreSQL its connections run in
     autocommit, so a lookup is one round trip, not BEGIN, SELECT, ROLLBACK (SQLite opens no
