@@ -98,7 +98,7 @@ async def get_current_user(
 CurrentUser = Annotated[User, Depends(get_current_user)]
 
 
-def require(*roles: Role) -> Callable[[User], Awaitable[User]]:
+def require(*roles: Role) -> Callable[..., Awaitable[User]]:
     """A dependency that lets through users with one of `roles` (admin always)."""
     allowed = {role.value for role in roles} | {Role.admin.value}
 

@@ -16,10 +16,11 @@ from sqlalchemy.orm import Session
 from pickgrid import contract
 from pickgrid.api import schemas
 from pickgrid.store import jobs
+from pickgrid.store.labels import LabelRow
 from pickgrid.store.models import Job, Label, ModelStatus, PickResult, Product, Scan, User
 
 
-def label_out(label: Label) -> schemas.LabelOut:
+def label_out(label: Label | LabelRow) -> schemas.LabelOut:
     return schemas.LabelOut.model_validate(label, from_attributes=True)
 
 

@@ -9,6 +9,7 @@ from sqlalchemy.orm import Session
 from pickgrid.api.deps import AppState
 from pickgrid.services import notify
 from pickgrid.store import labels, scans
+from pickgrid.store.labels import LabelRow
 from pickgrid.store.models import Label, User
 
 
@@ -21,7 +22,7 @@ def _changed(state: AppState, user: User, action: str, rows: list[Label]) -> Non
 
 def create(
     state: AppState, session: Session, user: User, scan_id: int, items: list[dict[str, Any]]
-) -> list[Label]:
+) -> list[Label | LabelRow]:
     """Labels for `items` in order; an item whose client_key the scan has gets that label again."""
     scan = scans.scan_for_editing(session, scan_id, user)
     result, created = labels.create_labels(session, scan, items, user.id)

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import insert, select
+from sqlalchemy import Table, insert, select
 from sqlalchemy.orm import Session
 
 from pickgrid.store.models import Event, User, utcnow
@@ -31,7 +31,7 @@ def record(
     return event
 
 
-_INSERT = insert(Event.__table__)  # built once: every label change appends through it
+_INSERT = insert(cast(Table, Event.__table__))  # built once: every label change appends through it
 
 
 def append(

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from types import SimpleNamespace
+from typing import Any, cast
 
-from sqlalchemy import bindparam, select
+from sqlalchemy import Table, bindparam, insert, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -66,51 +67,71 @@ def labels_by_key(session: Session, scan_id: int, keys: Sequence[str]) -> dict[s
     return {label.client_key: label for label in rows if label.client_key is not None}
 
 
+class LabelRow(SimpleNamespace):
+    """A label's columns as `INSERT ... RETURNING` gave them: read like a `Label`, in no session."""
+
+
+_LABELS = cast(Table, Label.__table__)
+_INSERT_LABEL = insert(_LABELS).returning(*_LABELS.c, sort_by_parameter_order=True)
+
+
 def create_labels(
     session: Session, scan: Scan, items: Sequence[dict[str, Any]], user_id: int | None
-) -> tuple[list[Label], list[Label]]:
+) -> tuple[list[Label | LabelRow], list[LabelRow]]:
     """Create labels from dicts with kind, u, v, yaw and optional status, source, grid_index,
     position, client_key; returns (every item's label in order, the ones made now).
 
     A manual label defaults to `accepted`, a grid label to `suggested`. An item whose `client_key`
     this scan already has gets that label back (a create sent again after its answer was lost).
+    The new rows are one Core `INSERT ... RETURNING` (no ORM unit of work: this is the hot path).
     """
     _check_editable(scan)
-    known = labels_by_key(session, scan.id, [i["client_key"] for i in items if i.get("client_key")])
-    result: list[Label] = []
-    created = []
+    known: dict[str, Label | int] = dict(
+        labels_by_key(session, scan.id, [i["client_key"] for i in items if i.get("client_key")])
+    )
+    order: list[Label | int] = []  # a known label, or the index of a new row
+    values: list[dict[str, Any]] = []
     for item in items:
         key = item.get("client_key")
         if key and key in known:
-            result.append(known[key])
+            order.append(known[key])
             continue
         _check_inside(scan, item["u"], item["v"])
         source = item.get("source") or LabelSource.manual.value
         default_status = (
             LabelStatus.accepted if source == LabelSource.manual.value else LabelStatus.suggested
         )
-        label = Label(
-            scan_id=scan.id,
-            kind=item["kind"],
-            u=float(item["u"]),
-            v=float(item["v"]),
-            yaw=float(item.get("yaw") or 0.0),
-            status=item.get("status") or default_status.value,
-            source=source,
-            grid_index=item.get("grid_index"),
-            position=item.get("position"),
-            client_key=key,
-            created_by=user_id,
+        now = utcnow()
+        values.append(
+            {
+                "scan_id": scan.id,
+                "kind": item["kind"],
+                "u": float(item["u"]),
+                "v": float(item["v"]),
+                "yaw": float(item.get("yaw") or 0.0),
+                "status": item.get("status") or default_status.value,
+                "source": source,
+                "grid_index": item.get("grid_index"),
+                "position": item.get("position"),
+                "client_key": key,
+                "created_by": user_id,
+                "created_at": now,
+                "updated_at": now,
+            }
         )
-        session.add(label)
-        created.append(label)
-        result.append(label)
+        order.append(len(values) - 1)
         if key:
-            known[key] = label  # the same key twice in one request: one label
-    try:
-        session.flush()
-    except IntegrityError as exc:  # the same key sent twice at once: the first one made it
-        raise Conflict(f"a label of scan {scan.id} with this client key is being created") from exc
+            known[key] = len(values) - 1  # the same key twice in one request: one label
+    created: list[LabelRow] = []
+    if values:
+        try:
+            rows = session.execute(_INSERT_LABEL, values if len(values) > 1 else values[0])
+            created = [LabelRow(**row._mapping) for row in rows]
+        except IntegrityError as exc:  # the same key sent twice at once: the first one made it
+            raise Conflict(
+                f"a label of scan {scan.id} with this client key is being created"
+            ) from exc
+    result = [created[entry] if isinstance(entry, int) else entry for entry in order]
     events.append(
         session,
         "label.created",
