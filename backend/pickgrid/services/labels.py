@@ -13,7 +13,7 @@ from pickgrid.store.labels import LabelRow
 from pickgrid.store.models import Label, User
 
 
-def _changed(state: AppState, user: User, action: str, rows: list[Label]) -> None:
+def _changed(state: AppState, user: User, action: str, rows: list[LabelRow]) -> None:
     """One `labels.changed` per scan the rows belong to."""
     for scan_id in dict.fromkeys(label.scan_id for label in rows):
         ids = [label.id for label in rows if label.scan_id == scan_id]
@@ -35,24 +35,22 @@ def create(
 
 def patch(
     state: AppState, session: Session, user: User, changes: list[dict[str, Any]]
-) -> list[Label]:
+) -> list[LabelRow]:
     """Apply `changes` ({"id", and any of u, v, yaw, status}) all or nothing."""
-    loaded = labels.load_with_scans(session, [change["id"] for change in changes])
+    rows = labels.rows_for_edit(session, [change["id"] for change in changes])
     for change in changes:
-        scans.scan_for_editing(session, labels.get_label(session, change["id"]).scan_id, user)
-    patched = labels.patch_labels(session, changes, user.id)
+        scans.check_may_edit(labels.edit_row(rows, change["id"])[1], user)
+    patched = labels.patch_labels(session, rows, changes, user.id)
     session.commit()
-    del loaded  # (held until here: the lookups above are answered from the session)
     _changed(state, user, "updated", patched)
     return patched
 
 
 def delete(state: AppState, session: Session, user: User, ids: list[int]) -> int:
-    loaded = labels.load_with_scans(session, ids)
+    rows = labels.rows_for_edit(session, ids)
     for label_id in ids:
-        scans.scan_for_editing(session, labels.get_label(session, label_id).scan_id, user)
-    deleted = labels.delete_labels(session, ids, user.id)
+        scans.check_may_edit(labels.edit_row(rows, label_id)[1], user)
+    deleted = labels.delete_labels(session, rows, ids, user.id)
     session.commit()
-    del loaded  # (held until here: the lookups above are answered from the session)
     _changed(state, user, "deleted", deleted)
     return len(deleted)

@@ -6,51 +6,86 @@ from collections.abc import Iterable, Sequence
 from types import SimpleNamespace
 from typing import Any, cast
 
-from sqlalchemy import Table, bindparam, insert, select
+from sqlalchemy import Table, bindparam, delete, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from pickgrid.store import events
 from pickgrid.store.errors import Conflict, Invalid, NotFound
 from pickgrid.store.models import Label, LabelSource, LabelStatus, Scan, ScanStatus, utcnow
+from pickgrid.store.scans import ScanRow
 
 EDITABLE_FIELDS = ("u", "v", "yaw", "status")
 
 
-def _check_editable(scan: Scan) -> None:
+def _check_editable(scan: Scan | ScanRow) -> None:
     if scan.status != ScanStatus.new.value:
         raise Conflict(f"scan {scan.id} was already submitted; its labels are frozen")
 
 
-def _check_inside(scan: Scan, u: float, v: float) -> None:
+def _check_inside(scan: Scan | ScanRow, u: float, v: float) -> None:
     if not (-0.5 <= u <= scan.width - 0.5 and -0.5 <= v <= scan.height - 0.5):
         raise Invalid(f"label ({u:.1f}, {v:.1f}) lies outside the {scan.width}x{scan.height} image")
 
 
+class LabelRow(SimpleNamespace):
+    """A label's columns as a Core query or `INSERT ... RETURNING` gave them: read like a `Label`,
+    in no session (the label routes skip the ORM's loading and unit of work: their hot path)."""
+
+
 # The hot path's statements, built once (building one anew, SQLAlchemy derives its cache key again:
 # more CPU than a small query costs to run).
-_LABELS_WITH_SCANS = (
-    select(Label, Scan)
-    .join(Scan, Scan.id == Label.scan_id)
-    .where(Label.id.in_(bindparam("ids", expanding=True)))
+_LABELS = cast(Table, Label.__table__)
+_SCANS = cast(Table, Scan.__table__)
+_INSERT_LABEL = insert(_LABELS).returning(*_LABELS.c, sort_by_parameter_order=True)
+_SCAN_CHECKED = ("status", "width", "height", "leased_to", "lease_expires_at")
+_ROWS_FOR_EDIT = (
+    select(*_LABELS.c, *(_SCANS.c[name].label(f"scan_{name}") for name in _SCAN_CHECKED))
+    .join(_SCANS, _SCANS.c.id == _LABELS.c.scan_id)
+    .where(_LABELS.c.id.in_(bindparam("ids", expanding=True)))
 )
+_UPDATE_LABEL = (
+    update(_LABELS)
+    .where(_LABELS.c.id == bindparam("label_id"))
+    .values(
+        u=bindparam("new_u"),
+        v=bindparam("new_v"),
+        yaw=bindparam("new_yaw"),
+        status=bindparam("new_status"),
+        updated_at=bindparam("new_updated_at", type_=_LABELS.c.updated_at.type),
+    )
+)
+_UPDATE_MOVED_LABEL = _UPDATE_LABEL.values(
+    position=bindparam("new_position", type_=_LABELS.c.position.type)
+)
+_DELETE_LABELS = delete(_LABELS).where(_LABELS.c.id.in_(bindparam("ids", expanding=True)))
 
 
-def get_label(session: Session, label_id: int) -> Label:
-    label = session.get(Label, label_id)
-    if label is None:
+def rows_for_edit(
+    session: Session, label_ids: Iterable[int]
+) -> dict[int, tuple[LabelRow, ScanRow]]:
+    """These labels with the columns of their scans a change checks, by label id, in one query
+    (a label missing here does not exist)."""
+    ids = list(dict.fromkeys(label_ids))
+    if not ids:
+        return {}
+    found: dict[int, tuple[LabelRow, ScanRow]] = {}
+    scans: dict[int, ScanRow] = {}
+    for row in session.execute(_ROWS_FOR_EDIT, {"ids": ids}).mappings():
+        label = LabelRow(**{column.name: row[column.name] for column in _LABELS.c})
+        scan = scans.get(label.scan_id)
+        if scan is None:
+            checked = {name: row[f"scan_{name}"] for name in _SCAN_CHECKED}
+            scan = scans[label.scan_id] = ScanRow(id=label.scan_id, **checked)
+        found[label.id] = (label, scan)
+    return found
+
+
+def edit_row(rows: dict[int, tuple[LabelRow, ScanRow]], label_id: int) -> tuple[LabelRow, ScanRow]:
+    """The label `label_id` of `rows_for_edit`'s answer and its scan; NotFound when it has none."""
+    if label_id not in rows:
         raise NotFound(f"label {label_id} does not exist")
-    return label
-
-
-def load_with_scans(session: Session, label_ids: Sequence[int]) -> list[tuple[Label, Scan]]:
-    """These labels and their scans, in one query. While the caller holds the list, `get_label`
-    and `session.get(Scan)` find them in the session (whose identity map holds rows only weakly);
-    a label change would otherwise read each label, then its scan."""
-    if not label_ids:
-        return []
-    rows = session.execute(_LABELS_WITH_SCANS, {"ids": list(label_ids)}).all()
-    return [(label, scan) for label, scan in rows]
+    return rows[label_id]
 
 
 def list_labels(session: Session, scan_id: int) -> list[Label]:
@@ -65,14 +100,6 @@ def labels_by_key(session: Session, scan_id: int, keys: Sequence[str]) -> dict[s
         select(Label).where(Label.scan_id == scan_id, Label.client_key.in_(list(keys)))
     )
     return {label.client_key: label for label in rows if label.client_key is not None}
-
-
-class LabelRow(SimpleNamespace):
-    """A label's columns as `INSERT ... RETURNING` gave them: read like a `Label`, in no session."""
-
-
-_LABELS = cast(Table, Label.__table__)
-_INSERT_LABEL = insert(_LABELS).returning(*_LABELS.c, sort_by_parameter_order=True)
 
 
 def create_labels(
@@ -153,40 +180,63 @@ def create_labels(
 
 
 def patch_labels(
-    session: Session, changes: Sequence[dict[str, Any]], user_id: int | None
-) -> list[Label]:
-    """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes; all or nothing."""
+    session: Session,
+    rows: dict[int, tuple[LabelRow, ScanRow]],
+    changes: Sequence[dict[str, Any]],
+    user_id: int | None,
+) -> list[LabelRow]:
+    """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes to labels of `rows` (rows_for_edit's
+    answer, updated in place); all or nothing. One UPDATE per label, of the columns a patch sets."""
     labels = []
     logged: list[tuple[int | None, dict[str, Any]]] = []
+    moved: set[int] = set()
     for change in changes:
-        label = get_label(session, change["id"])
-        scan = session.get(Scan, label.scan_id)
-        assert scan is not None
+        label, scan = edit_row(rows, change["id"])
         _check_editable(scan)
         fields = {k: change[k] for k in EDITABLE_FIELDS if change.get(k) is not None}
         new_u, new_v = fields.get("u", label.u), fields.get("v", label.v)
         _check_inside(scan, new_u, new_v)
         if "u" in fields or "v" in fields:
             label.position = None  # moved: the server lifts it again from depth when submitted
+            moved.add(label.id)
         for key, value in fields.items():
             setattr(label, key, value)
         label.updated_at = utcnow()
         logged.append((label.scan_id, {"label_id": label.id, "fields": sorted(fields)}))
         labels.append(label)
-    session.flush()
+    for label in {label.id: label for label in labels}.values():
+        values = {
+            "label_id": label.id,
+            "new_u": label.u,
+            "new_v": label.v,
+            "new_yaw": label.yaw,
+            "new_status": label.status,
+            "new_updated_at": label.updated_at,
+        }
+        if label.id in moved:
+            written = session.execute(_UPDATE_MOVED_LABEL, {**values, "new_position": None})
+        else:
+            written = session.execute(_UPDATE_LABEL, values)
+        if written.rowcount != 1:  # type: ignore[attr-defined]
+            raise NotFound(f"label {label.id} does not exist")  # deleted since it was read
     events.append(session, "label.updated", user_id, logged)
     return labels
 
 
-def delete_labels(session: Session, label_ids: Iterable[int], user_id: int | None) -> list[Label]:
-    """Delete labels by id; all must exist and belong to unsubmitted scans."""
-    labels = [get_label(session, label_id) for label_id in label_ids]
-    for label in labels:
-        scan = session.get(Scan, label.scan_id)
-        assert scan is not None
+def delete_labels(
+    session: Session,
+    rows: dict[int, tuple[LabelRow, ScanRow]],
+    label_ids: Iterable[int],
+    user_id: int | None,
+) -> list[LabelRow]:
+    """Delete labels of `rows` (rows_for_edit's answer) by id; all must belong to unsubmitted scans."""
+    labels = []
+    for label_id in label_ids:
+        label, scan = edit_row(rows, label_id)
         _check_editable(scan)
-        session.delete(label)
-    session.flush()
+        labels.append(label)
+    if labels:
+        session.execute(_DELETE_LABELS, {"ids": list({label.id for label in labels})})
     events.append(
         session,
         "label.deleted",

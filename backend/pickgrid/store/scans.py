@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from datetime import datetime, timedelta
+from types import SimpleNamespace
 from typing import Any
 
 from sqlalchemy import bindparam, case, null, select, update
@@ -176,12 +177,22 @@ def release_scan(session: Session, scan_id: int, user_id: int, force: bool = Fal
     return scan
 
 
+class ScanRow(SimpleNamespace):
+    """The columns of a scan that a label change checks (id, status, width, height, leased_to,
+    lease_expires_at), read with the labels in one Core query (see store/labels.rows_for_edit)."""
+
+
 def scan_for_editing(session: Session, scan_id: int, user: User) -> Scan:
     """The scan, if `user` may change its labels or grid: a labeller not while another holds its lease."""
     scan = get_scan(session, scan_id)
+    check_may_edit(scan, user)
+    return scan
+
+
+def check_may_edit(scan: Scan | ScanRow, user: User) -> None:
+    """LeaseLost when `user` is a labeller and another labeller holds the scan's lease."""
     if user.role == Role.labeller.value:
         check_not_leased_by_other(scan, user.id)
-    return scan
 
 
 def save_grid_state(
@@ -207,7 +218,9 @@ def save_grid_state(
         )
 
 
-def check_not_leased_by_other(scan: Scan, user_id: int, now: datetime | None = None) -> None:
+def check_not_leased_by_other(
+    scan: Scan | ScanRow, user_id: int, now: datetime | None = None
+) -> None:
     """Raise LeaseLost when another labeller holds a live lease on `scan`."""
     now = now or utcnow()
     if (
