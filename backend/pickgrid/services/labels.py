@@ -24,7 +24,8 @@ def create(
     state: AppState, session: Session, user: User, scan_id: int, items: list[dict[str, Any]]
 ) -> list[Label | LabelRow]:
     """Labels for `items` in order; an item whose client_key the scan has gets that label again."""
-    scan = scans.scan_for_editing(session, scan_id, user)
+    scan = labels.scan_for_labels(session, scan_id)
+    scans.check_may_edit(scan, user)
     result, created = labels.create_labels(session, scan, items, user.id)
     session.commit()
     if created:

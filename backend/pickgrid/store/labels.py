@@ -44,6 +44,9 @@ _ROWS_FOR_EDIT = (
     .join(_SCANS, _SCANS.c.id == _LABELS.c.scan_id)
     .where(_LABELS.c.id.in_(bindparam("ids", expanding=True)))
 )
+_SCAN_FOR_EDIT = select(_SCANS.c.id, *(_SCANS.c[name] for name in _SCAN_CHECKED)).where(
+    _SCANS.c.id == bindparam("scan_id")
+)
 _UPDATE_LABEL = (
     update(_LABELS)
     .where(_LABELS.c.id == bindparam("label_id"))
@@ -81,6 +84,14 @@ def rows_for_edit(
     return found
 
 
+def scan_for_labels(session: Session, scan_id: int) -> ScanRow:
+    """The columns of the scan that a label change checks; NotFound when it does not exist."""
+    row = session.execute(_SCAN_FOR_EDIT, {"scan_id": scan_id}).mappings().first()
+    if row is None:
+        raise NotFound(f"scan {scan_id} does not exist")
+    return ScanRow(**row)
+
+
 def edit_row(rows: dict[int, tuple[LabelRow, ScanRow]], label_id: int) -> tuple[LabelRow, ScanRow]:
     """The label `label_id` of `rows_for_edit`'s answer and its scan; NotFound when it has none."""
     if label_id not in rows:
@@ -103,7 +114,7 @@ def labels_by_key(session: Session, scan_id: int, keys: Sequence[str]) -> dict[s
 
 
 def create_labels(
-    session: Session, scan: Scan, items: Sequence[dict[str, Any]], user_id: int | None
+    session: Session, scan: Scan | ScanRow, items: Sequence[dict[str, Any]], user_id: int | None
 ) -> tuple[list[Label | LabelRow], list[LabelRow]]:
     """Create labels from dicts with kind, u, v, yaw and optional status, source, grid_index,
     position, client_key; returns (every item's label in order, the ones made now).
