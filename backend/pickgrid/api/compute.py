@@ -34,6 +34,12 @@ from pickgrid.store.blobs import BlobStore
 logger = logging.getLogger(__name__)
 
 
+# Threads of the BLAS libraries in each worker process (unless the operator set them): the pool's
+# processes are the parallelism, and OpenBLAS's own threads spin-wait between the grid core's small
+# matrix calls: measured on 2 cores, 143 ms of CPU per 3-seed suggestion with them, 62 ms without.
+WORKER_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def default_workers() -> int:
     """Worker processes per API process: one core is left to the API process itself."""
     return max(1, min(2, (os.cpu_count() or 2) - 1))
@@ -81,6 +87,8 @@ class ComputePool:
     def _pool(self) -> Executor:
         with self._lock:
             if self._executor is None:
+                for name, value in WORKER_THREAD_ENV.items():  # read when a worker starts
+                    os.environ.setdefault(name, value)  # (a spawned worker inherits os.environ)
                 self._executor = ProcessPoolExecutor(
                     self.workers,
                     mp_context=multiprocessing.get_context("spawn"),  # no fork of a threaded server
