@@ -3,46 +3,100 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from types import SimpleNamespace
+from typing import Any, cast
 
-from sqlalchemy import select
+from sqlalchemy import Table, bindparam, delete, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from pickgrid.store import events
 from pickgrid.store.errors import Conflict, Invalid, NotFound
 from pickgrid.store.models import Label, LabelSource, LabelStatus, Scan, ScanStatus, utcnow
+from pickgrid.store.scans import ScanRow
 
 EDITABLE_FIELDS = ("u", "v", "yaw", "status")
 
 
-def _check_editable(scan: Scan) -> None:
+def _check_editable(scan: Scan | ScanRow) -> None:
     if scan.status != ScanStatus.new.value:
         raise Conflict(f"scan {scan.id} was already submitted; its labels are frozen")
 
 
-def _check_inside(scan: Scan, u: float, v: float) -> None:
+def _check_inside(scan: Scan | ScanRow, u: float, v: float) -> None:
     if not (-0.5 <= u <= scan.width - 0.5 and -0.5 <= v <= scan.height - 0.5):
         raise Invalid(f"label ({u:.1f}, {v:.1f}) lies outside the {scan.width}x{scan.height} image")
 
 
-def get_label(session: Session, label_id: int) -> Label:
-    label = session.get(Label, label_id)
-    if label is None:
+class LabelRow(SimpleNamespace):
+    """A label's columns as a Core query or `INSERT ... RETURNING` gave them: read like a `Label`,
+    in no session (the label routes skip the ORM's loading and unit of work: their hot path)."""
+
+
+# The hot path's statements, built once (building one anew, SQLAlchemy derives its cache key again:
+# more CPU than a small query costs to run).
+_LABELS = cast(Table, Label.__table__)
+_SCANS = cast(Table, Scan.__table__)
+_INSERT_LABEL = insert(_LABELS).returning(*_LABELS.c, sort_by_parameter_order=True)
+_SCAN_CHECKED = ("status", "width", "height", "leased_to", "lease_expires_at")
+_ROWS_FOR_EDIT = (
+    select(*_LABELS.c, *(_SCANS.c[name].label(f"scan_{name}") for name in _SCAN_CHECKED))
+    .join(_SCANS, _SCANS.c.id == _LABELS.c.scan_id)
+    .where(_LABELS.c.id.in_(bindparam("ids", expanding=True)))
+)
+_SCAN_FOR_EDIT = select(_SCANS.c.id, *(_SCANS.c[name] for name in _SCAN_CHECKED)).where(
+    _SCANS.c.id == bindparam("scan_id")
+)
+_UPDATE_LABEL = (
+    update(_LABELS)
+    .where(_LABELS.c.id == bindparam("label_id"))
+    .values(
+        u=bindparam("new_u"),
+        v=bindparam("new_v"),
+        yaw=bindparam("new_yaw"),
+        status=bindparam("new_status"),
+        updated_at=bindparam("new_updated_at", type_=_LABELS.c.updated_at.type),
+    )
+)
+_UPDATE_MOVED_LABEL = _UPDATE_LABEL.values(
+    position=bindparam("new_position", type_=_LABELS.c.position.type)
+)
+_DELETE_LABELS = delete(_LABELS).where(_LABELS.c.id.in_(bindparam("ids", expanding=True)))
+
+
+def rows_for_edit(
+    session: Session, label_ids: Iterable[int]
+) -> dict[int, tuple[LabelRow, ScanRow]]:
+    """These labels with the columns of their scans a change checks, by label id, in one query
+    (a label missing here does not exist)."""
+    ids = list(dict.fromkeys(label_ids))
+    if not ids:
+        return {}
+    found: dict[int, tuple[LabelRow, ScanRow]] = {}
+    scans: dict[int, ScanRow] = {}
+    for row in session.execute(_ROWS_FOR_EDIT, {"ids": ids}).mappings():
+        label = LabelRow(**{column.name: row[column.name] for column in _LABELS.c})
+        scan = scans.get(label.scan_id)
+        if scan is None:
+            checked = {name: row[f"scan_{name}"] for name in _SCAN_CHECKED}
+            scan = scans[label.scan_id] = ScanRow(id=label.scan_id, **checked)
+        found[label.id] = (label, scan)
+    return found
+
+
+def scan_for_labels(session: Session, scan_id: int) -> ScanRow:
+    """The columns of the scan that a label change checks; NotFound when it does not exist."""
+    row = session.execute(_SCAN_FOR_EDIT, {"scan_id": scan_id}).mappings().first()
+    if row is None:
+        raise NotFound(f"scan {scan_id} does not exist")
+    return ScanRow(**row)
+
+
+def edit_row(rows: dict[int, tuple[LabelRow, ScanRow]], label_id: int) -> tuple[LabelRow, ScanRow]:
+    """The label `label_id` of `rows_for_edit`'s answer and its scan; NotFound when it has none."""
+    if label_id not in rows:
         raise NotFound(f"label {label_id} does not exist")
-    return label
-
-
-def load_with_scans(session: Session, label_ids: Sequence[int]) -> list[tuple[Label, Scan]]:
-    """These labels and their scans, in one query. While the caller holds the list, `get_label`
-    and `session.get(Scan)` find them in the session (whose identity map holds rows only weakly);
-    a label change would otherwise read each label, then its scan."""
-    if not label_ids:
-        return []
-    rows = session.execute(
-        select(Label, Scan).join(Scan, Scan.id == Label.scan_id).where(Label.id.in_(label_ids))
-    ).all()
-    return [(label, scan) for label, scan in rows]
+    return rows[label_id]
 
 
 def list_labels(session: Session, scan_id: int) -> list[Label]:
@@ -60,103 +114,144 @@ def labels_by_key(session: Session, scan_id: int, keys: Sequence[str]) -> dict[s
 
 
 def create_labels(
-    session: Session, scan: Scan, items: Sequence[dict[str, Any]], user_id: int | None
-) -> tuple[list[Label], list[Label]]:
+    session: Session, scan: Scan | ScanRow, items: Sequence[dict[str, Any]], user_id: int | None
+) -> tuple[list[Label | LabelRow], list[LabelRow]]:
     """Create labels from dicts with kind, u, v, yaw and optional status, source, grid_index,
     position, client_key; returns (every item's label in order, the ones made now).
 
     A manual label defaults to `accepted`, a grid label to `suggested`. An item whose `client_key`
     this scan already has gets that label back (a create sent again after its answer was lost).
+    The new rows are one Core `INSERT ... RETURNING` (no ORM unit of work: this is the hot path).
     """
     _check_editable(scan)
-    known = labels_by_key(session, scan.id, [i["client_key"] for i in items if i.get("client_key")])
-    result: list[Label] = []
-    created = []
+    known: dict[str, Label | int] = dict(
+        labels_by_key(session, scan.id, [i["client_key"] for i in items if i.get("client_key")])
+    )
+    order: list[Label | int] = []  # a known label, or the index of a new row
+    values: list[dict[str, Any]] = []
     for item in items:
         key = item.get("client_key")
         if key and key in known:
-            result.append(known[key])
+            order.append(known[key])
             continue
         _check_inside(scan, item["u"], item["v"])
         source = item.get("source") or LabelSource.manual.value
         default_status = (
             LabelStatus.accepted if source == LabelSource.manual.value else LabelStatus.suggested
         )
-        label = Label(
-            scan_id=scan.id,
-            kind=item["kind"],
-            u=float(item["u"]),
-            v=float(item["v"]),
-            yaw=float(item.get("yaw") or 0.0),
-            status=item.get("status") or default_status.value,
-            source=source,
-            grid_index=item.get("grid_index"),
-            position=item.get("position"),
-            client_key=key,
-            created_by=user_id,
+        now = utcnow()
+        values.append(
+            {
+                "scan_id": scan.id,
+                "kind": item["kind"],
+                "u": float(item["u"]),
+                "v": float(item["v"]),
+                "yaw": float(item.get("yaw") or 0.0),
+                "status": item.get("status") or default_status.value,
+                "source": source,
+                "grid_index": item.get("grid_index"),
+                "position": item.get("position"),
+                "client_key": key,
+                "created_by": user_id,
+                "created_at": now,
+                "updated_at": now,
+            }
         )
-        session.add(label)
-        created.append(label)
-        result.append(label)
+        order.append(len(values) - 1)
         if key:
-            known[key] = label  # the same key twice in one request: one label
-    try:
-        session.flush()
-    except IntegrityError as exc:  # the same key sent twice at once: the first one made it
-        raise Conflict(f"a label of scan {scan.id} with this client key is being created") from exc
-    for label in created:
-        events.record(
-            session,
-            "label.created",
-            user_id,
-            scan.id,
-            label_id=label.id,
-            kind=label.kind,
-            source=label.source,
-            status=label.status,
-        )
+            known[key] = len(values) - 1  # the same key twice in one request: one label
+    created: list[LabelRow] = []
+    if values:
+        try:
+            rows = session.execute(_INSERT_LABEL, values if len(values) > 1 else values[0])
+            created = [LabelRow(**row._mapping) for row in rows]
+        except IntegrityError as exc:  # the same key sent twice at once: the first one made it
+            raise Conflict(
+                f"a label of scan {scan.id} with this client key is being created"
+            ) from exc
+    result = [created[entry] if isinstance(entry, int) else entry for entry in order]
+    events.append(
+        session,
+        "label.created",
+        user_id,
+        [
+            (
+                scan.id,
+                {
+                    "label_id": label.id,
+                    "kind": label.kind,
+                    "source": label.source,
+                    "status": label.status,
+                },
+            )
+            for label in created
+        ],
+    )
     return result, created
 
 
 def patch_labels(
-    session: Session, changes: Sequence[dict[str, Any]], user_id: int | None
-) -> list[Label]:
-    """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes; all or nothing."""
+    session: Session,
+    rows: dict[int, tuple[LabelRow, ScanRow]],
+    changes: Sequence[dict[str, Any]],
+    user_id: int | None,
+) -> list[LabelRow]:
+    """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes to labels of `rows` (rows_for_edit's
+    answer, updated in place); all or nothing. One UPDATE per label, of the columns a patch sets."""
     labels = []
+    logged: list[tuple[int | None, dict[str, Any]]] = []
+    moved: set[int] = set()
     for change in changes:
-        label = get_label(session, change["id"])
-        scan = session.get(Scan, label.scan_id)
-        assert scan is not None
+        label, scan = edit_row(rows, change["id"])
         _check_editable(scan)
         fields = {k: change[k] for k in EDITABLE_FIELDS if change.get(k) is not None}
         new_u, new_v = fields.get("u", label.u), fields.get("v", label.v)
         _check_inside(scan, new_u, new_v)
         if "u" in fields or "v" in fields:
             label.position = None  # moved: the server lifts it again from depth when submitted
+            moved.add(label.id)
         for key, value in fields.items():
             setattr(label, key, value)
         label.updated_at = utcnow()
-        events.record(
-            session,
-            "label.updated",
-            user_id,
-            label.scan_id,
-            label_id=label.id,
-            fields=sorted(fields),
-        )
+        logged.append((label.scan_id, {"label_id": label.id, "fields": sorted(fields)}))
         labels.append(label)
-    session.flush()
+    for label in {label.id: label for label in labels}.values():
+        values = {
+            "label_id": label.id,
+            "new_u": label.u,
+            "new_v": label.v,
+            "new_yaw": label.yaw,
+            "new_status": label.status,
+            "new_updated_at": label.updated_at,
+        }
+        if label.id in moved:
+            written = session.execute(_UPDATE_MOVED_LABEL, {**values, "new_position": None})
+        else:
+            written = session.execute(_UPDATE_LABEL, values)
+        if written.rowcount != 1:  # type: ignore[attr-defined]
+            raise NotFound(f"label {label.id} does not exist")  # deleted since it was read
+    events.append(session, "label.updated", user_id, logged)
     return labels
 
 
-def delete_labels(session: Session, label_ids: Iterable[int], user_id: int | None) -> list[Label]:
-    """Delete labels by id; all must exist and belong to unsubmitted scans."""
-    labels = [get_label(session, label_id) for label_id in label_ids]
-    for label in labels:
-        scan = session.get(Scan, label.scan_id)
-        assert scan is not None
+def delete_labels(
+    session: Session,
+    rows: dict[int, tuple[LabelRow, ScanRow]],
+    label_ids: Iterable[int],
+    user_id: int | None,
+) -> list[LabelRow]:
+    """Delete labels of `rows` (rows_for_edit's answer) by id; all must belong to unsubmitted scans."""
+    labels = []
+    for label_id in label_ids:
+        label, scan = edit_row(rows, label_id)
         _check_editable(scan)
-        events.record(session, "label.deleted", user_id, label.scan_id, label_id=label.id)
-        session.delete(label)
-    session.flush()
+        labels.append(label)
+    if labels:
+        session.execute(_DELETE_LABELS, {"ids": list({label.id for label in labels})})
+    events.append(
+        session,
+        "label.deleted",
+        user_id,
+        [(label.scan_id, {"label_id": label.id}) for label in labels],
+    )
     return labels

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from datetime import datetime, timedelta
+from types import SimpleNamespace
 from typing import Any
 
-from sqlalchemy import case, null, select, update
+from sqlalchemy import bindparam, case, null, select, update
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, selectinload
@@ -15,12 +16,25 @@ from pickgrid.store.db import is_postgres
 from pickgrid.store.errors import Invalid, LeaseLost, NotFound, StaleVersion
 from pickgrid.store.models import Cell, Product, Role, Scan, ScanStatus, User, utcnow
 
+# built once: the label routes look a scan up on every request (see store/labels)
+_SCAN_BY_ID = select(Scan).where(Scan.id == bindparam("scan_id"))
+_SCAN_EXISTS = select(Scan.id).where(Scan.id == bindparam("scan_id"))
+
 
 def get_scan(session: Session, scan_id: int) -> Scan:
-    scan = session.get(Scan, scan_id)
+    if Session.identity_key(Scan, scan_id) in session.identity_map:
+        scan = session.get(Scan, scan_id)
+    else:  # (session.get builds its SELECT anew each time: about twice the CPU of this one)
+        scan = session.scalar(_SCAN_BY_ID, {"scan_id": scan_id})
     if scan is None:
         raise NotFound(f"scan {scan_id} does not exist")
     return scan
+
+
+def check_scan_exists(session: Session, scan_id: int) -> None:
+    """NotFound unless the scan exists (one indexed lookup; no row is loaded)."""
+    if session.scalar(_SCAN_EXISTS, {"scan_id": scan_id}) is None:
+        raise NotFound(f"scan {scan_id} does not exist")
 
 
 def cell_by_name(session: Session, name: str, create: bool = True) -> Cell:
@@ -163,12 +177,22 @@ def release_scan(session: Session, scan_id: int, user_id: int, force: bool = Fal
     return scan
 
 
+class ScanRow(SimpleNamespace):
+    """The columns of a scan that a label change checks (id, status, width, height, leased_to,
+    lease_expires_at), read with the labels in one Core query (see store/labels.rows_for_edit)."""
+
+
 def scan_for_editing(session: Session, scan_id: int, user: User) -> Scan:
     """The scan, if `user` may change its labels or grid: a labeller not while another holds its lease."""
     scan = get_scan(session, scan_id)
+    check_may_edit(scan, user)
+    return scan
+
+
+def check_may_edit(scan: Scan | ScanRow, user: User) -> None:
+    """LeaseLost when `user` is a labeller and another labeller holds the scan's lease."""
     if user.role == Role.labeller.value:
         check_not_leased_by_other(scan, user.id)
-    return scan
 
 
 def save_grid_state(
@@ -194,7 +218,9 @@ def save_grid_state(
         )
 
 
-def check_not_leased_by_other(scan: Scan, user_id: int, now: datetime | None = None) -> None:
+def check_not_leased_by_other(
+    scan: Scan | ScanRow, user_id: int, now: datetime | None = None
+) -> None:
     """Raise LeaseLost when another labeller holds a live lease on `scan`."""
     now = now or utcnow()
     if (
