@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from pickgrid.cli import _calibration, build_parser, limit_blas_threads
+from pickgrid.blas import limit_blas_threads
+from pickgrid.cli import _calibration, build_parser
 
 
 def _run(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -115,10 +116,10 @@ def test_secrets_are_masked_in_log_lines() -> None:
 def test_blas_runs_one_thread_unless_the_operator_says_otherwise() -> None:
     environ: dict[str, str] = {}
     limit_blas_threads(environ)
-    assert environ == {"OPENBLAS_NUM_THREADS": "1"}
+    assert environ == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     mine = {"OPENBLAS_NUM_THREADS": "4"}
     limit_blas_threads(mine)
-    assert mine == {"OPENBLAS_NUM_THREADS": "4"}
+    assert mine["OPENBLAS_NUM_THREADS"] == "4" and mine["OMP_NUM_THREADS"] == "1"
     # the setting is read when numpy loads: the command line must not load it before main runs
     loaded = subprocess.run(
         [sys.executable, "-c", "import sys, pickgrid.cli; print('numpy' in sys.modules)"],

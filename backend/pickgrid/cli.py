@@ -8,9 +8,10 @@ import os
 import re
 import secrets
 import sys
-from collections.abc import MutableMapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
+from pickgrid.blas import limit_blas_threads
 from pickgrid.config import Settings, get_settings
 
 logger = logging.getLogger("pickgrid")
@@ -21,13 +22,6 @@ SECRET_PATTERNS = (
     re.compile(r"(?i)(\bbearer\s+)[^\s\"',]+"),
 )
 MASK = "***"
-
-# OpenBLAS threads, one per core by default, make numpy's products of many short rows (a window's
-# (N, 3) rays @ (3, 3) rotation in the grid core) cost over ten times the CPU of one thread: the
-# threads spin while they wait. The server's work is many small requests and one grid worker per
-# spare core, so one BLAS thread per process. Read once, when numpy first loads (after `main`
-# starts; the grid worker processes inherit it); an operator's own setting is kept.
-BLAS_THREADS = {"OPENBLAS_NUM_THREADS": "1"}
 
 
 def mask_secrets(text: str) -> str:
@@ -333,12 +327,6 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--quiet", action="store_true")
     export.set_defaults(run=_export)
     return parser
-
-
-def limit_blas_threads(environ: MutableMapping[str, str]) -> None:
-    """BLAS_THREADS in `environ` where the operator set none (before numpy loads)."""
-    for name, value in BLAS_THREADS.items():
-        environ.setdefault(name, value)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

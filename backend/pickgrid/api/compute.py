@@ -34,6 +34,7 @@ import anyio.to_thread
 import numpy as np
 
 from pickgrid.api.scan_data import ScanImages, camera_of
+from pickgrid.blas import limit_blas_threads
 from pickgrid.geometry import wrap_angle
 from pickgrid.grid import GridResult, suggest_grid
 from pickgrid.repeat import Exemplar, detect_repeats, learn_appearance
@@ -41,12 +42,6 @@ from pickgrid.store.blobs import BlobStore
 from pickgrid.store.models import SuggestionStatus
 
 logger = logging.getLogger(__name__)
-
-
-# Threads of the BLAS libraries in each worker process (unless the operator set them): the pool's
-# processes are the parallelism, and OpenBLAS's own threads spin-wait between the grid core's small
-# matrix calls: measured on 2 cores, 143 ms of CPU per 3-seed suggestion with them, 62 ms without.
-WORKER_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def default_workers() -> int:
@@ -150,8 +145,7 @@ class ComputePool:
     def _pool(self) -> Executor:
         with self._lock:
             if self._executor is None:
-                for name, value in WORKER_THREAD_ENV.items():  # read when a worker starts
-                    os.environ.setdefault(name, value)  # (a spawned worker inherits os.environ)
+                limit_blas_threads(os.environ)  # read when a spawned worker starts
                 self._executor = ProcessPoolExecutor(
                     self.workers,
                     mp_context=multiprocessing.get_context("spawn"),  # no fork of a threaded server
