@@ -21,6 +21,11 @@ averages `--trials` click draws.
 
 A method that raises on a row scores nothing there; the error is printed under the table.
 
+Photos whose truth says `"held_out": true` were added after the method was developed and scored
+once, as they came out (a held-out check: the method was tuned while watching the others); their
+rows say "(held out)", and under the table the mean F1 is also given over the development photos
+and over the held-out photos separately.
+
     .venv/bin/python benchmarks/grid_real.py                       # about a minute
     .venv/bin/python benchmarks/grid_real.py --photo peas_grid --protocol row --overlays /tmp/ov
     .venv/bin/python benchmarks/grid_real.py --depth flat
@@ -73,6 +78,7 @@ class Photo:
     mm_per_px: float  # at the top faces
     scale: str  # "depth" (measured) or "assumed" (from the assumed product size)
     tolerance: float = TOLERANCE  # x the smaller footprint side
+    held_out: bool = False  # added after the method was developed, scored once (see SOURCES.md)
 
     @property
     def truth(self) -> np.ndarray:
@@ -148,6 +154,7 @@ def load_photo(name: str, depth_mode: str = "zero") -> Photo:
         ignored=ignored,
         mm_per_px=1000 * m_per_px,
         scale=scale,
+        held_out=bool(spec.get("held_out", False)),
     )
 
 
@@ -385,7 +392,7 @@ def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
         if photo.scale == "assumed" and med is not None:
             mm += "*"
         cells = [
-            photo.name,
+            photo.name + (" (held out)" if photo.held_out else ""),
             r["protocol"],
             str(r["seeds"]),
             *(_num(t, a) for a in ("recall", "precision", "f1")),
@@ -403,6 +410,7 @@ def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
         f"Mean F1 over {len(rows)} rows: ours {np.mean(f1['ours']):.3f}, thesis "
         f"{np.mean(f1['thesis']):.3f}; ours < thesis on {worse} rows."
     )
+    lines += split_means(rows)
     lines.append(
         f"Correct = within {tolerance:g} x the smaller footprint side of a true centre; "
         f"'x' = the method raised (F1 0); mm* = scale from an assumed product size."
@@ -412,6 +420,24 @@ def markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
         lines.append("Errors raised (numbers in the messages replaced by N to group them):")
         lines += summarise(notes)
     return "\n".join(lines)
+
+
+def split_means(rows: list[dict[str, Any]]) -> list[str]:
+    """Mean F1 over the development photos (those the method was developed on) and over the
+    held-out photos (added afterwards and scored once), when the rows hold both kinds."""
+    lines = []
+    for label, held in (("development", False), ("held-out", True)):
+        part = [r for r in rows if r["photo"].held_out == held]
+        if not part or len(part) == len(rows):
+            continue
+        photos = len({r["photo"].name for r in part})
+        ours = np.mean([r["ours"].f1 for r in part])
+        thesis = np.mean([r["thesis"].f1 for r in part])
+        lines.append(
+            f"Mean F1 over the {label} photos ({photos} photos, {len(part)} rows): ours "
+            f"{ours:.3f}, thesis {thesis:.3f}."
+        )
+    return lines
 
 
 def summarise(notes: list[str]) -> list[str]:
