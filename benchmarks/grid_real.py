@@ -434,7 +434,7 @@ def split_means(rows: list[dict[str, Any]]) -> list[str]:
         ours = np.mean([r["ours"].f1 for r in part])
         thesis = np.mean([r["thesis"].f1 for r in part])
         lines.append(
-            f"Mean F1 over the {label} photos ({photos} photos, {len(part)} rows): ours "
+            f"Mean F1 over the {label} photos ({photos} arrays, {len(part)} rows): ours "
             f"{ours:.3f}, thesis {thesis:.3f}."
         )
     return lines

@@ -161,3 +161,33 @@ def test_errors_are_grouped_by_method_and_kind():
         "- ours on 2 rows, a (row, corners): DepthError: no depth near N seeds",
         "- thesis on 1 rows, b (row): SeedError: bad",
     ]
+
+
+def test_held_out_photos_are_marked_and_their_mean_is_printed_apart():
+    held = [n for n in NAMES if spec(n).get("held_out")]
+    assert held, "no held-out photo"
+    sources = (DATA / "SOURCES.md").read_text()
+    for name in held:
+        assert grid_real.load_photo(name).held_out
+        assert f"`{name}` (held out" in sources
+    dev = next(n for n in NAMES if not spec(n).get("held_out"))
+    assert not grid_real.load_photo(dev).held_out
+
+    def row(name, ours, thesis):
+        score = lambda f: grid_real.Score(f, f, [], 0.0, 1, None, np.zeros((0, 2)))  # noqa: E731
+        photo = grid_real.load_photo(name)
+        return {
+            "photo": photo,
+            "protocol": "row",
+            "seeds": 2,
+            "ours": score(ours),
+            "thesis": score(thesis),
+        }
+
+    rows = [row(dev, 1.0, 0.0), row(held[0], 0.5, 0.0)]
+    table = grid_real.markdown(rows, [])
+    assert "Mean F1 over 2 rows: ours 0.750" in table
+    assert "development photos (1 arrays, 1 rows): ours 1.000" in table
+    assert "held-out photos (1 arrays, 1 rows): ours 0.500" in table
+    assert f"| {held[0]} (held out) | row |" in table
+    assert "held-out" not in grid_real.markdown(rows[:1], [])
