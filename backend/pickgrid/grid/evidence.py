@@ -221,6 +221,18 @@ class Evidence:
         out[~centre] = np.nan
         return out
 
+    def learned_centre(self, uv: np.ndarray, radius_frac: float = 0.15) -> np.ndarray:
+        """(N,) bool: whether the learned look says "a product's centre" (>= 1, isolated) within
+        radius_frac * footprint of pixels `uv` (N, 2); False where it is not fitted or off the image."""
+        out = np.zeros(len(uv), dtype=bool)
+        if len(uv) == 0 or self.appearance is None or self.appearance.learned is None:
+            return out
+        rows, cols, inside, centre = self._windows(uv, radius_frac)
+        n = len(rows)
+        lv = self.appearance.at(rows, cols, which="learned").reshape(n, -1)
+        lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
+        return centre & (lv >= 1.0)
+
     def locate(self, uv: np.ndarray, radius_frac: float) -> tuple[np.ndarray, np.ndarray]:
         """Move pixels `uv` (N, 2) to the localisation peak within radius_frac * footprint.
 

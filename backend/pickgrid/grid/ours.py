@@ -1062,7 +1062,12 @@ def _footprint_box(frame: _Frame, order: tuple[float, float], ppm: float):
 def _centred(points: np.ndarray, ev: Evidence, frame: _Frame) -> float:
     """Sites (plane points (K, 2)) that sit on a distinct product centre (+1) minus half of those
     that do not (-0.5); sites on flat evidence abstain. Unlike presence, this tells a lattice with
-    nodes at the ends of long boxes from the right one."""
+    nodes at the ends of long boxes from the right one. Where the localisation map is flat (no
+    template, no depth: a plain well or cup), a site the learned look calls a product's centre
+    counts +1: that look is centre-specific (its negatives are the footprint's outline and its
+    "a centre" stands above the outline around it), so it too tells a centred node from an
+    off-centre one. Without it such a scan has penalties only, and the lattice with the fewest
+    sites wins (one clicked row of wells and nothing beyond it)."""
     uv = frame.pixels(points)
     moved, peak = ev.locate(uv, 0.25)
     pres = ev.presence(uv, radius_frac=0.15)
@@ -1070,6 +1075,7 @@ def _centred(points: np.ndarray, ev: Evidence, frame: _Frame) -> float:
     on = (
         np.isfinite(peak) & (peak >= SNAP_LOCAL) & (np.linalg.norm(moved - uv, axis=1) < 0.5 * r_px)
     )
+    on |= ~np.isfinite(peak) & ev.learned_centre(uv, radius_frac=0.15)
     off = (np.isfinite(peak) & ~on) | (np.isfinite(pres) & (pres < 0.5))
     return float(np.sum(on) - 0.5 * np.sum(off))
 
