@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from pickgrid.grid import suggest_grid
-from pickgrid.grid.evidence import appearance_map
+from pickgrid.grid.evidence import appearance_map, build_evidence
 from pickgrid.grid.learned import feature_maps, learn_look, outline_points, pair_midpoints
+from pickgrid.grid.ours import _centred, _Frame, pose_plane
+from pickgrid.grid.scene import seeds_on_plane
 from tests.grid.test_photo_arrays import H, W, camera_for, draw_peas, found, seeds_at
 from tests.grid.test_shape_evidence import CORNERS, GRID, PITCH, _evidence
 
@@ -134,3 +136,51 @@ def test_a_first_patch_match_does_not_rescue_a_site_the_learned_look_says_is_no_
     ev.shape_ncc[rows, cols] = 0.9  # the seeds' shape matches there: a product of a new colour
     assert np.all(ev.presence(table, radius_frac=0.25) >= 1.0)
     assert np.all(ev.presence(GRID[:3], radius_frac=0.25) >= 1.0)  # the clicked row's peas
+
+
+WELL = (0.0069, 0.0056, 0.014)  # an oblique 96-well plate's well, footprint 26 x 21 px
+WELL_PX = 26.0
+
+
+def draw_plate(rows: int, cols: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) uint8 black plate on a blue cloth, plain dark wells with a grey rim 32 px apart
+    along a row and 27 px between rows, and their centres (rows * cols, 2). A well's inside is
+    plain, so the first seed's patch has no texture to match (no template) and there is no depth:
+    the localisation map is flat everywhere."""
+    rng = np.random.default_rng(seed)
+    pu, pv = 32.0, 27.0
+    img = np.full((H, W, 3), (40.0, 70.0, 150.0)) + rng.normal(0, 6, (H, W, 3))
+    x0, y0 = (W - (cols - 1) * pu) / 2, (H - (rows - 1) * pv) / 2
+    centres = np.array([[x0 + j * pu, y0 + i * pv] for i in range(rows) for j in range(cols)])
+    yy, xx = np.mgrid[0:H, 0:W]
+    plate = (xx > x0 - pu) & (xx < x0 + cols * pu) & (yy > y0 - pv) & (yy < y0 + rows * pv)
+    img[plate] = (35.0, 35.0, 38.0)
+    for u, v in centres:
+        r = np.hypot(xx - u, yy - v)
+        img[(r > 9) & (r <= 11.5)] = (90, 90, 95)
+        img[r <= 9] = (12, 12, 14)
+    return np.clip(img + rng.normal(0, 1.5, img.shape), 0, 255).astype(np.uint8), centres
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_lattice_score_counts_learned_centres_where_nothing_localises(seed):
+    """Plain wells, no depth: the localisation map is flat, so the score that chooses between the
+    footprint orders (`_centred`) had penalties only and the lattice with the fewest sites won (a
+    black 96-well plate with its first row clicked: the clicked 12 wells and nothing beyond,
+    both lattices scoring 0 or less). The learned look's "a centre" now counts: the whole plate
+    scores above its clicked row, and a plate shifted half a pitch (nodes on the rims and between
+    wells) below it."""
+    rows, cols = 8, 12
+    img, centres = draw_plate(rows, cols, seed)
+    cam = camera_for(WELL, WELL_PX)
+    plane = pose_plane(cam, WELL[2])
+    seeds = centres[:cols]
+    ev = build_evidence(img, np.full((H, W), np.nan), cam, plane, 21.0, seeds[0], 0.004, seeds)
+    assert ev.ncc is None and ev.appearance is not None and ev.appearance.learned is not None
+    pts = seeds_on_plane(cam, plane, centres)
+    frame = _Frame(pts[0], plane.basis(pts[1] - pts[0]), plane, cam, (H, W))
+    xy = frame.to2(pts)
+    whole, row = _centred(xy, ev, frame), _centred(xy[:cols], ev, frame)
+    assert whole > row >= 0.5 * cols  # was 0.0 and 0.0
+    off = frame.to2(seeds_on_plane(cam, plane, centres + [16.0, 13.5]))
+    assert _centred(off, ev, frame) < row
