@@ -38,6 +38,7 @@ from __future__ import annotations
 import itertools
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -452,13 +453,22 @@ def refine(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, fixed: bool) -> Pla
     return out
 
 
-def initial_warp(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, n_seeds: int) -> PlaneWarp:
+def initial_warp(
+    lat: PlaneLattice,
+    xy: np.ndarray,
+    w: np.ndarray,
+    n_seeds: int,
+    judge: Callable[[PlaneWarp], float] | None = None,
+) -> PlaneWarp:
     """A perspective correction for the lattice from the points (seeds first, then detections;
     (N, 2) with weights (N,)): the homography that puts the most of them on its cells (`fit_warp`),
     the identity unless one puts more there. It starts from the lattice as it is and from the
     seeds' own homographies when
     four or more seeds span two rows and two columns: a seed that lies far between two cells of
-    the affine lattice (perspective widens the near rows) is tried at both."""
+    the affine lattice (perspective widens the near rows) is tried at both. `judge` (a warp's
+    score on the scan; default none): where no detections back the seeds, four of them are
+    fitted exactly by every such assignment, so the points cannot choose among the homographies
+    that put the most of them on cells; the scan's evidence there does (ties: the first start)."""
     seeds = xy[:n_seeds]
     starts = []
     for cells in _seed_cell_options(lat, seeds):
@@ -466,7 +476,14 @@ def initial_warp(lat: PlaneLattice, xy: np.ndarray, w: np.ndarray, n_seeds: int)
             start = fit_homography(lat.at(cells), seeds)
             if start is not None:
                 starts.append(start)
-    warp, _ = fit_warp(lat, xy, w, starts=[PlaneWarp.identity(), *starts], rounds=4)
+    if judge is None:
+        warp, _ = fit_warp(lat, xy, w, starts=[PlaneWarp.identity(), *starts], rounds=4)
+    else:
+        fits = [fit_warp(lat, xy, w, starts=[s], rounds=4) for s in [PlaneWarp.identity(), *starts]]
+        most = max(n for _, n in fits)
+        tied = [wp for wp, n in fits if n == most]
+        scores = [judge(wp) for wp in tied]
+        warp = tied[int(np.argmax(scores))]
     if warp.is_identity or not _warp_smooth(lat, warp, lat.cells(warp.inverse().apply(seeds))):
         return PlaneWarp.identity()
     return warp
@@ -1041,15 +1058,45 @@ def _best_lattice(
             )
         else:
             lat, sources, fr, pts = _estimate(xy, w, n_seeds, fp_u, fp_v, ev, frame, deadline)
+        lat0 = lat
         for _ in range(2):
             lat = refine(lat, pts, w, fixed=fixed)
-        warp = initial_warp(lat, pts, w, n_seeds) if ev.ncc is not None else PlaneWarp.identity()
+        warp = PlaneWarp.identity()
+        if ev.ncc is not None:
+            warp = initial_warp(lat, pts, w, n_seeds)
+        elif ev.appearance is not None and ev.appearance.learned is not None and not fixed:
+            # no template locates the products: the seeds alone fix a warp of the lattice as
+            # estimated (the least-squares refit rounds a seed that perspective puts between
+            # two cells onto one of them, and then fits it there), and the learned look's
+            # centres at the warped cells of the seeds' index box choose between the seeds'
+            # homographies and the refitted affine lattice
+            judge0 = _box_judge(lat0, pts[:n_seeds], ev, fr)
+            warp0 = initial_warp(lat0, pts, w, n_seeds, judge0)
+            affine = _box_judge(lat, pts[:n_seeds], ev, fr)(PlaneWarp.identity())
+            if not warp0.is_identity and judge0(warp0) > affine:
+                lat, warp = lat0, warp0
         ij_seeds, cells, box, told, points = extent(lat, pts[:n_seeds], ev, fr, deadline, warp)
         score = _centred(points, ev, fr)
         if best is None or score > best[0]:
             best = (score, lat, sources, fr, ij_seeds, cells, box, told, points)
     assert best is not None  # orders is never empty
     return best
+
+
+def _box_judge(
+    lat: PlaneLattice, xy_seeds: np.ndarray, ev: Evidence, frame: _Frame
+) -> Callable[[PlaneWarp], float]:
+    """A warp's score: `_centred` over the warped cells of the seeds' index box under it."""
+
+    def judge(warp: PlaneWarp) -> float:
+        ij = lat.cells(warp.inverse().apply(xy_seeds))
+        (i0, j0), (i1, j1) = ij.min(axis=0), ij.max(axis=0)
+        if (i1 - i0 + 1) * (j1 - j0 + 1) > MAX_SITES:
+            return -np.inf
+        box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
+        return _centred(warp.apply(lat.at(box)), ev, frame)
+
+    return judge
 
 
 def _footprint_box(frame: _Frame, order: tuple[float, float], ppm: float):
