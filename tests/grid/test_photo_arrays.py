@@ -14,6 +14,7 @@ from pickgrid.geometry import CameraModel
 from pickgrid.grid import suggest_grid
 from pickgrid.grid.evidence import _template_ncc
 from pickgrid.grid.lattice import PlaneLattice, PlaneWarp, fit_homography, fit_warp
+from pickgrid.grid.ours import initial_warp
 
 W, H = 480, 400
 FOOTPRINT_PX = 14.0
@@ -128,3 +129,30 @@ def test_fewer_than_four_points_or_three_on_a_line_give_no_homography():
     p = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
     assert fit_homography(p[:3], p[:3]) is None
     assert fit_homography(p, p + 0.1) is None
+
+
+def test_four_corner_clicks_under_perspective_get_their_warp_from_the_scan():
+    """An 8 x 12 array seen obliquely (the far rows narrower), its four corners clicked and
+    nothing else located (plain wells, no depth): the affine lattice from the first row puts the
+    far corners 0.2-0.8 of a step between two cells, and each assignment's homography fits the
+    four clicks exactly, so the clicks cannot choose. The scan's evidence does (`judge`, here the
+    share of warped cells on a true centre, as the learned look's centres score them); without
+    it the first assignment tried is kept, the nearest one, which is a column off."""
+    lat = PlaneLattice(np.zeros(2), np.array([1.0, 0.0]), np.array([0.0, 1.0]))
+    true = PlaneWarp(np.array([[1.0, 0.0, 5.0], [0.0, 1.0, 0.0], [0.0, 0.007, 1.0]]))
+    cells = np.array([(i, j) for i in range(12) for j in range(8)])
+    seen = true.apply(lat.at(cells))
+    corners = seen[[0, 88, 95, 7]]  # (0, 0), (11, 0), (11, 7), (0, 7)
+    first = corners[:2]
+    row_lat = PlaneLattice(first[0], (first[1] - first[0]) / 11, np.array([0.0, 1.0]))
+    frac = row_lat.coords(corners)[2:, 0] % 1.0
+    assert np.all((frac >= 0.2) & (frac <= 0.8))  # the far corners lie between two cells
+
+    def judge(warp: PlaneWarp) -> float:
+        box = warp.apply(row_lat.at(cells))
+        return float(np.sum(np.linalg.norm(box[:, None] - seen[None], axis=2).min(axis=1) < 0.1))
+
+    w = np.ones(4)
+    chosen = initial_warp(row_lat, corners, w, 4, judge)
+    np.testing.assert_allclose(chosen.apply(row_lat.at(cells)), seen, atol=1e-6)
+    assert judge(initial_warp(row_lat, corners, w, 4)) < len(cells)
