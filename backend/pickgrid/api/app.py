@@ -76,6 +76,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         models=ObjectModels(blobs),
     )
     state = app.state.pickgrid
+    state.hub.watch(state.sessions)  # SQLite: events published at commit go out after it
     state.repeat = RepeatRunner(state.sessions, state.images, state.hub)
     state.compute = ComputePool(settings.blob_dir, state.images, settings.compute_workers)
     install_error_handlers(app)
