@@ -131,6 +131,13 @@ def test_label_on_unknown_scan_is_404(admin) -> None:
     )
 
 
+def test_listing_an_unknown_scan_is_404_and_a_scan_without_labels_empty(
+    admin, scan_id: int
+) -> None:
+    assert admin.get("/api/scans/99999999/labels").status_code == 404
+    assert admin.get(f"/api/scans/{scan_id}/labels").json() == []
+
+
 def test_submit_makes_one_job_with_positions_and_freezes_labels(admin, scan_id: int) -> None:
     label = admin.post(
         f"/api/scans/{scan_id}/labels", json={"kind": "pick", "u": 31.5, "v": 23.5}

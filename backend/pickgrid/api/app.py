@@ -75,6 +75,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         hub=make_hub(settings.resolved_database_url),
         images=ScanImages(blobs),
         models=ObjectModels(blobs),
+        reader=app.state.reader,
     )
     state = app.state.pickgrid
     state.hub.watch(state.sessions)  # SQLite: events published at commit go out after it

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import anyio
 from fastapi import Depends, HTTPException, Path, Request, WebSocket
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
@@ -39,6 +40,7 @@ class AppState:
     hub: Hub
     images: ScanImages
     models: ObjectModels
+    reader: Engine  # single reads outside a transaction (autocommit on PostgreSQL, store.db.reader)
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
     compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)
 

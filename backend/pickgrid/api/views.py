@@ -10,7 +10,7 @@ from functools import lru_cache
 
 from fastapi import Response
 from pydantic import BaseModel
-from sqlalchemy import Text, bindparam, cast, select
+from sqlalchemy import Connection, Text, bindparam, cast, select
 from sqlalchemy.orm import Session
 
 from pickgrid import contract
@@ -53,7 +53,7 @@ _LABEL_ROW = (
 _SCAN_LABELS = select(*_LABEL_ROW).where(Label.scan_id == bindparam("scan_id")).order_by(Label.id)
 
 
-def labels_json(session: Session, scan_id: int) -> bytes:
+def labels_json(session: Session | Connection, scan_id: int) -> bytes:
     """The JSON body of `GET /api/scans/{id}/labels`: the values `[label_out(l), ...]` would give.
 
     Every open of a scan lists its labels (hundreds on a pallet), so this is the hot read: the rows

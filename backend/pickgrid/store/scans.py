@@ -7,7 +7,7 @@ from datetime import datetime, timedelta
 from types import SimpleNamespace
 from typing import Any
 
-from sqlalchemy import bindparam, case, null, select, update
+from sqlalchemy import Connection, bindparam, case, null, select, update
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, selectinload
@@ -31,7 +31,7 @@ def get_scan(session: Session, scan_id: int) -> Scan:
     return scan
 
 
-def check_scan_exists(session: Session, scan_id: int) -> None:
+def check_scan_exists(session: Session | Connection, scan_id: int) -> None:
     """NotFound unless the scan exists (one indexed lookup; no row is loaded)."""
     if session.scalar(_SCAN_EXISTS, {"scan_id": scan_id}) is None:
         raise NotFound(f"scan {scan_id} does not exist")

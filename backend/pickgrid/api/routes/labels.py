@@ -32,10 +32,14 @@ def create_labels(
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
-def list_labels(session: SessionDep, _user: AnyRole, scan_id: IdPath) -> Response:
-    scans.check_scan_exists(session, scan_id)
-    body = labels_json(session, scan_id)
-    session.close()  # here, in the route's thread: else get_session rolls back in another hop
+def list_labels(state: StateDep, _user: AnyRole, scan_id: IdPath) -> Response:
+    """(Read on the reader engine, outside any transaction: on PostgreSQL one pool ping and one
+    SELECT, not BEGIN, the scan check, the SELECT and ROLLBACK; a scan with labels exists, so only
+    an empty answer checks the scan.)"""
+    with state.reader.connect() as connection:
+        body = labels_json(connection, scan_id)
+        if body == b"[]":
+            scans.check_scan_exists(connection, scan_id)
     return Response(body, media_type="application/json")
 
 
