@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import anyio
 from fastapi import Depends, HTTPException, Path, Request, WebSocket
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
@@ -39,6 +40,7 @@ class AppState:
     hub: Hub
     images: ScanImages
     models: ObjectModels
+    reader: Engine  # single reads outside a transaction (autocommit on PostgreSQL, store.db.reader)
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
     compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)
 
@@ -86,7 +88,12 @@ async def get_current_user(
         # RequestLimits looked this token up a moment ago: adopt its detached row, no query
         session.add(known[1])
         return known[1]
-    if _local(session):  # an indexed SQLite read: cheaper here than a thread hop
+    lookups = request.app.state.token_lookups
+    if lookups is not None:  # PostgreSQL: one round trip awaited here, no thread hop
+        user = await lookups.owner(credentials.credentials)
+        if user is not None:
+            session.add(user)  # a detached row: adopted without a query
+    elif _local(session):  # an indexed SQLite read: cheaper here than a thread hop
         user = user_for_token(session, credentials.credentials)
     else:
         user = await anyio.to_thread.run_sync(user_for_token, session, credentials.credentials)
