@@ -88,12 +88,7 @@ async def get_current_user(
         # RequestLimits looked this token up a moment ago: adopt its detached row, no query
         session.add(known[1])
         return known[1]
-    lookups = request.app.state.token_lookups
-    if lookups is not None:  # PostgreSQL: one round trip awaited here, no thread hop
-        user = await lookups.owner(credentials.credentials)
-        if user is not None:
-            session.add(user)  # a detached row: adopted without a query
-    elif _local(session):  # an indexed SQLite read: cheaper here than a thread hop
+    if _local(session):  # an indexed SQLite read: cheaper here than a thread hop
         user = user_for_token(session, credentials.credentials)
     else:
         user = await anyio.to_thread.run_sync(user_for_token, session, credentials.credentials)
