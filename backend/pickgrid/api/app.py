@@ -45,9 +45,9 @@ from pickgrid.contract import Event
 from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
-from pickgrid.store.db import is_postgres, make_engine, make_session_factory, reader
+from pickgrid.store.db import make_engine, make_session_factory, reader
 from pickgrid.store.migrate import upgrade
-from pickgrid.store.users import TokenLookups, ensure_admin
+from pickgrid.store.users import ensure_admin
 
 logger = logging.getLogger(__name__)
 
@@ -66,8 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     engine = make_engine(settings.resolved_database_url)
     blobs = BlobStore(settings.blob_dir)
     app.state.engine = engine
-    app.state.reader = reader(engine)  # the request gate's token lookups (SQLite)
-    app.state.token_lookups = TokenLookups(engine) if is_postgres(engine) else None
+    app.state.reader = reader(engine)  # the request gate's token lookups
     app.state.pickgrid = AppState(
         settings=settings,
         sessions=make_session_factory(engine),
@@ -148,8 +147,6 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
         if state.repeat is not None:
             await asyncio.to_thread(state.repeat.stop)
         await asyncio.to_thread(state.hub.close)
-        if app.state.token_lookups is not None:
-            await app.state.token_lookups.close()
         if state.compute is not None:
             await asyncio.to_thread(state.compute.shutdown)
         app.state.engine.dispose()

@@ -135,10 +135,7 @@ class RequestLimits:
         if "\x00" in token:
             return _reply(401, "unknown token", challenge)
         reader = scope["app"].state.reader
-        lookups = scope["app"].state.token_lookups
-        if lookups is not None:  # PostgreSQL: awaited on the loop, no thread hop
-            user = await lookups.owner(token)
-        elif reads_inline(reader):
+        if reads_inline(reader):
             user = token_owner(reader, token)
         else:
             user = await anyio.to_thread.run_sync(token_owner, reader, token)

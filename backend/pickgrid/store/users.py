@@ -8,14 +8,10 @@ A worker can be halted (`User.halted`: why) - it claims nothing until an admin c
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import hashlib
 import hmac
 import secrets
-from typing import Any
 
-from psycopg import OperationalError
 from sqlalchemy import Engine, bindparam, select
 from sqlalchemy.orm import Session, make_transient_to_detached
 
@@ -140,87 +136,3 @@ def check_not_halted(user: User) -> None:
             f"worker {name!r} is halted: {user.halted}; an admin clears it with "
             f"POST /api/workers/{name}/clear"
         )
-
-
-class TokenLookups:
-    """PostgreSQL token lookups awaited on the event loop itself, each one round trip on a kept
-    autocommit psycopg connection: no worker-thread hop, no pool checkout with its ping and no
-    SQLAlchemy execution around a one-row read (about 60 us of CPU where `token_owner` in a worker
-    thread took about 350). A kept connection that fails is replaced and the read tried once
-    more on a new one (what the pool's ping did); a new one that fails raises."""
-
-    def __init__(self, engine: Engine, keep: int = 8) -> None:
-        self._conninfo = engine.url.set(drivername="postgresql").render_as_string(
-            hide_password=False
-        )
-        self._sql = str(_TOKEN_OWNER.compile(dialect=engine.dialect))
-        self._processors = {
-            column.name: column.type.result_processor(engine.dialect, None)
-            for column in _TOKEN_OWNER.selected_columns
-        }
-        self._idle: list[Any] = []  # psycopg.AsyncConnection, most recently used last
-        self._keep = keep
-        self._loop: asyncio.AbstractEventLoop | None = None  # the loop the kept ones belong to
-
-    async def owner(self, token: str) -> User | None:
-        """The active user of `token` as a detached row, like `token_owner`."""
-        token_hash = hash_token(token)
-        loop = asyncio.get_running_loop()
-        if loop is not self._loop:  # kept connections serve the loop they were made on only
-            idle, self._idle, self._loop = self._idle, [], loop
-            for stale in idle:
-                with contextlib.suppress(Exception):
-                    stale.pgconn.finish()  # the libpq connection itself, without its old loop
-        conn = self._idle.pop() if self._idle else None
-        try:
-            try:
-                row = await self._read(conn, token_hash)
-            except OperationalError:
-                if conn is None:
-                    raise
-                row = await self._read(None, token_hash)
-        except BaseException:
-            if conn is not None:
-                await _close_quietly(conn)
-            raise
-        if row is None or not hmac.compare_digest(row["token_hash"], token_hash):
-            return None
-        user = User(**row)
-        make_transient_to_detached(user)
-        return user
-
-    async def _read(self, conn: Any, token_hash: str) -> dict[str, Any] | None:
-        """The row of `token_hash` read on `conn` (None: a new connection), which is then kept
-        (or closed when enough are kept); a connection that failed is closed, never kept."""
-        import psycopg
-
-        if conn is None:
-            conn = await psycopg.AsyncConnection.connect(self._conninfo, autocommit=True)
-        try:
-            cursor = await conn.execute(self._sql, {"token_hash": token_hash})
-            values = await cursor.fetchone()
-            names = [column.name for column in cursor.description or ()]
-        except BaseException:
-            await _close_quietly(conn)
-            raise
-        if len(self._idle) < self._keep:
-            self._idle.append(conn)
-        else:
-            await _close_quietly(conn)
-        if values is None:
-            return None
-        row = {}
-        for name, value in zip(names, values, strict=True):
-            process = self._processors[name]
-            row[name] = value if process is None else process(value)
-        return row
-
-    async def close(self) -> None:
-        idle, self._idle = self._idle, []
-        for conn in idle:
-            await _close_quietly(conn)
-
-
-async def _close_quietly(conn: Any) -> None:
-    with contextlib.suppress(Exception):
-        await conn.close()
