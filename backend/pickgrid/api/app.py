@@ -77,7 +77,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         reader=app.state.reader,
     )
     state = app.state.pickgrid
-    state.hub.watch(state.sessions)  # SQLite: events published at commit go out after it
     state.compute = ComputePool(settings.blob_dir, state.images, settings.compute_workers)
     state.repeat = RepeatRunner(state.sessions, state.images, state.hub, compute=state.compute)
     install_error_handlers(app)

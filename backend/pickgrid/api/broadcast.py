@@ -4,16 +4,12 @@
                                \\--(PostgreSQL) NOTIFY pickgrid_events --> the LISTEN thread of every
                                    process (this one included) --> every client of that process
 
-With SQLite there is one API process and the hub fans out in it. With PostgreSQL every process (this
-one too) LISTENs and fans out what arrives, so every browser sees the same events in the same order
-whichever process made the change. An event that describes a change is best published with
-`publish_at_commit`, in the change's own transaction: on PostgreSQL a `pg_notify` on the
-transaction's connection (PostgreSQL sends it when the transaction commits, and never if it rolls
-back: no thread hop and no round trip of its own besides that statement), on SQLite kept with the
-session and fanned out by its after-commit hook. `publish` (events outside a transaction) hands the
-event to a sender thread that NOTIFYs it on its own connection. NOTIFY payloads stop at 8000 bytes: a
-larger event is written to `broadcast_events` and the notification carries its id. `publish` is
-safe to call from any thread and never blocks; each event is serialised once, not once per client.
+With SQLite there is one API process and the hub fans out in it. With PostgreSQL `publish` hands the
+event to a sender thread that NOTIFYs it on its own connection; every process (this one too) LISTENs
+and fans out what arrives, so every browser sees the same events in the same order whichever process
+made the change. NOTIFY payloads stop at 8000 bytes: a larger event is written to `broadcast_events`
+and the notification carries its id. `publish` is safe to call from any thread and never blocks; each
+event is serialised once, not once per client.
 """
 
 from __future__ import annotations
@@ -26,9 +22,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from sqlalchemy import event
 from sqlalchemy.engine import make_url
-from sqlalchemy.orm import Session, sessionmaker
 
 logger = logging.getLogger(__name__)
 
@@ -37,7 +31,6 @@ CHANNEL = "pickgrid_events"
 NOTIFY_LIMIT = 7900  # bytes; PostgreSQL refuses NOTIFY payloads of 8000 bytes or more
 BROADCAST_KEEP_SECONDS = 600.0  # seconds a large event's row is kept for listeners to read
 RECONNECT_SECONDS = 1.0  # seconds between attempts to reach PostgreSQL again
-AT_COMMIT = "pickgrid.events_at_commit"  # Session.info key: SQLite events waiting for the commit
 
 
 class Hub:
@@ -75,32 +68,10 @@ class Hub:
 
     def publish(self, type_: str, **payload: Any) -> None:
         """Send `{"type": type_, **payload}` to every client of every API process."""
-        text = _serialise(type_, payload)
+        text = json.dumps({"type": type_, **payload}, separators=(",", ":"), default=str)
         if self._relay is not None:
             self._relay.send(text)
         else:
-            self.deliver(text)
-
-    def publish_at_commit(self, session: Session, type_: str, **payload: Any) -> None:
-        """Send `{"type": type_, **payload}` to every client of every API process when the
-        transaction of `session` (a session of a factory passed to `watch`) commits; never if it
-        rolls back. Call it before the commit, from the thread that uses `session`."""
-        text = _serialise(type_, payload)
-        if self._relay is not None:
-            notify_in(session.connection().connection.driver_connection, text)
-        else:
-            session.info.setdefault(AT_COMMIT, []).append(text)
-
-    def watch(self, sessions: sessionmaker[Session]) -> None:
-        """Deliver the SQLite events `publish_at_commit` kept with sessions of `sessions` when
-        their transaction commits, and drop them when it rolls back (PostgreSQL does both itself)."""
-        if self._relay is not None:
-            return
-        event.listen(sessions, "after_commit", self._committed)
-        event.listen(sessions, "after_rollback", _rolled_back)
-
-    def _committed(self, session: Session) -> None:
-        for text in session.info.pop(AT_COMMIT, ()):
             self.deliver(text)
 
     def deliver(self, text: str) -> None:
@@ -133,35 +104,6 @@ class Hub:
                 if events.full():
                     events.get_nowait()
                 events.put_nowait(text)
-
-
-def _serialise(type_: str, payload: dict[str, Any]) -> str:
-    return json.dumps({"type": type_, **payload}, separators=(",", ":"), default=str)
-
-
-def _rolled_back(session: Session) -> None:
-    session.info.pop(AT_COMMIT, None)
-
-
-def notify_in(conn: Any, text: str) -> None:
-    """NOTIFY `text` on the psycopg connection `conn`: at once in autocommit, else when its
-    transaction commits. Larger than NOTIFY_LIMIT, it goes to `broadcast_events` (rows older than
-    BROADCAST_KEEP_SECONDS are dropped) and the notification carries the row's id."""
-    if len(text) <= NOTIFY_LIMIT // 4 or len(text.encode()) <= NOTIFY_LIMIT:
-        conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, text))
-        return
-    with conn.transaction():  # a savepoint inside a transaction, a transaction in autocommit
-        row = conn.execute(
-            "INSERT INTO broadcast_events (payload, created_at) "
-            "VALUES (%s, timezone('utc', now())) RETURNING id",
-            (text,),
-        ).fetchone()
-        conn.execute(
-            "DELETE FROM broadcast_events WHERE created_at < "
-            "timezone('utc', now()) - make_interval(secs => %s)",
-            (BROADCAST_KEEP_SECONDS,),
-        )
-        conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
 
 
 class PostgresRelay:
@@ -215,11 +157,29 @@ class PostgresRelay:
                             pending = self._outgoing.get()
                         if pending is None:  # stop() was called
                             return
-                        notify_in(conn, pending)
+                        self._notify(conn, pending)
                         pending = None
             except Exception:
                 logger.exception("cannot NOTIFY events; retrying in %.0f s", RECONNECT_SECONDS)
                 self._stopping.wait(RECONNECT_SECONDS)
+
+    @staticmethod
+    def _notify(conn: Any, text: str) -> None:
+        if len(text.encode()) <= NOTIFY_LIMIT:
+            conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, text))
+            return
+        with conn.transaction():
+            row = conn.execute(
+                "INSERT INTO broadcast_events (payload, created_at) "
+                "VALUES (%s, timezone('utc', now())) RETURNING id",
+                (text,),
+            ).fetchone()
+            conn.execute(
+                "DELETE FROM broadcast_events WHERE created_at < "
+                "timezone('utc', now()) - make_interval(secs => %s)",
+                (BROADCAST_KEEP_SECONDS,),
+            )
+            conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
 
     def _listen_loop(self, deliver: Callable[[str], None]) -> None:
         while not self._stopping.is_set():

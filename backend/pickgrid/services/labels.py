@@ -1,5 +1,4 @@
-"""Labels: create, patch and delete (one scan or many), each change sent as `labels.changed` when
-its transaction commits (in it, on PostgreSQL)."""
+"""Labels: create, patch and delete (one scan or many), each change followed by `labels.changed`."""
 
 from __future__ import annotations
 
@@ -14,13 +13,11 @@ from pickgrid.store.labels import LabelRow
 from pickgrid.store.models import Label, User
 
 
-def _changed(
-    state: AppState, session: Session, user: User, action: str, rows: list[LabelRow]
-) -> None:
-    """One `labels.changed` per scan the rows belong to, at the commit of `session`."""
+def _changed(state: AppState, user: User, action: str, rows: list[LabelRow]) -> None:
+    """One `labels.changed` per scan the rows belong to."""
     for scan_id in dict.fromkeys(label.scan_id for label in rows):
         ids = [label.id for label in rows if label.scan_id == scan_id]
-        notify.labels_changed(state.hub, session, scan_id, action, ids, user.name)
+        notify.labels_changed(state.hub, scan_id, action, ids, user.name)
 
 
 def create(
@@ -30,10 +27,10 @@ def create(
     scan = labels.scan_for_labels(session, scan_id)
     scans.check_may_edit(scan, user)
     result, created = labels.create_labels(session, scan, items, user.id)
+    session.commit()
     if created:
         ids = [label.id for label in created]
-        notify.labels_changed(state.hub, session, scan_id, "created", ids, user.name)
-    session.commit()
+        notify.labels_changed(state.hub, scan_id, "created", ids, user.name)
     return result
 
 
@@ -45,8 +42,8 @@ def patch(
     for change in changes:
         scans.check_may_edit(labels.edit_row(rows, change["id"])[1], user)
     patched = labels.patch_labels(session, rows, changes, user.id)
-    _changed(state, session, user, "updated", patched)
     session.commit()
+    _changed(state, user, "updated", patched)
     return patched
 
 
@@ -55,6 +52,6 @@ def delete(state: AppState, session: Session, user: User, ids: list[int]) -> int
     for label_id in ids:
         scans.check_may_edit(labels.edit_row(rows, label_id)[1], user)
     deleted = labels.delete_labels(session, rows, ids, user.id)
-    _changed(state, session, user, "deleted", deleted)
     session.commit()
+    _changed(state, user, "deleted", deleted)
     return len(deleted)

@@ -8,7 +8,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 from pydantic import BaseModel
-from sqlalchemy.orm import Session
 
 from pickgrid import contract
 from pickgrid.api.broadcast import Hub
@@ -16,30 +15,23 @@ from pickgrid.store.jobs import JobChange
 from pickgrid.store.models import Job
 
 
-def _publish(hub: Hub, event: BaseModel, session: Session | None = None) -> None:
-    """Publish `event` now, or with `session` when its transaction commits (never if it rolls back)."""
+def _publish(hub: Hub, event: BaseModel) -> None:
     fields = event.model_dump(mode="json", exclude_unset=True, exclude={"type"})
-    if session is None:
-        hub.publish(event.type, **fields)  # type: ignore[attr-defined]
-    else:
-        hub.publish_at_commit(session, event.type, **fields)  # type: ignore[attr-defined]
+    hub.publish(event.type, **fields)  # type: ignore[attr-defined]
 
 
 def scan_created(hub: Hub, scan_id: int, cell: str | None, product_id: int | None) -> None:
     _publish(hub, contract.ScanCreatedEvent(scan_id=scan_id, cell=cell, product_id=product_id))
 
 
-def labels_changed(
-    hub: Hub, session: Session, scan_id: int, action: str, label_ids: list[int], by: str
-) -> None:
-    """`labels.changed`, sent when the transaction of `session` that made the change commits."""
+def labels_changed(hub: Hub, scan_id: int, action: str, label_ids: list[int], by: str) -> None:
     event = contract.LabelsChangedEvent(
         scan_id=scan_id,
         action=action,  # type: ignore[arg-type]
         label_ids=label_ids,
         by=by,
     )
-    _publish(hub, event, session)
+    _publish(hub, event)
 
 
 def job_updated(
