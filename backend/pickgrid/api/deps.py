@@ -18,6 +18,7 @@ from pickgrid.api.limits import AUTHENTICATED
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
+from pickgrid.store.db import reads_inline
 from pickgrid.store.models import Role, User
 from pickgrid.store.users import user_for_token
 
@@ -69,7 +70,7 @@ async def get_session(request: Request) -> AsyncIterator[Session]:
 
 
 def _local(session: Session) -> bool:
-    return session.get_bind().dialect.name == "sqlite"
+    return reads_inline(session.get_bind())
 
 
 StateDep = Annotated[AppState, Depends(get_state)]

@@ -16,7 +16,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -113,7 +113,7 @@ def sqlite_settings(engine: Engine) -> dict[str, str]:
         }
 
 
-def reads_inline(engine: Engine) -> bool:
+def reads_inline(engine: Engine | Connection) -> bool:
     """Whether one indexed read may run on the event loop itself rather than in a worker thread
     (a thread hop costs about 50 us of CPU): SQLite's are, in WAL mode never waiting for a writer,
     tens of microseconds of CPU with no network wait; PostgreSQL's wait for a round trip."""
