@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
-from datetime import datetime
+from datetime import UTC, datetime
 
 import pytest
+from pydantic import BaseModel
 
+from pickgrid.api.views import iso_from_db_text
 from tests.api import scanfactory as sf
 from tests.conftest import LiveServer
 
@@ -48,16 +50,30 @@ def test_the_label_list_holds_the_values_each_label_response_gave(admin, scan_id
     made.append(admin.patch(f"/api/labels/{made[0]['id']}", json={"u": 5.5}).json())
     del made[0]
     listed = admin.get(f"/api/scans/{scan_id}/labels").json()
+    assert listed == sorted(
+        made, key=lambda label: label["id"]
+    )  # the times too, character for character
 
-    def same_instants(label: dict) -> dict:
-        return {
-            **label,
-            "created_at": datetime.fromisoformat(label["created_at"]),
-            "updated_at": datetime.fromisoformat(label["updated_at"]),
-        }
 
-    by_id = sorted(made, key=lambda label: label["id"])
-    assert [same_instants(label) for label in listed] == [same_instants(label) for label in by_id]
+@pytest.mark.parametrize(
+    "stored, written",
+    [
+        ("2026-12-20 00:41:42.59692", "2026-12-20T00:41:42.596920Z"),  # PostgreSQL drops zeros
+        ("2026-12-20 00:41:42.596920", "2026-12-20T00:41:42.596920Z"),  # SQLite keeps six digits
+        ("2026-12-20 00:41:42", "2026-12-20T00:41:42Z"),
+        ("2026-12-20 00:41:42.000000", "2026-12-20T00:41:42Z"),
+        ("2026-12-20 00:41:42.000001", "2026-12-20T00:41:42.000001Z"),
+    ],
+)
+def test_listed_times_are_written_as_a_label_response_writes_them(
+    stored: str, written: str
+) -> None:
+    moment = datetime.fromisoformat(stored).replace(tzinfo=UTC)
+    assert iso_from_db_text(stored) == written == LabelTime(at=moment).model_dump_json()[7:-2]
+
+
+class LabelTime(BaseModel):
+    at: datetime
 
 
 def test_patch_moves_rotates_and_changes_status(admin, scan_id: int) -> None:

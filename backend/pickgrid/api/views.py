@@ -62,16 +62,29 @@ def labels_json(session: Session | Connection, scan_id: int) -> bytes:
     that the values equal label_out's).
     """
     rows = session.execute(_SCAN_LABELS, {"scan_id": scan_id}).all()
-    pi, two_pi, text = math.pi, _TWO_PI, _text
+    pi, two_pi, text, iso = math.pi, _TWO_PI, _text, iso_from_db_text
     items = [
         f'{{"id":{id_},"scan_id":{scan},"kind":{text(kind)},"u":{float(u)!r},"v":{float(v)!r},'
         f'"yaw":{pi - (pi - yaw) % two_pi!r},"status":{text(status)},'
         f'"source":{text(source)},"grid_index":{grid_index or "null"},'
-        f'"position":{position or "null"},"created_at":"{created.replace(" ", "T")}Z",'
-        f'"updated_at":"{updated.replace(" ", "T")}Z"}}'
+        f'"position":{position or "null"},"created_at":"{iso(created)}",'
+        f'"updated_at":"{iso(updated)}"}}'
         for id_, scan, kind, u, v, yaw, status, source, grid_index, position, created, updated in rows
     ]  # the yaw wrapped to (-pi, pi] as LabelOut does; times naive UTC -> ISO 8601 with Z
     return ("[" + ",".join(items) + "]").encode()
+
+
+def iso_from_db_text(naive: str) -> str:
+    """A naive UTC time as the database writes it as text ("YYYY-MM-DD HH:MM:SS[.f...]") in the ISO
+    8601 form LabelOut gives: "T", six digits of fraction or none when it is zero, "Z". PostgreSQL
+    drops trailing zeros of the fraction ("...:42.59692"), SQLite writes six digits always."""
+    head, _, fraction = naive.partition(".")
+    fraction = fraction.rstrip("0")
+    return (
+        f"{head.replace(' ', 'T')}.{fraction.ljust(6, '0')}Z"
+        if fraction
+        else f"{head.replace(' ', 'T')}Z"
+    )
 
 
 @lru_cache(maxsize=256)
