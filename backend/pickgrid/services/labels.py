@@ -9,9 +9,10 @@ from sqlalchemy.orm import Session
 
 from pickgrid.api.deps import AppState
 from pickgrid.services import notify
-from pickgrid.store import labels, scans
+from pickgrid.store import labels, labels_one_trip, scans
+from pickgrid.store.direct import integrity_errors
 from pickgrid.store.labels import LabelRow
-from pickgrid.store.models import Label, User
+from pickgrid.store.models import Label, User, utcnow
 
 
 def _changed(state: AppState, user: User, action: str, rows: list[LabelRow]) -> None:
@@ -60,3 +61,44 @@ def delete(state: AppState, session: Session | Connection, user: User, ids: list
     session.commit()
     _changed(state, user, "deleted", deleted)
     return len(deleted)
+
+
+# One label, as a click changes it: on PostgreSQL first in one statement (store.labels_one_trip);
+# when that changes nothing (a check failed, a client key is known) the general path above runs,
+# and it says why or, if the scan changed in between, makes the change itself.
+
+
+def create_one(
+    state: AppState, connection: Connection, user: User, scan_id: int, item: dict[str, Any]
+) -> Label | LabelRow:
+    if labels_one_trip.applies(connection):
+        try:
+            made = labels_one_trip.create(connection, scan_id, item, user, utcnow())
+        except integrity_errors(connection):  # its client key, made at this moment by another
+            made = None
+        if made is not None:
+            notify.labels_changed(state.hub, scan_id, "created", [made.id], user.name)
+            return made
+    (label,) = create(state, connection, user, scan_id, [item])
+    return label
+
+
+def patch_one(
+    state: AppState, connection: Connection, user: User, label_id: int, change: dict[str, Any]
+) -> LabelRow:
+    if labels_one_trip.applies(connection):
+        patched = labels_one_trip.patch(connection, label_id, change, user, utcnow())
+        if patched is not None:
+            notify.labels_changed(state.hub, patched.scan_id, "updated", [label_id], user.name)
+            return patched
+    (label,) = patch(state, connection, user, [{"id": label_id, **change}])
+    return label
+
+
+def delete_one(state: AppState, connection: Connection, user: User, label_id: int) -> None:
+    if labels_one_trip.applies(connection):
+        deleted = labels_one_trip.delete(connection, label_id, user, utcnow())
+        if deleted is not None:
+            notify.labels_changed(state.hub, deleted.scan_id, "deleted", [label_id], user.name)
+            return
+    delete(state, connection, user, [label_id])

@@ -109,6 +109,32 @@ class Direct:
             for row in fetched
         ]
 
+    def rows_alone(self, connection: Connection, **params: Any) -> list[dict[str, Any]]:
+        """`rows`, with the statement as a transaction of its own: the driver's autocommit for this
+        one statement, so PostgreSQL gets no BEGIN and no COMMIT round trip (the statement is
+        atomic by itself). `connection` must not be in a transaction; it is left as it was."""
+        if connection.in_transaction():
+            raise RuntimeError("rows_alone needs a connection outside any transaction")
+        dbapi_connection: Any = connection.connection.dbapi_connection
+        compiled = self._compiled(connection.dialect)
+        was_autocommit = dbapi_connection.autocommit
+        dbapi_connection.autocommit = True
+        cursor = dbapi_connection.cursor()
+        try:
+            cursor.execute(compiled.sql, compiled.parameters(params))
+            fetched = cursor.fetchall()
+            results = compiled.results(cursor.description or ())
+        finally:
+            cursor.close()
+            dbapi_connection.autocommit = was_autocommit
+        return [
+            {
+                key: _convert(process, value)
+                for key, process, value in zip(compiled.keys, results, row, strict=True)
+            }
+            for row in fetched
+        ]
+
     def run(self, where: Session | Connection, **params: Any) -> int:
         """Execute a statement that returns no rows; the number of rows it changed."""
         _, cursor = self._run(where, params)

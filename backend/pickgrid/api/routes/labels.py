@@ -26,7 +26,7 @@ def create_label(
     state: StateDep, user: LabellerDetached, scan_id: IdPath, body: schemas.LabelIn
 ) -> Response:
     with state.engine.connect() as connection:
-        (label,) = label_service.create(state, connection, user, scan_id, [body.model_dump()])
+        label = label_service.create_one(state, connection, user, scan_id, body.model_dump())
     return json_response(label_out(label), 201)
 
 
@@ -59,9 +59,7 @@ def patch_label(
     state: StateDep, user: LabellerDetached, label_id: IdPath, body: schemas.LabelPatch
 ) -> Response:
     with state.engine.connect() as connection:
-        (label,) = label_service.patch(
-            state, connection, user, [{"id": label_id, **body.model_dump()}]
-        )
+        label = label_service.patch_one(state, connection, user, label_id, body.model_dump())
     return json_response(label_out(label))
 
 
@@ -90,7 +88,7 @@ def set_status(
 @router.delete("/labels/{label_id}", status_code=204)
 def delete_label(state: StateDep, user: LabellerDetached, label_id: IdPath) -> Response:
     with state.engine.connect() as connection:
-        label_service.delete(state, connection, user, [label_id])
+        label_service.delete_one(state, connection, user, label_id)
     return Response(status_code=204)
 
 
