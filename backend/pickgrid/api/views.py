@@ -78,6 +78,10 @@ def iso_from_db_text(naive: str) -> str:
     """A naive UTC time as the database writes it as text ("YYYY-MM-DD HH:MM:SS[.f...]") in the ISO
     8601 form LabelOut gives: "T", six digits of fraction or none when it is zero, "Z". PostgreSQL
     drops trailing zeros of the fraction ("...:42.59692"), SQLite writes six digits always."""
+    if len(naive) == 26 and naive[20:] != "000000":  # six digits of fraction, not all zero
+        return (
+            f"{naive[:10]}T{naive[11:]}Z"  # the common case, cheaply (300 labels, two times each)
+        )
     head, _, fraction = naive.partition(".")
     fraction = fraction.rstrip("0")
     return (
