@@ -24,12 +24,30 @@ only when it separates the seeds it was not trained on: leaving each seed out in
 `LOO_SHARE` of the held-out seeds must score above `RANK_QUANTILE` of their own negatives; else
 the model says nothing (None). Its score is calibrated on those held-out scores: +1 at the
 held-out seeds' median, -1 at their negatives' median.
+
+Products of several looks in one array (two liveries, mixed flavours whose prints differ in
+colour and layout) are more than one linear model can tell from their surroundings at once.
+Where the one model fails its check, the seeds are split into 2 to `MAX_GROUPS` groups of alike
+looks (complete-linkage clusters of their features, `look_groups`), the fewest that tell, and each
+group gets its own discriminant, against every seed's negatives. A group of two or more must
+pass the leave-one-out check within itself, each held-out seed above all of its own negatives
+(a group is small: above three in four of them is what two clicks on noise pass); a lone seed,
+with nothing to leave out, must rank above all of its own negatives. Each is calibrated on its
+own seeds (a fold without one of a few seeds is another model, whose scale says nothing of the
+group's). A group that fails is left out; the groups kept must hold two seeds or more in groups
+of two or more, else the look says nothing. The score is the best kept group's (a site is a
+centre when it looks like the centre of any group's products), only where the site has the
+colour of some group of seeds (`group_colours`, `LearnedLook.seed_colour`; elsewhere
+`MIXTURE_FLOOR`, "cannot tell"), and floored at `MIXTURE_FLOOR` where two groups or more are kept.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
+from scipy.cluster.hierarchy import fcluster, linkage
 
 MIN_PITCH = 0.8  # footprints: no two product centres are closer (hexagonal rows: 0.866)
 NEG_CLEARANCE = 0.35  # footprints: a negative lies at least this far from every seed
@@ -38,7 +56,12 @@ GAMMAS = (0.75, 1.33)  # contrast factors the positives are repeated at
 RANK_QUANTILE = 0.75  # a held-out seed must score above this quantile of its own negatives
 LOO_SHARE = 0.75  # share of held-out seeds the model must rank above their negatives
 SCAN_SAMPLES = 300  # negatives drawn over the whole scan
+MAX_GROUPS = 3  # groups of alike seeds, one discriminant each, where one over all does not tell
+MIXTURE_FLOOR = -0.5  # the groups' best score is at least this: L = 4 ** -0.5 = 0.5, "cannot tell"
 _N_LOG = 5  # the first _N_LOG features scale with the light's gamma (log-brightness features)
+_CHROMA = slice(7, 11)  # the chromaticity features (r, g in disc and ring)
+COLOUR_FLOOR = 1.0  # chromaticity distance (scan spreads) within which a site has a group's colour
+COLOUR_LOO = 1.5  # ... or within this many times the group's own largest leave-one-out distance
 
 
 def feature_maps(rgb: np.ndarray, fp: float) -> np.ndarray:
@@ -142,30 +165,72 @@ def _clear(pts: np.ndarray, seeds: np.ndarray, fp: float) -> np.ndarray:
 
 
 class LearnedLook:
-    """The fitted discriminant over the standardised features z (h, w, F): `score_map`, +1 where
-    the held-out seeds score (median), -1 where their negatives do; `isolated`, where the score
-    stands above everything on the footprint's outline around it (a product centre, not a line or
-    an edge that scores alike)."""
+    """The fitted discriminants over the standardised features z (h, w, F), one per group of
+    alike seeds (one group where the seeds share a look): `score_map`, the best group's calibrated
+    score (+1 where its held-out seeds score, median; -1 where their negatives do);
+    `isolated`, where the score stands above everything on the footprint's outline around it (a
+    product centre, not a line or an edge that scores alike).
+
+    w : (G, F) one discriminant per group; centre, half : (G,) each group's calibration;
+    colours : with two groups or more, each group's seeds' chromaticity features (K_g, 4) and
+    the distance within which a site has that colour (`group_colours`)."""
 
     def __init__(
         self,
         w: np.ndarray,
-        centre: float,
-        half: float,
+        centre: np.ndarray | float,
+        half: np.ndarray | float,
         z: np.ndarray,
         fp: float,
         box: tuple[float, float, float] | None = None,
+        colours: list[tuple[np.ndarray, float]] | None = None,
     ) -> None:
-        self.w, self.centre, self.half, self.z = w, centre, half, z
-        self.fp, self.box = fp, box
+        self.w = np.asarray(w, dtype=float).reshape(-1, z.shape[2])
+        self.centre = np.asarray(centre, dtype=float).reshape(-1)
+        self.half = np.asarray(half, dtype=float).reshape(-1)
+        self.z, self.fp, self.box = z, fp, box
+        self.colours = colours
         self._map: np.ndarray | None = None
 
+    @property
+    def groups(self) -> int:
+        """How many discriminants (groups of alike seeds) the look holds."""
+        return len(self.w)
+
     def score_map(self) -> np.ndarray:
-        """(h, w) float32 calibrated score."""
+        """(h, w) float32 calibrated score: the largest over the groups' discriminants (a site is
+        a product's centre when it looks like the centre of any group's products)."""
         if self._map is None:
-            s = np.einsum("hwf,f->hw", self.z, self.w.astype(np.float32))
-            self._map = ((s - self.centre) / self.half).astype(np.float32)
+            maps = [
+                (np.einsum("hwf,f->hw", self.z, w.astype(np.float32)) - float(c)) / float(h)
+                for w, c, h in zip(self.w, self.centre, self.half, strict=True)
+            ]
+            out = np.max(maps, axis=0).astype(np.float32)
+            if self.colours is not None:
+                # the groups speak only where a site has the colour of some group of clicked
+                # products (each discriminant gives colour little weight, and a case of a colour
+                # no seed has is no product of this array): elsewhere they cannot tell. Where two
+                # groups or more speak, each fitted on a few clicks and calibrated on them (a
+                # stricter "a centre" than held-out seeds give), a site none of them calls a
+                # centre may still be one of their products: "cannot tell" (L = 4 ** score
+                # >= 0.5), never "not a centre". One group left speaks as the one look does
+                out = np.where(self.seed_colour(), out, np.float32(MIXTURE_FLOOR))
+                if len(maps) > 1:
+                    out = np.maximum(out, np.float32(MIXTURE_FLOOR))
+            self._map = out
         return self._map
+
+    def seed_colour(self) -> np.ndarray:
+        """(h, w) bool: where a site's chromaticity features lie within the reach of some group's
+        seeds (`group_colours`); True everywhere without groups."""
+        if self.colours is None:
+            return np.ones(self.z.shape[:2], dtype=bool)
+        chroma = self.z[..., _CHROMA]
+        out = np.zeros(self.z.shape[:2], dtype=bool)
+        for seeds, reach in self.colours:
+            for c in seeds:
+                out |= ((chroma - c.astype(np.float32)) ** 2).mean(axis=2) <= reach * reach
+        return out
 
     def isolated(self) -> np.ndarray:
         """(h, w) bool: the score is above its maximum over the footprint's outline (0.8 to 1.2
@@ -221,18 +286,24 @@ def _sample(z: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return z[idx[:, 1], idx[:, 0]].astype(float)
 
 
-def learn_look(
-    z: np.ndarray, seeds: np.ndarray, fp: float, box: tuple[float, float, float] | None = None
-) -> LearnedLook | None:
-    """The discriminant over standardised features `z` (h, w, F) from seeds (N, 2) (pixels of
-    that map) on products `fp` px across (box: see `outline_points`); None when fewer than two
-    seeds lie on the map or the held-out seeds are not told from their negatives."""
+@dataclass
+class _SeedSets:
+    """Each seed's training sets: its click's features (F,), its positives' and its negatives'
+    statistics, its negatives' features (M, F), and the negatives shared by all (pair midpoints,
+    points over the scan)."""
+
+    click: list[np.ndarray]
+    pos_of: list[_Stats]
+    neg_of: list[_Stats]
+    negs_at: list[np.ndarray]
+    extra: _Stats
+
+
+def _seed_sets(
+    z: np.ndarray, seeds: np.ndarray, fp: float, box: tuple[float, float, float] | None
+) -> _SeedSets:
+    """The training sets of seeds (N, 2) on the map `z` (h, w, F) (see the module docstring)."""
     h, w = z.shape[:2]
-    seeds = np.asarray(seeds, dtype=float).reshape(-1, 2)
-    on = (seeds[:, 0] >= 0) & (seeds[:, 0] <= w - 1) & (seeds[:, 1] >= 0) & (seeds[:, 1] <= h - 1)
-    seeds = seeds[on]
-    if len(seeds) < 2:
-        return None
     jitter = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], float)
     gain = np.ones(z.shape[2])
     gain[:_N_LOG] = 0.0
@@ -250,22 +321,38 @@ def learn_look(
         neg_of.append(_Stats(x))
     pairs = _clear(np.vstack([pair_midpoints(seeds, fp), scan_points((h, w))]), seeds, fp)
     extra = _Stats(_sample(z, pairs) if len(pairs) else np.zeros((0, z.shape[2])))
-    all_p, all_n = sum(pos_of[1:], pos_of[0]), sum(neg_of, extra)
+    return _SeedSets(click, pos_of, neg_of, negs_at, extra)
+
+
+def look_groups(x: np.ndarray, k: int) -> list[list[int]]:
+    """The seeds split into at most `k` groups of alike looks: complete-linkage clusters of their
+    features x (N, F) (Euclidean); each group's seed indices ascending, groups by their first."""
+    if k <= 1 or len(x) <= 1:
+        return [list(range(len(x)))]
+    labels = fcluster(linkage(np.asarray(x, dtype=float), method="complete"), k, "maxclust")
+    groups = [np.nonzero(labels == lab)[0].tolist() for lab in np.unique(labels)]
+    return sorted(groups, key=lambda g: g[0])
+
+
+def _fit_all(sets: _SeedSets) -> tuple[np.ndarray, float, float] | None:
+    """(w (F,), centre, half): one discriminant over every seed, calibrated on the held-out
+    seeds, or None when fewer than `LOO_SHARE` of them are told from their negatives."""
+    all_p, all_n = sum(sets.pos_of[1:], sets.pos_of[0]), sum(sets.neg_of, sets.extra)
     # leave one seed out: the model must rank the held-out seed above its own negatives
     wins, held_p, held_n = 0, [], []
-    for n in range(len(seeds)):
-        if len(negs_at[n]) == 0:
+    for n in range(len(sets.click)):
+        if len(sets.negs_at[n]) == 0:
             continue
-        fit = _fisher(all_p - pos_of[n], all_n - neg_of[n])
+        fit = _fisher(all_p - sets.pos_of[n], all_n - sets.neg_of[n])
         if fit is None:
             continue
         wv, centre, half = fit
-        sp = float(click[n] @ wv - centre) / half
-        sn = (negs_at[n] @ wv - centre) / half
+        sp = float(sets.click[n] @ wv - centre) / half
+        sn = (sets.negs_at[n] @ wv - centre) / half
         wins += sp > float(np.quantile(sn, RANK_QUANTILE))
         held_p.append(sp)
         held_n.append(sn)
-    if wins < LOO_SHARE * len(seeds):
+    if wins < LOO_SHARE * len(sets.click):
         return None
     fit = _fisher(all_p, all_n)
     if fit is None:
@@ -275,4 +362,106 @@ def learn_look(
     mp, mn = float(np.median(held_p)), float(np.median(np.concatenate(held_n)))
     if mp - mn <= 1e-6:
         return None
-    return LearnedLook(wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z, fp, box)
+    return wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn)
+
+
+def _ranks_above(score: float, negs: np.ndarray) -> bool:
+    """Whether a seed's score stands above every one of its own negatives' (M,) scores."""
+    return score > float(np.max(negs))
+
+
+def _fit_group(
+    sets: _SeedSets, g: list[int], all_n: _Stats
+) -> tuple[np.ndarray, float, float] | None:
+    """(w (F,), centre, half): the discriminant of one group of alike seeds `g` (its positives
+    against every seed's negatives and the shared ones), or None when it does not tell: leaving
+    each of two or more seeds out, `LOO_SHARE` of them must rank above their own negatives; a
+    lone seed (nothing to leave out) must at least rank above its own. Calibrated on the group's
+    own seeds: a fold without one of a few seeds is another model, whose scale says nothing of
+    the group's (and its own seeds score higher than held-out ones would: a stricter "a centre")."""
+    with_negs = [n for n in g if len(sets.negs_at[n])]
+    if not with_negs:
+        return None
+    pos = sum((sets.pos_of[n] for n in g[1:]), sets.pos_of[g[0]])
+    wins = 0
+    for n in with_negs if len(g) >= 2 else []:
+        fit = _fisher(pos - sets.pos_of[n], all_n - sets.neg_of[n])
+        if fit is not None:
+            wv, centre, half = fit
+            sp = float(sets.click[n] @ wv - centre) / half
+            wins += _ranks_above(sp, (sets.negs_at[n] @ wv - centre) / half)
+    fit = _fisher(pos, all_n)
+    if fit is None:
+        return None
+    wv, centre, half = fit
+    own_p = [float(sets.click[n] @ wv - centre) / half for n in with_negs]
+    own_n = [(sets.negs_at[n] @ wv - centre) / half for n in with_negs]
+    if len(g) >= 2 and wins < LOO_SHARE * len(g):
+        return None
+    if len(g) == 1 and not _ranks_above(own_p[0], own_n[0]):
+        return None
+    mp, mn = float(np.median(own_p)), float(np.median(np.concatenate(own_n)))
+    if mp - mn <= 1e-6:
+        return None
+    return wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn)
+
+
+def _fit_mixture(
+    sets: _SeedSets, groups: list[list[int]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[np.ndarray, float]]] | None:
+    """(w (G, F), centre (G,), half (G,), colours (`group_colours`)) of the groups whose
+    discriminant tells (`_fit_group`), or None unless those of two seeds or more hold two seeds at least (one lone seed's model is
+    checked on nothing but itself)."""
+    all_n = sum(sets.neg_of, sets.extra)
+    fits = [(g, _fit_group(sets, g, all_n)) for g in groups]
+    kept = [(g, f) for g, f in fits if f is not None]
+    if sum(len(g) for g, _ in kept if len(g) >= 2) < 2:
+        return None
+    w, c, h = zip(*(f for _, f in kept), strict=True)
+    return np.array(w), np.array(c), np.array(h), group_colours(sets.click, groups)
+
+
+def group_colours(
+    click: list[np.ndarray], groups: list[list[int]]
+) -> list[tuple[np.ndarray, float]]:
+    """Per group of seeds, their chromaticity features (K_g, 4) (of the click features (F,) each)
+    and the distance (root mean square over those features) within which a site has the group's
+    colour: the larger of COLOUR_FLOOR and COLOUR_LOO x the group's largest distance from a
+    seed to its nearest other seed (a lone seed: the floor)."""
+    out = []
+    for g in groups:
+        c = np.array([click[n][_CHROMA] for n in g])
+        reach = COLOUR_FLOOR
+        if len(g) >= 2:
+            d = np.sqrt(((c[:, None] - c[None]) ** 2).mean(axis=2)) + np.eye(len(g)) * 1e9
+            reach = max(reach, COLOUR_LOO * float(d.min(axis=1).max()))
+        out.append((c, reach))
+    return out
+
+
+def learn_look(
+    z: np.ndarray, seeds: np.ndarray, fp: float, box: tuple[float, float, float] | None = None
+) -> LearnedLook | None:
+    """The discriminants over standardised features `z` (h, w, F) from seeds (N, 2) (pixels of
+    that map) on products `fp` px across (box: see `outline_points`): one over every seed, or
+    where that one does not tell, one per group of alike seeds (2 to `MAX_GROUPS` groups, the
+    fewest that tell); None when fewer than two seeds lie on the map or no grouping's held-out
+    seeds are told from their negatives."""
+    h, w = z.shape[:2]
+    seeds = np.asarray(seeds, dtype=float).reshape(-1, 2)
+    on = (seeds[:, 0] >= 0) & (seeds[:, 0] <= w - 1) & (seeds[:, 1] >= 0) & (seeds[:, 1] <= h - 1)
+    seeds = seeds[on]
+    if len(seeds) < 2:
+        return None
+    sets = _seed_sets(z, seeds, fp, box)
+    one = _fit_all(sets)
+    if one is not None:
+        return LearnedLook(*one, z, fp, box)
+    # the seeds show products of several looks (mixed flavours, liveries): one discriminant per
+    # group of alike seeds, the fewest groups that tell
+    for k in range(2, min(MAX_GROUPS, len(seeds) - 1) + 1):
+        fit = _fit_mixture(sets, look_groups(np.array(sets.click), k))
+        if fit is not None:
+            w, centre, half, colours = fit
+            return LearnedLook(w, centre, half, z, fp, box, colours)
+    return None
