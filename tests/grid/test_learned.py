@@ -7,7 +7,15 @@ import pytest
 
 from pickgrid.grid import suggest_grid
 from pickgrid.grid.evidence import appearance_map, build_evidence
-from pickgrid.grid.learned import feature_maps, learn_look, outline_points, pair_midpoints
+from pickgrid.grid.learned import (
+    MIXTURE_FLOOR,
+    LearnedLook,
+    feature_maps,
+    learn_look,
+    look_groups,
+    outline_points,
+    pair_midpoints,
+)
 from pickgrid.grid.ours import _centred, _Frame, pose_plane
 from pickgrid.grid.scene import seeds_on_plane
 from tests.grid.test_photo_arrays import H, W, camera_for, draw_peas, found, seeds_at
@@ -184,3 +192,33 @@ def test_the_lattice_score_counts_learned_centres_where_nothing_localises(seed):
     assert whole > row >= 0.5 * cols  # was 0.0 and 0.0
     off = frame.to2(seeds_on_plane(cam, plane, centres + [16.0, 13.5]))
     assert _centred(off, ev, frame) < row
+
+
+def test_seeds_of_two_looks_are_split_into_their_two_groups():
+    """Complete linkage on the seeds' features: two tight clusters far apart come back as
+    themselves, in order of their first seed; one group asks for no split."""
+    rng = np.random.default_rng(1)
+    x = np.vstack([rng.normal(0, 0.1, (3, 11)), rng.normal(3, 0.1, (2, 11))])[[0, 3, 1, 4, 2]]
+    assert look_groups(x, 2) == [[0, 2, 4], [1, 3]]
+    assert look_groups(x, 1) == [[0, 1, 2, 3, 4]]
+
+
+def test_a_look_of_two_groups_calls_a_centre_where_either_does_and_never_says_no_centre():
+    """Two groups' discriminants on a map of two features (and the chromaticity ones, which
+    place every pixel in the first group's colour): the score is the better group's, and where
+    neither calls a centre it is floored at "cannot tell" (L = 4 ** score >= 0.5); a pixel of a
+    colour no group of seeds has is "cannot tell" whatever the discriminants say."""
+    z = np.zeros((4, 4, 11), np.float32)
+    z[0, 0, 0], z[0, 1, 1], z[0, 2, :2] = 2.0, 2.0, -3.0
+    z[0, 3, 0] = 2.0
+    z[0, 3, 7:11] = 5.0  # a colour far from every seed's
+    w = np.zeros((2, 11))
+    w[0, 0], w[1, 1] = 1.0, 1.0
+    colours = [(np.zeros((1, 4)), 1.0), (np.zeros((2, 4)), 1.0)]
+    look = LearnedLook(w, np.zeros(2), np.ones(2), z, 2.0, colours=colours)
+    score = look.score_map()
+    assert look.groups == 2
+    assert score[0, 0] == pytest.approx(2.0) and score[0, 1] == pytest.approx(2.0)
+    assert score[0, 2] == pytest.approx(MIXTURE_FLOOR)  # -3 from both: not "no centre"
+    assert score[0, 3] == pytest.approx(MIXTURE_FLOOR)  # 2 by the first group, but unlike colour
+    assert 4.0**MIXTURE_FLOOR >= 0.5

@@ -52,3 +52,22 @@ def test_past_the_clicks_a_weak_match_of_the_first_packs_patch_is_no_pack_by_its
     out = run("shelf_cyan_packs", "corners")
     assert out.recall == 1.0
     assert out.count <= 20
+
+
+def test_cases_in_two_liveries_give_the_steps_a_learned_centre_for_each_livery():
+    """12-can cases in two liveries (red, white) stacked 3 x 4 on a shelf, a corner, its column
+    neighbour and the far corner clicked (two red, one white). No one discriminant tells both
+    liveries' centres from their surroundings, so the learned look said nothing, the steps
+    rested on the clicks alone and came out oblique: 9 suggestions, 3 on cases (F1 0.30). One
+    discriminant per group of alike clicks now places the red cases (F1 0.53)."""
+    out = run("shelf_can_cases", "neighbours")
+    assert out.f1 >= 0.45
+
+
+def test_one_clicked_row_of_cases_in_two_liveries_finds_the_rows_below_the_red_one():
+    """The same cases, the top row clicked (one red, two white; one slot empty). Before, the
+    look said nothing and the fill stopped at the clicked row (recall 0.36); the lone red
+    click's own discriminant, beside the white pair's, carries the fill down the red cases
+    (recall 0.64)."""
+    out = run("shelf_can_cases", "row")
+    assert out.recall >= 0.5
