@@ -27,9 +27,9 @@ held-out seeds' median, -1 at their negatives' median.
 
 Products of several looks in one array (two liveries, mixed flavours whose prints differ in
 colour and layout) are more than one linear model can tell from their surroundings at once.
-Where the one model fails its check, the seeds are split into 2 to `MAX_GROUPS` groups of alike
-looks (complete-linkage clusters of their features, `look_groups`), the fewest that tell, and each
-group gets its own discriminant, against every seed's negatives. A group of two or more must
+Where the one model fails its check, the seeds are split into groups of alike looks (up to
+`MAX_GROUPS`, complete-linkage clusters of their features, `look_groups`), the fewest that tell,
+and each group gets its own discriminant, against every seed's negatives. A group of two or more must
 pass the leave-one-out check within itself, each held-out seed above all of its own negatives
 (a group is small: above three in four of them is what two clicks on noise pass); a lone seed,
 with nothing to leave out, must rank above all of its own negatives. Each is calibrated on its
@@ -56,7 +56,9 @@ GAMMAS = (0.75, 1.33)  # contrast factors the positives are repeated at
 RANK_QUANTILE = 0.75  # a held-out seed must score above this quantile of its own negatives
 LOO_SHARE = 0.75  # share of held-out seeds the model must rank above their negatives
 SCAN_SAMPLES = 300  # negatives drawn over the whole scan
-MAX_GROUPS = 3  # groups of alike seeds, one discriminant each, where one over all does not tell
+# groups of alike seeds, one discriminant each, where one over all does not tell: a few clicks
+# split three ways leave lone seeds and pairs, each checked on next to nothing
+MAX_GROUPS = 2
 MIXTURE_FLOOR = -0.5  # the groups' best score is at least this: L = 4 ** -0.5 = 0.5, "cannot tell"
 _N_LOG = 5  # the first _N_LOG features scale with the light's gamma (log-brightness features)
 _CHROMA = slice(7, 11)  # the chromaticity features (r, g in disc and ring)
@@ -444,8 +446,8 @@ def learn_look(
 ) -> LearnedLook | None:
     """The discriminants over standardised features `z` (h, w, F) from seeds (N, 2) (pixels of
     that map) on products `fp` px across (box: see `outline_points`): one over every seed, or
-    where that one does not tell, one per group of alike seeds (2 to `MAX_GROUPS` groups, the
-    fewest that tell); None when fewer than two seeds lie on the map or no grouping's held-out
+    where that one does not tell, one per group of alike seeds (up to `MAX_GROUPS` groups,
+    the fewest that tell); None when fewer than two seeds lie on the map or no grouping's held-out
     seeds are told from their negatives."""
     h, w = z.shape[:2]
     seeds = np.asarray(seeds, dtype=float).reshape(-1, 2)
