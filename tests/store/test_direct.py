@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, cast
 
 import pytest
-from sqlalchemy import Table, bindparam, insert, select, text
+from sqlalchemy import Table, bindparam, insert, select, text, update
 from sqlalchemy.orm import Session
 
 from pickgrid.store.db import make_engine, make_session_factory
@@ -103,3 +103,20 @@ def test_a_direct_write_on_a_connection_is_committed_by_its_commit(
                 assert len(BY_TYPE.rows(connection, type="tools")) == 1
         finally:
             engine.dispose()
+
+
+SET_TYPE = Direct(
+    update(EVENTS).where(EVENTS.c.id == bindparam("event_id")).values(type=bindparam("new_type")),
+    write=True,
+)
+
+
+def test_run_many_changes_every_row_given_and_counts_them_all(session: Session) -> None:
+    params = {"type": "label.updated", "user_id": None, "scan_id": None, "at": AT, "payload": {}}
+    ids = [INSERT.rows(session, **params)[0]["id"] for _ in range(4)]
+    changes = [{"event_id": event_id, "new_type": f"label.deleted.{event_id}"} for event_id in ids]
+    changes.append({"event_id": 10**9, "new_type": "nothing"})  # no such row: counts 0
+    assert SET_TYPE.run_many(session, changes) == 4
+    session.commit()
+    stored = dict(session.execute(select(EVENTS.c.id, EVENTS.c.type)).all())
+    assert stored == {event_id: f"label.deleted.{event_id}" for event_id in ids}

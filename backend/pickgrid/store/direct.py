@@ -135,6 +135,16 @@ class Direct:
             for row in fetched
         ]
 
+    def run_many(self, where: Session | Connection, rows: Sequence[dict[str, Any]]) -> int:
+        """Execute a statement that returns no rows once per parameter set in `rows`, in one
+        `executemany` (on PostgreSQL psycopg pipelines it: one round trip, not one per row); the
+        number of rows changed in all."""
+        compiled, cursor = self._run(where, None, [*rows])
+        try:
+            return int(cursor.rowcount)
+        finally:
+            cursor.close()
+
     def run(self, where: Session | Connection, **params: Any) -> int:
         """Execute a statement that returns no rows; the number of rows it changed."""
         _, cursor = self._run(where, params)
@@ -143,7 +153,12 @@ class Direct:
         finally:
             cursor.close()
 
-    def _run(self, where: Session | Connection, params: dict[str, Any]) -> tuple[_Compiled, Any]:
+    def _run(
+        self,
+        where: Session | Connection,
+        params: dict[str, Any] | None,
+        many: list[dict[str, Any]] | None = None,
+    ) -> tuple[_Compiled, Any]:
         if isinstance(where, Session):
             connection = where.connection()  # begins the session's transaction
         else:
@@ -160,7 +175,10 @@ class Direct:
                 take_writer_lock()
         cursor = dbapi_connection.cursor()  # type: ignore[union-attr]
         try:
-            cursor.execute(compiled.sql, compiled.parameters(params))
+            if many is None:
+                cursor.execute(compiled.sql, compiled.parameters(params or {}))
+            else:
+                cursor.executemany(compiled.sql, [compiled.parameters(row) for row in many])  # type: ignore[arg-type]
         except BaseException:
             cursor.close()
             raise

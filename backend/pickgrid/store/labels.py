@@ -262,8 +262,8 @@ def patch_labels(
         label.updated_at = utcnow()
         logged.append((label.scan_id, {"label_id": label.id, "fields": sorted(fields)}))
         labels.append(label)
-    for label in {label.id: label for label in labels}.values():
-        values = {
+    values = {
+        label.id: {
             "label_id": label.id,
             "new_u": label.u,
             "new_v": label.v,
@@ -271,12 +271,24 @@ def patch_labels(
             "new_status": label.status,
             "new_updated_at": label.updated_at,
         }
-        if label.id in moved:
-            written = _UPDATE_MOVED_LABEL.run(session, **values, new_position=None)
-        else:
-            written = _UPDATE_UNMOVED_LABEL.run(session, **values)
-        if written != 1:
-            raise NotFound(f"label {label.id} does not exist")  # deleted since it was read
+        for label in labels
+    }
+    moved_rows = [
+        {**values[label_id], "new_position": None} for label_id in values if label_id in moved
+    ]
+    unmoved_rows = [row for label_id, row in values.items() if label_id not in moved]
+    written = 0
+    for statement, rows_of in (
+        (_UPDATE_MOVED_LABEL, moved_rows),
+        (_UPDATE_UNMOVED_LABEL, unmoved_rows),
+    ):
+        if len(rows_of) == 1:
+            written += statement.run(session, **rows_of[0])
+        elif rows_of:  # a group change (accept all): one executemany, not a round trip per label
+            written += statement.run_many(session, rows_of)
+    if written != len(values):  # one was deleted since it was read
+        ids = ", ".join(str(label_id) for label_id in values)
+        raise NotFound(f"a label of {ids} was deleted while this change was made")
     events.append(session, "label.updated", user_id, logged)
     return labels
 
