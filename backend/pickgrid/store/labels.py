@@ -244,7 +244,8 @@ def patch_labels(
     user_id: int | None,
 ) -> list[LabelRow]:
     """Apply `{"id", "u"?, "v"?, "yaw"?, "status"?}` changes to labels of `rows` (rows_for_edit's
-    answer, updated in place); all or nothing. One UPDATE per label, of the columns a patch sets."""
+    answer, updated in place); all or nothing. An UPDATE per label, sent in one executemany per
+    kind (moved or not) when there are several."""
     labels = []
     logged: list[tuple[int | None, dict[str, Any]]] = []
     moved: set[int] = set()
