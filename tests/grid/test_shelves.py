@@ -52,3 +52,14 @@ def test_past_the_clicks_a_weak_match_of_the_first_packs_patch_is_no_pack_by_its
     out = run("shelf_cyan_packs", "corners")
     assert out.recall == 1.0
     assert out.count <= 20
+
+
+def test_the_learned_look_calls_no_centre_beyond_the_seeds_reach():
+    """The same packs, corners clicked. The learned look is a linear discriminant: on the
+    shelf's light edge and the bottles above it, whose brightness features lie far from every
+    clicked pack's, it extrapolated to scores above the packs' own (L 40-56 against 1.2-30) and
+    carried the fill there (16 suggestions for 8 packs). A centre must now lie within the
+    seeds' reach in the look's brightness features (`LearnedLook.within_reach`)."""
+    out = run("shelf_cyan_packs", "corners")
+    assert out.recall == 1.0
+    assert out.count <= 12  # 8 packs; before, 16

@@ -760,7 +760,8 @@ class Appearance:
         if self._learned is None:
             assert self.learned is not None
             r = np.exp2(np.clip(2.0 * self.learned.score_map(), -8.0, 8.0))
-            r = np.where(self.learned.isolated(), r, np.minimum(r, 0.99))
+            centre = self.learned.isolated() & self.learned.within_reach()
+            r = np.where(centre, r, np.minimum(r, 0.99))
             self._learned = r.astype(np.float32)
         return self._learned
 

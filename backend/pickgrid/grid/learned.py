@@ -39,6 +39,9 @@ RANK_QUANTILE = 0.75  # a held-out seed must score above this quantile of its ow
 LOO_SHARE = 0.75  # share of held-out seeds the model must rank above their negatives
 SCAN_SAMPLES = 300  # negatives drawn over the whole scan
 _N_LOG = 5  # the first _N_LOG features scale with the light's gamma (log-brightness features)
+_N_BRIGHT = 7  # the first _N_BRIGHT features are brightness features, the rest chromaticity
+REACH_LOO = 2.0  # x the seeds' largest leave-one-out feature distance: the look's reach
+REACH_FLOOR = 1.0  # feature spreads (RMS): the reach is never narrower than this
 
 
 def feature_maps(rgb: np.ndarray, fp: float) -> np.ndarray:
@@ -155,10 +158,13 @@ class LearnedLook:
         z: np.ndarray,
         fp: float,
         box: tuple[float, float, float] | None = None,
+        seeds_z: np.ndarray | None = None,
     ) -> None:
         self.w, self.centre, self.half, self.z = w, centre, half, z
         self.fp, self.box = fp, box
+        self.seeds_z = np.zeros((0, z.shape[2])) if seeds_z is None else seeds_z
         self._map: np.ndarray | None = None
+        self._reach: np.ndarray | None = None
 
     def score_map(self) -> np.ndarray:
         """(h, w) float32 calibrated score."""
@@ -166,6 +172,29 @@ class LearnedLook:
             s = np.einsum("hwf,f->hw", self.z, self.w.astype(np.float32))
             self._map = ((s - self.centre) / self.half).astype(np.float32)
         return self._map
+
+    def within_reach(self) -> np.ndarray:
+        """(h, w) bool: the features lie within the seeds' reach, an RMS distance over the
+        brightness features (profile, spread, gradient; not chromaticity, which varies among
+        mixed flavours) to the nearest seed's of at most REACH_LOO x the seeds' largest
+        leave-one-out distance, and at least REACH_FLOOR. The discriminant is linear: far from
+        every seed it extrapolates (a shelf's light edge scored as a centre above the packs)."""
+        if self._reach is None:
+            h, w, _ = self.z.shape
+            sz = self.seeds_z[:, :_N_BRIGHT].astype(np.float32)
+            if len(sz) < 2:
+                self._reach = np.ones((h, w), dtype=bool)
+                return self._reach
+            gaps = np.sqrt(((sz[:, None] - sz[None]) ** 2).mean(axis=2)) + 1e9 * np.eye(len(sz))
+            bound = max(REACH_FLOOR, REACH_LOO * float(gaps.min(axis=1).max()))
+            flat = np.ascontiguousarray(self.z[..., :_N_BRIGHT]).reshape(-1, _N_BRIGHT)
+            # |z - s|^2 = |z|^2 - 2 z.s + |s|^2, every pixel against every seed at once (einsum,
+            # not BLAS: see `Appearance.distance_ratio`)
+            cross = np.einsum("kf,nf->kn", -2.0 * sz, flat)
+            cross += np.einsum("kf,kf->k", sz, sz)[:, None]
+            d2 = cross.min(axis=0) + np.einsum("nf,nf->n", flat, flat)
+            self._reach = (d2 <= bound * bound * _N_BRIGHT).reshape(h, w)
+        return self._reach
 
     def isolated(self) -> np.ndarray:
         """(h, w) bool: the score is above its maximum over the footprint's outline (0.8 to 1.2
@@ -275,4 +304,6 @@ def learn_look(
     mp, mn = float(np.median(held_p)), float(np.median(np.concatenate(held_n)))
     if mp - mn <= 1e-6:
         return None
-    return LearnedLook(wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z, fp, box)
+    return LearnedLook(
+        wv, centre + half * 0.5 * (mp + mn), half * 0.5 * (mp - mn), z, fp, box, np.array(click)
+    )

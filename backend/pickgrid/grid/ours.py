@@ -1293,6 +1293,7 @@ def _learned_peaks(ev: Evidence) -> np.ndarray:
         k = max(3, int(round(0.6 * learned.fp)) | 1)
         kernel = np.ones((k, k), np.uint8)
     peak = (cv2.dilate(score, kernel) <= score) & (score >= 0.0) & learned.isolated()
+    peak &= learned.within_reach()
     v, u = np.nonzero(peak)
     # the look's map is `scale` times coarser than the evidence maps (INTER_AREA downscaling)
     small = np.column_stack([u, v]).astype(float) * look.scale + (look.scale - 1) / 2.0
