@@ -174,26 +174,29 @@ class LearnedLook:
         return self._map
 
     def within_reach(self) -> np.ndarray:
-        """(h, w) bool: the features lie within the seeds' reach, an RMS distance over the
-        brightness features (profile, spread, gradient; not chromaticity, which varies among
-        mixed flavours) to the nearest seed's of at most REACH_LOO x the seeds' largest
-        leave-one-out distance, and at least REACH_FLOOR. The discriminant is linear: far from
-        every seed it extrapolates (a shelf's light edge scored as a centre above the packs)."""
+        """(h, w) bool: where the score reaches the half-way mark (>= 0), whether the features
+        lie within the seeds' reach: an RMS distance over the brightness features (profile,
+        spread, gradient; not chromaticity, which varies among mixed flavours) to the nearest
+        seed's of at most REACH_LOO x the seeds' largest leave-one-out distance, and at least
+        REACH_FLOOR; False below the half-way mark (asked only where the look would call a
+        centre). The discriminant is linear: far from every seed it extrapolates, and a
+        shelf's light edge scored as a centre above the packs themselves."""
         if self._reach is None:
-            h, w, _ = self.z.shape
+            ask = self.score_map() >= 0.0
             sz = self.seeds_z[:, :_N_BRIGHT].astype(np.float32)
             if len(sz) < 2:
-                self._reach = np.ones((h, w), dtype=bool)
+                self._reach = ask
                 return self._reach
             gaps = np.sqrt(((sz[:, None] - sz[None]) ** 2).mean(axis=2)) + 1e9 * np.eye(len(sz))
             bound = max(REACH_FLOOR, REACH_LOO * float(gaps.min(axis=1).max()))
-            flat = np.ascontiguousarray(self.z[..., :_N_BRIGHT]).reshape(-1, _N_BRIGHT)
+            flat = self.z[ask][:, :_N_BRIGHT]  # (M, _N_BRIGHT)
             # |z - s|^2 = |z|^2 - 2 z.s + |s|^2, every pixel against every seed at once (einsum,
             # not BLAS: see `Appearance.distance_ratio`)
             cross = np.einsum("kf,nf->kn", -2.0 * sz, flat)
             cross += np.einsum("kf,kf->k", sz, sz)[:, None]
             d2 = cross.min(axis=0) + np.einsum("nf,nf->n", flat, flat)
-            self._reach = (d2 <= bound * bound * _N_BRIGHT).reshape(h, w)
+            self._reach = np.zeros_like(ask)
+            self._reach[ask] = d2 <= bound * bound * _N_BRIGHT
         return self._reach
 
     def isolated(self) -> np.ndarray:
