@@ -63,3 +63,14 @@ def test_the_learned_look_calls_no_centre_beyond_the_seeds_reach():
     out = run("shelf_cyan_packs", "corners")
     assert out.recall == 1.0
     assert out.count <= 12  # 8 packs; before, 16
+
+
+def test_a_footprint_cut_by_the_image_past_the_clicks_needs_the_learned_look_there():
+    """The same packs, five random clicks (draw 8). Past the clicks a site whose footprint runs
+    off the image has no template window, and it was let through on that alone, so presence
+    (the nearest seed's look, a material cue) carried the fill onto the edges: 11 suggestions
+    for 8 packs. Such a site must now show the learned look's score at its half-way mark
+    within the seeds' reach (`Evidence.cut_unseen`)."""
+    out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=8)
+    assert out.recall == 1.0
+    assert out.count <= 10

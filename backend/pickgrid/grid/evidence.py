@@ -234,11 +234,30 @@ class Evidence:
         lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
         return centre & (lv >= 1.0)
 
-    def outline_matches(self, uv: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
+    def cut_unseen(self, uv: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
+        """(N,) bool: whether a footprint centred at pixels `uv` (N, 2) runs off the image (no
+        template window: it says nothing against a product there) and, where the learned look
+        is fitted, its score reaches the half-way mark within the seeds' reach
+        (`LearnedLook.within_reach`) within radius_frac * footprint. The footprint's outline
+        runs off the image too, so whether the score is isolated cannot be asked; whether the
+        look is a product's at all can."""
+        cut = self.footprint_cut(uv)
+        look = self.appearance
+        if len(uv) == 0 or look is None or look.learned is None:
+            return cut
+        rows, cols, inside, _ = self._windows(uv, radius_frac)
+        reach = look.learned.within_reach()
+        r = np.clip(rows // look.scale, 0, reach.shape[0] - 1)
+        c = np.clip(cols // look.scale, 0, reach.shape[1] - 1)
+        return cut & (inside & reach[r, c]).reshape(len(rows), -1).any(axis=1)
+
+    def outline_matches(
+        self, uv: np.ndarray, radius_frac: float = 0.25, cut_counts: bool = True
+    ) -> np.ndarray:
         """(N,) bool: whether the seeds' shape template or the first seed's patch matches
         (NCC >= NCC_PRESENT) within radius_frac * footprint of pixels `uv` (N, 2), or cannot be
-        matched there: a footprint that runs off the image (a product cut by the scan's edge)
-        has no template window, and says nothing against a product."""
+        matched there (`cut_counts`): a footprint that runs off the image (a product cut by the
+        scan's edge) has no template window, and says nothing against a product."""
         out = np.zeros(len(uv), dtype=bool)
         if len(uv) == 0:
             return out
@@ -248,7 +267,9 @@ class Evidence:
             if m is not None:
                 best = np.max(np.where(inside, m[rows, cols], -1.0).reshape(n, -1), axis=1)
                 out |= best >= NCC_PRESENT
-        return (out | self.footprint_cut(uv)) & centre
+        if cut_counts:
+            out |= self.footprint_cut(uv)
+        return out & centre
 
     def footprint_cut(self, uv: np.ndarray) -> np.ndarray:
         """(N,) bool: whether a footprint centred at pixels `uv` (N, 2) runs off the image."""

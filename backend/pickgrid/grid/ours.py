@@ -595,6 +595,7 @@ def extent(
     sharp = sharp and float(np.mean(_onto_products(ev, frame, xy_seeds[1:])[1])) >= SHARP_SHARE
     # the rule of the fill past the clicks holds where a template tells this array's products:
     # the seeds' outline (many prints), or the first seed's patch where it matches every seed
+    learned = ev.appearance is not None and ev.appearance.learned is not None
     patch_rules = ev.ncc is not None and (
         ev.shape_ncc is not None or bool(np.all(ev.outline_matches(frame.pixels(xy_seeds))))
     )
@@ -654,18 +655,17 @@ def extent(
             # nearest seed's look is a material cue (a shelf's edge or a bottle is as light as a
             # light-blue pack), the patch matches edges and shoulders just above its threshold,
             # and a can's print turns with it.
-            # A footprint that runs off the image has no template window and says nothing.
+            # A footprint that runs off the image has no template window: there the learned
+            # look must reach its half-way mark within the seeds' reach (`cut_unseen`).
             # Along an axis the clicks do not span (one clicked row says nothing about how many
             # rows there are) the look still carries it: a tray's cells, whose contents vary,
             # do not all match
             at = frame.pixels(xy[past])
-            learned = ev.appearance is not None and ev.appearance.learned is not None
             if ev.shape_ncc is None and learned:
-                held = ev.learned_centre(at, radius_frac=LEARNED_CENTRE_RADIUS) | ev.footprint_cut(
-                    at
-                )
+                held = ev.learned_centre(at, radius_frac=LEARNED_CENTRE_RADIUS)
             else:  # the outline leads, or no learned look is fitted: the templates decide
-                held = ev.outline_matches(at)
+                held = ev.outline_matches(at, cut_counts=False)
+            held |= ev.cut_unseen(at, radius_frac=LEARNED_CENTRE_RADIUS)
             held |= _depth_tells(ev, at)
             ok[past] = held
         if np.any(gaps) and np.any(ok):
