@@ -74,3 +74,14 @@ def test_a_footprint_cut_by_the_image_past_the_clicks_needs_the_learned_look_the
     out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=8)
     assert out.recall == 1.0
     assert out.count <= 10
+
+
+def test_past_the_clicks_the_learned_look_decides_where_the_first_patch_misses_a_clicked_pack():
+    """The same packs, five random clicks (draw 9). The first pack's patch misses two of the
+    clicked packs (their print seen otherwise), so the rule of the fill past the clicks did not
+    hold and presence alone (the nearest seed's look, a material cue: the shelf is as light as
+    the packs) carried the fill over the whole shelf, 59 suggestions for 8 packs. Where the
+    learned look is fitted beside the first patch, a site past the clicks must be its centre."""
+    out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=9)
+    assert out.recall == 1.0
+    assert out.count <= 20

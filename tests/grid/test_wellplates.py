@@ -68,3 +68,13 @@ def test_the_fill_over_plain_wells_stops_at_the_plate_margin():
     new site on plain products must now be a centre of the learned look."""
     out = run("wellplate_white", "neighbours")
     assert out.precision >= 0.95 and out.recall >= 0.9
+
+
+def test_clear_wells_past_the_clicks_are_centres_of_the_learned_look():
+    """A clear 12-well plate (3 x 4) on blue cloth, its four corners clicked. The first well's
+    patch does not match every clicked well (their walls turn with the view), so nothing but
+    presence stood past the clicks, and the fill added a site off the plate: 13 suggestions.
+    Where the learned look is fitted beside the first patch, such a site must be its centre."""
+    out = run("wellplate_12", "corners")
+    assert out.recall == 1.0
+    assert out.count == 12

@@ -594,10 +594,14 @@ def extent(
     sharp = ev.ncc is not None and len(xy_seeds) > 1
     sharp = sharp and float(np.mean(_onto_products(ev, frame, xy_seeds[1:])[1])) >= SHARP_SHARE
     # the rule of the fill past the clicks holds where a template tells this array's products:
-    # the seeds' outline (many prints), or the first seed's patch where it matches every seed
+    # the seeds' outline (many prints), or the first seed's patch where it matches every seed or
+    # where the learned look is fitted beside it (the look then says where a centre is; the
+    # patch, of one product's print, need not match every clicked one)
     learned = ev.appearance is not None and ev.appearance.learned is not None
     patch_rules = ev.ncc is not None and (
-        ev.shape_ncc is not None or bool(np.all(ev.outline_matches(frame.pixels(xy_seeds))))
+        ev.shape_ncc is not None
+        or learned
+        or bool(np.all(ev.outline_matches(frame.pixels(xy_seeds))))
     )
     accepted = set(pos)
     visited = set(accepted)
@@ -650,11 +654,13 @@ def extent(
             # outline leads (many prints: it matches the seeds better than the first seed's
             # patch), a site must match it or the first seed's patch: the look is learned on
             # colour and brightness, and a case's clear frame shows the same products lying
-            # behind it. Where the first seed's patch leads (it matches every seed), a site must
-            # be a centre of the learned look (where it is fitted; else match the patch): the
-            # nearest seed's look is a material cue (a shelf's edge or a bottle is as light as a
-            # light-blue pack), the patch matches edges and shoulders just above its threshold,
-            # and a can's print turns with it.
+            # behind it. Where the first seed's patch leads (the learned look is fitted beside
+            # it, or the patch matches every seed), a site must be a centre of the learned look
+            # (where it is fitted; else match the patch): the nearest seed's look is a material
+            # cue (a shelf's edge or a bottle is as light as a light-blue pack), the patch
+            # matches edges and shoulders just above its threshold, and a can's print turns
+            # with it. Before, a patch that missed one clicked pack (its print seen otherwise)
+            # left presence alone in charge, and the fill ran over the whole shelf.
             # A footprint that runs off the image has no template window: there the learned
             # look must reach its half-way mark within the seeds' reach (`cut_unseen`).
             # Along an axis the clicks do not span (one clicked row says nothing about how many
