@@ -71,3 +71,36 @@ def test_one_clicked_row_of_cases_in_two_liveries_finds_the_rows_below_the_red_o
     (recall 0.64)."""
     out = run("shelf_can_cases", "row")
     assert out.recall >= 0.5
+
+
+def test_the_learned_look_calls_no_centre_beyond_the_seeds_reach():
+    """The same packs, corners clicked. The learned look is a linear discriminant: on the
+    shelf's light edge and the bottles above it, whose brightness features lie far from every
+    clicked pack's, it extrapolated to scores above the packs' own (L 40-56 against 1.2-30) and
+    carried the fill there (16 suggestions for 8 packs). A centre must now lie within the
+    seeds' reach in the look's brightness features (`LearnedLook.within_reach`)."""
+    out = run("shelf_cyan_packs", "corners")
+    assert out.recall == 1.0
+    assert out.count <= 12  # 8 packs; before, 16
+
+
+def test_a_footprint_cut_by_the_image_past_the_clicks_needs_the_learned_look_there():
+    """The same packs, five random clicks (draw 8). Past the clicks a site whose footprint runs
+    off the image has no template window, and it was let through on that alone, so presence
+    (the nearest seed's look, a material cue) carried the fill onto the edges: 11 suggestions
+    for 8 packs. Such a site must now show the learned look's score at its half-way mark
+    within the seeds' reach (`Evidence.cut_unseen`)."""
+    out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=8)
+    assert out.recall == 1.0
+    assert out.count <= 10
+
+
+def test_past_the_clicks_the_learned_look_decides_where_the_first_patch_misses_a_clicked_pack():
+    """The same packs, five random clicks (draw 9). The first pack's patch misses two of the
+    clicked packs (their print seen otherwise), so the rule of the fill past the clicks did not
+    hold and presence alone (the nearest seed's look, a material cue: the shelf is as light as
+    the packs) carried the fill over the whole shelf, 59 suggestions for 8 packs. Where the
+    learned look is fitted beside the first patch, a site past the clicks must be its centre."""
+    out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=9)
+    assert out.recall == 1.0
+    assert out.count <= 20

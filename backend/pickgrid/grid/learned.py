@@ -64,6 +64,9 @@ _N_LOG = 5  # the first _N_LOG features scale with the light's gamma (log-bright
 _CHROMA = slice(7, 11)  # the chromaticity features (r, g in disc and ring)
 COLOUR_FLOOR = 1.0  # chromaticity distance (scan spreads) within which a site has a group's colour
 COLOUR_LOO = 1.5  # ... or within this many times the group's own largest leave-one-out distance
+_N_BRIGHT = 7  # the first _N_BRIGHT features are brightness features, the rest chromaticity
+REACH_LOO = 2.0  # x the seeds' largest leave-one-out feature distance: the look's reach
+REACH_FLOOR = 1.0  # feature spreads (RMS): the reach is never narrower than this
 
 
 def feature_maps(rgb: np.ndarray, fp: float) -> np.ndarray:
@@ -186,13 +189,16 @@ class LearnedLook:
         fp: float,
         box: tuple[float, float, float] | None = None,
         colours: list[tuple[np.ndarray, float]] | None = None,
+        seeds_z: np.ndarray | None = None,
     ) -> None:
         self.w = np.asarray(w, dtype=float).reshape(-1, z.shape[2])
         self.centre = np.asarray(centre, dtype=float).reshape(-1)
         self.half = np.asarray(half, dtype=float).reshape(-1)
         self.z, self.fp, self.box = z, fp, box
         self.colours = colours
+        self.seeds_z = np.zeros((0, z.shape[2])) if seeds_z is None else seeds_z
         self._map: np.ndarray | None = None
+        self._reach: np.ndarray | None = None
 
     @property
     def groups(self) -> int:
@@ -233,6 +239,32 @@ class LearnedLook:
             for c in seeds:
                 out |= ((chroma - c.astype(np.float32)) ** 2).mean(axis=2) <= reach * reach
         return out
+
+    def within_reach(self) -> np.ndarray:
+        """(h, w) bool: where the score reaches the half-way mark (>= 0), whether the features
+        lie within the seeds' reach: an RMS distance over the brightness features (profile,
+        spread, gradient; not chromaticity, which varies among mixed flavours) to the nearest
+        seed's of at most REACH_LOO x the seeds' largest leave-one-out distance, and at least
+        REACH_FLOOR; False below the half-way mark (asked only where the look would call a
+        centre). The discriminant is linear: far from every seed it extrapolates, and a
+        shelf's light edge scored as a centre above the packs themselves."""
+        if self._reach is None:
+            ask = self.score_map() >= 0.0
+            sz = self.seeds_z[:, :_N_BRIGHT].astype(np.float32)
+            if len(sz) < 2:
+                self._reach = ask
+                return self._reach
+            gaps = np.sqrt(((sz[:, None] - sz[None]) ** 2).mean(axis=2)) + 1e9 * np.eye(len(sz))
+            bound = max(REACH_FLOOR, REACH_LOO * float(gaps.min(axis=1).max()))
+            flat = self.z[ask][:, :_N_BRIGHT]  # (M, _N_BRIGHT)
+            # |z - s|^2 = |z|^2 - 2 z.s + |s|^2, every pixel against every seed at once (einsum,
+            # not BLAS: see `Appearance.distance_ratio`)
+            cross = np.einsum("kf,nf->kn", -2.0 * sz, flat)
+            cross += np.einsum("kf,kf->k", sz, sz)[:, None]
+            d2 = cross.min(axis=0) + np.einsum("nf,nf->n", flat, flat)
+            self._reach = np.zeros_like(ask)
+            self._reach[ask] = d2 <= bound * bound * _N_BRIGHT
+        return self._reach
 
     def isolated(self) -> np.ndarray:
         """(h, w) bool: the score is above its maximum over the footprint's outline (0.8 to 1.2
@@ -457,13 +489,14 @@ def learn_look(
         return None
     sets = _seed_sets(z, seeds, fp, box)
     one = _fit_all(sets)
+    seeds_z = np.array(sets.click)
     if one is not None:
-        return LearnedLook(*one, z, fp, box)
+        return LearnedLook(*one, z, fp, box, seeds_z=seeds_z)
     # the seeds show products of several looks (mixed flavours, liveries): one discriminant per
     # group of alike seeds, the fewest groups that tell
     for k in range(2, min(MAX_GROUPS, len(seeds) - 1) + 1):
         fit = _fit_mixture(sets, look_groups(np.array(sets.click), k))
         if fit is not None:
             w, centre, half, colours = fit
-            return LearnedLook(w, centre, half, z, fp, box, colours)
+            return LearnedLook(w, centre, half, z, fp, box, colours, seeds_z)
     return None
