@@ -597,10 +597,14 @@ def extent(
     # the seeds' outline (many prints), or the first seed's patch where it matches every seed or
     # where the learned look is fitted beside it (the look then says where a centre is; the
     # patch, of one product's print, need not match every clicked one)
-    learned = ev.appearance is not None and ev.appearance.learned is not None
+    look = ev.appearance.learned if ev.appearance is not None else None
+    learned = look is not None
+    # (a look of several groups says "cannot tell" where none of its groups speaks: it does not
+    # decide that a site past the clicks holds no product)
+    one_look = look is not None and look.groups == 1
     patch_rules = ev.ncc is not None and (
         ev.shape_ncc is not None
-        or learned
+        or one_look
         or bool(np.all(ev.outline_matches(frame.pixels(xy_seeds))))
     )
     accepted = set(pos)
