@@ -220,3 +220,24 @@ def test_unknown_size_is_measured_on_the_first_seeds_top_face(render, case):
     assert_allclose(res.grid.object_size[2], h, atol=0.01)
     correct, n, _ = match(scan, res, tol=0.02)
     assert (correct, n) == (len(scan.products), len(scan.products))
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.4, 1.45])
+def test_plane_window_depth_is_the_ray_intersection_depth(render, tilt):
+    """The size measurement's plane depth (closed form) is z of each pixel ray's intersection,
+    NaN where the ray meets the plane behind the camera (a steep plane through the view)."""
+    from pickgrid.geometry.plane import Plane
+    from pickgrid.grid.ours import _plane_z
+
+    camera = render().camera
+    T = camera.T_world_camera
+    normal = T[:3, :3] @ np.array([0.0, np.sin(tilt), -np.cos(tilt)])
+    plane = Plane(T[:3, 3] + 0.8 * T[:3, 2], normal)
+    box = (100, 50, 340, 260)
+    vv, uu = np.mgrid[box[1] : box[3], box[0] : box[2]]
+    origin, dirs = camera.rays_world(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
+    expected = ((plane.intersect(origin, dirs) - T[:3, 3]) @ T[:3, 2]).reshape(vv.shape)
+    z = _plane_z(camera, plane, box)
+    assert z.shape == (210, 240)
+    assert_allclose(z, expected, rtol=1e-12, atol=0.0)  # NaN where expected is NaN
+    assert np.isnan(expected).any() == (tilt > 1.0)

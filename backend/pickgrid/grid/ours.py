@@ -257,12 +257,28 @@ def _window_on_plane(depth_m, camera: CameraModel, plane: Plane, uv0, ppm: float
     if missing.any():
         _, (iy, ix) = distance_transform_edt(missing, return_indices=True)
         win = win[iy, ix]
+    return win, _plane_z(camera, plane, (u0, v0, u1, v1)), (u - u0, v - v0)
+
+
+def _plane_z(camera: CameraModel, plane: Plane, box: tuple[int, int, int, int]) -> np.ndarray:
+    """(v1 - v0, u1 - u0) z-depth (metres, camera frame) at which each pixel's ray of the window
+    box = (u0, v0, u1, v1) meets `plane`; NaN where it runs parallel to the plane or meets it
+    behind the camera. In the camera frame a ray through the normalised point (x, y) is
+    z (x, y, 1), so z = offset / (n_c . (x, y, 1)): no unit rays and no 3D points per pixel
+    (a window of 400 x 400 pixels took about 50 ms that way)."""
+    u0, v0, u1, v1 = box
     vv, uu = np.mgrid[v0:v1, u0:u1]
-    origin, dirs = camera.rays_world(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
-    z_plane = (
-        plane.intersect(origin, dirs) - camera.T_world_camera[:3, 3]
-    ) @ camera.T_world_camera[:3, 2]
-    return win, z_plane.reshape(win.shape), (u - u0, v - v0)
+    xy = camera.normalized(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
+    R, t = camera.T_world_camera[:3, :3], camera.T_world_camera[:3, 3]
+    n_c = R.T @ plane.normal
+    offset = float(plane.normal @ (plane.point - t))
+    x, y = xy[:, 0], xy[:, 1]
+    denom = x * n_c[0] + y * n_c[1] + n_c[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = offset / denom
+    parallel = np.abs(denom) < 1e-12 * np.sqrt(x * x + y * y + 1.0)  # as Plane.intersect
+    z[parallel | ~(z > 0)] = np.nan
+    return z.reshape(v1 - v0, u1 - u0)
 
 
 def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> tuple[float, float]:
