@@ -241,3 +241,33 @@ def test_plane_window_depth_is_the_ray_intersection_depth(render, tilt):
     assert z.shape == (210, 240)
     assert_allclose(z, expected, rtol=1e-12, atol=0.0)  # NaN where expected is NaN
     assert np.isnan(expected).any() == (tilt > 1.0)
+
+
+def test_a_squarish_box_gives_the_evidence_of_no_box_and_an_elongated_one_does_not(render):
+    """suggest_ours builds one evidence for both orders of a squarish product's sides (the box
+    in use is None): build_evidence must then not depend on such a box at all."""
+    from pickgrid.grid.evidence import build_evidence, footprint_box_in_use
+    from pickgrid.grid.ours import ours_plane
+
+    scan = render()
+    seeds = click_seeds(scan, "row", 4, np.random.default_rng(0))
+    uv = seeds[:, :2]
+    plane = ours_plane(scan.depth_m, scan.camera, uv, 6.0)
+    fp = 60.0
+
+    def evidence(box):
+        return build_evidence(scan.rgb, scan.depth_m, scan.camera, plane, fp, uv[0], 0.01, uv, box)
+
+    assert footprint_box_in_use((fp, 1.25 * fp, 0.3), scan.depth_m.shape) is None
+    assert footprint_box_in_use((1.5 * fp, fp, 0.3), scan.depth_m.shape) == (1.5 * fp, fp, 0.3)
+    assert footprint_box_in_use((4e4, 1e4, 0.3), (100, 200)) == (200.0, 50.0, 0.3)
+    plain = evidence(None)
+    for box in ((fp, 1.25 * fp, 0.3), (1.25 * fp, fp, -1.0)):
+        ev = evidence(box)
+        for name in ("valid", "depth_match", "ncc", "shape_ncc", "nms_kernel", "grey"):
+            np.testing.assert_array_equal(getattr(ev, name), getattr(plain, name))
+        assert ev.appearance is not None and plain.appearance is not None
+        np.testing.assert_array_equal(ev.appearance.z, plain.appearance.z)
+    long = evidence((1.5 * fp, fp, 0.3))
+    assert long.nms_kernel is not None
+    assert not np.array_equal(long.depth_match, plain.depth_match, equal_nan=True)

@@ -540,10 +540,7 @@ def build_evidence(
         )
     # a product larger than the scan is looked for as one the size of the scan
     footprint_px = float(min(footprint_px, max(H, W)))
-    if footprint_box is not None:
-        a_px, b_px, angle = footprint_box
-        scale = min(1.0, max(H, W) / max(a_px, b_px, 1e-9))
-        footprint_box = (a_px * scale, b_px * scale, angle)
+    footprint_box = footprint_box_in_use(footprint_box, (H, W))
     scale_px = footprint_px
     if footprint_box is not None and max(footprint_box[:2]) > 2.0 * min(footprint_box[:2]):
         # a bar: its area sets the scale, not its width
@@ -642,6 +639,21 @@ def build_evidence(
     if seeds_uv is not None and _blind_at_seeds(ev, np.asarray(seeds_uv, dtype=float)):
         ev.grey = cv2.cvtColor(small_rgb, cv2.COLOR_RGB2GRAY)
     return ev
+
+
+def footprint_box_in_use(
+    footprint_box: tuple[float, float, float] | None, shape: tuple[int, int]
+) -> tuple[float, float, float] | None:
+    """The footprint box (a_px, b_px, angle) that `build_evidence` works with on a scan of `shape`
+    (H, W): scaled down to fit the scan, and None unless one side is more than 1.3 times the other
+    (a squarer product's evidence is that of its smaller side alone). Two boxes with the same box
+    in use give the same evidence: a squarish product's two orders of its sides need one."""
+    if footprint_box is None:
+        return None
+    a_px, b_px, angle = footprint_box
+    scale = min(1.0, max(shape) / max(a_px, b_px, 1e-9))
+    a_px, b_px = a_px * scale, b_px * scale
+    return (a_px, b_px, angle) if max(a_px, b_px) > 1.3 * min(a_px, b_px) else None
 
 
 def _blind_at_seeds(ev: Evidence, seeds_uv: np.ndarray) -> bool:

@@ -56,6 +56,7 @@ from pickgrid.grid.evidence import (
     _rotated_rect,
     anchor_offset,
     build_evidence,
+    footprint_box_in_use,
     repeat_value,
 )
 from pickgrid.grid.lattice import (
@@ -1088,12 +1089,16 @@ def suggest_ours(
     tol = float(np.clip(0.3 * size[2], 0.004, 0.015))
     xy_seeds = frame.to2(pts)
     best, look = None, None
+    built: dict[tuple[float, float, float] | None, Evidence] = {}  # by the box in use
     for order in orders[:1] if previous is not None else orders:
         deadline.check("the evidence")
         box_px = _footprint_box(frame, order, ppm)
-        ev = build_evidence(
-            rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
-        )
+        key = footprint_box_in_use(box_px, depth_m.shape)
+        if key not in built:  # a squarish product's two orders give the same evidence
+            built[key] = build_evidence(
+                rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
+            )
+        ev = built[key]
         look = ev.appearance
         ev.offset = anchor_offset(ev, uv)
         xy_det = _detections(ev, frame)
