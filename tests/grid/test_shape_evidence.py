@@ -106,3 +106,18 @@ def test_the_shape_template_finds_each_seed_from_the_others_only(turns):
     assert shape is not None
     assert shape.located[:4].all()
     assert not shape.located[4]
+
+
+def test_channel_sum_and_max_are_numpys_reductions_bit_for_bit():
+    """The per-channel passes that replace img.sum(axis=2) and img.max(axis=2) (a reduction over
+    so short a last axis is slow) give the very same values, NaN included, on strided views too."""
+    from pickgrid.grid.evidence import _channel_max, _channel_sum
+
+    rng = np.random.default_rng(4)
+    for dtype in (np.float32, np.float64):
+        img = (rng.random((37, 53, 3)) * 255.7 - 20.0).astype(dtype)
+        img[3, 4, 1] = np.nan
+        for view in (img, img[::2, 1::3]):
+            np.testing.assert_array_equal(_channel_sum(view), view.sum(axis=2))
+            np.testing.assert_array_equal(_channel_max(view), view.max(axis=2))
+            assert _channel_sum(view).dtype == dtype and _channel_max(view).shape == view.shape[:2]

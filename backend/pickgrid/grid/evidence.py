@@ -710,7 +710,7 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     log-brightness against the ring's, and the mean log-gradient magnitude in disc and ring. Means
     over squares of the disc's and ring's areas (box filters): nearly the same at any yaw."""
     rgb = small_rgb.astype(np.float32) + 1.0
-    total = rgb.sum(axis=2)
+    total = _channel_sum(rgb)
     chroma = rgb[..., :2] / total[..., None]
     log_i = np.log(total)
     gx = cv2.Sobel(log_i, cv2.CV_32F, 1, 0, ksize=3)
@@ -941,6 +941,19 @@ def _template_ncc(
     return out
 
 
+def _channel_sum(img: np.ndarray) -> np.ndarray:
+    """(h, w) sum over the 3 channels of an image (h, w, 3): the values of img.sum(axis=2), added
+    in the same order, but one pass per channel (a reduction over a last axis this short costs
+    about 8 times as much: 10 ms against 1.3 on a 600 x 800 image)."""
+    return img[..., 0] + img[..., 1] + img[..., 2]
+
+
+def _channel_max(img: np.ndarray) -> np.ndarray:
+    """(h, w) largest of the 3 channels of an image (h, w, 3), NaN where one is: the values of
+    img.max(axis=2) at a fifteenth of its cost (17 ms against 1 on a 600 x 800 image)."""
+    return np.maximum(np.maximum(img[..., 0], img[..., 1]), img[..., 2])
+
+
 def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     """(h, w) float32: each colour channel minus its local mean over its local spread (squares of
     about two footprints), the largest of the three. A product's outline, the gaps around it and
@@ -950,7 +963,7 @@ def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     mean = cv2.boxFilter(img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
     sq = cv2.boxFilter(img * img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
     spread = np.sqrt(np.maximum(sq - mean * mean, 1.0))
-    return np.max((img - mean) / spread, axis=2).astype(np.float32)
+    return _channel_max((img - mean) / spread).astype(np.float32)
 
 
 @dataclass
@@ -1065,7 +1078,7 @@ def shape_template(
     win = (2 * hx + 1, 2 * hy + 1)
     mean = cv2.boxFilter(rgb, -1, win, borderType=cv2.BORDER_REFLECT)
     sq = cv2.boxFilter(rgb * rgb, -1, win, borderType=cv2.BORDER_REFLECT)
-    spread = np.sqrt(np.maximum(sq - mean * mean, 0.0)).max(axis=2)
+    spread = _channel_max(np.sqrt(np.maximum(sq - mean * mean, 0.0)))
     idx = np.round(np.asarray(seeds_small, dtype=float)[have]).astype(int)
     seed_spread = float(np.median(spread[idx[:, 1], idx[:, 0]]))
     plain = spread < MATCH_CONTRAST * seed_spread
