@@ -271,3 +271,21 @@ def test_a_squarish_box_gives_the_evidence_of_no_box_and_an_elongated_one_does_n
     long = evidence((1.5 * fp, fp, 0.3))
     assert long.nms_kernel is not None
     assert not np.array_equal(long.depth_match, plain.depth_match, equal_nan=True)
+
+
+def test_a_squarish_products_two_orders_build_one_evidence(render, monkeypatch):
+    """Both orders of a box 1.2 times longer than wide are tried, on one evidence and one set of
+    detections (the same maps would come out twice); a box 1.6 times longer gets two."""
+    from pickgrid.grid import ours
+
+    built, detected = [], []
+    build, detect = ours.build_evidence, ours._detections
+    monkeypatch.setattr(ours, "build_evidence", lambda *a, **k: built.append(1) or build(*a, **k))
+    monkeypatch.setattr(ours, "_detections", lambda *a: detected.append(1) or detect(*a))
+    for ratio, evidences in ((1.2, 1), (1.6, 2)):
+        built.clear()
+        detected.clear()
+        scan = render(shape="box", texture="label", width=0.06, length=0.06 * ratio, height=0.04)
+        res, _ = _suggest(scan, "corners")
+        assert (len(built), len(detected)) == (evidences, evidences)
+        assert match(scan, res, tol=0.02)[:2] == (len(scan.products), len(scan.products))

@@ -1089,19 +1089,21 @@ def suggest_ours(
     tol = float(np.clip(0.3 * size[2], 0.004, 0.015))
     xy_seeds = frame.to2(pts)
     best, look = None, None
-    built: dict[tuple[float, float, float] | None, Evidence] = {}  # by the box in use
+    # the evidence and its detections by the box in use: a squarish product's two orders give
+    # the same evidence, hence the same anchor offset and detections
+    built: dict[tuple[float, float, float] | None, tuple[Evidence, np.ndarray]] = {}
     for order in orders[:1] if previous is not None else orders:
         deadline.check("the evidence")
         box_px = _footprint_box(frame, order, ppm)
         key = footprint_box_in_use(box_px, depth_m.shape)
-        if key not in built:  # a squarish product's two orders give the same evidence
-            built[key] = build_evidence(
+        if key not in built:
+            ev = build_evidence(
                 rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
             )
-        ev = built[key]
+            ev.offset = anchor_offset(ev, uv)
+            built[key] = (ev, _detections(ev, frame))
+        ev, xy_det = built[key]
         look = ev.appearance
-        ev.offset = anchor_offset(ev, uv)
-        xy_det = _detections(ev, frame)
         xy = np.vstack([xy_seeds, xy_det])
         w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
         found = _best_lattice(xy, w, len(xy_seeds), [order], ev, frame, previous, deadline)
