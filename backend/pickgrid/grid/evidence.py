@@ -718,7 +718,7 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     grad = np.sqrt(gx * gx + gy * gy)
     inner = max(3, int(round(0.55 * fp)) | 1)
     outer = max(inner + 2, int(round(0.9 * fp)) | 1)
-    stack = np.dstack([chroma, log_i, grad]).astype(np.float32)
+    stack = np.dstack([chroma, log_i, grad]).astype(np.float32, copy=False)
     a_in = cv2.boxFilter(stack, -1, (inner, inner), borderType=cv2.BORDER_REPLICATE)
     s_out = cv2.boxFilter(
         stack, -1, (outer, outer), normalize=False, borderType=cv2.BORDER_REPLICATE
@@ -726,7 +726,7 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     ring = (s_out - a_in * inner * inner) / float(outer * outer - inner * inner)
     return np.dstack(
         [a_in[..., :2], ring[..., :2], a_in[..., 2] - ring[..., 2], a_in[..., 3], ring[..., 3]]
-    ).astype(np.float32)
+    ).astype(np.float32, copy=False)  # float32 already: no second copy of the whole map
 
 
 @dataclass
