@@ -220,3 +220,72 @@ def test_unknown_size_is_measured_on_the_first_seeds_top_face(render, case):
     assert_allclose(res.grid.object_size[2], h, atol=0.01)
     correct, n, _ = match(scan, res, tol=0.02)
     assert (correct, n) == (len(scan.products), len(scan.products))
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.4, 1.45])
+def test_plane_window_depth_is_the_ray_intersection_depth(render, tilt):
+    """The size measurement's plane depth (closed form) is z of each pixel ray's intersection,
+    NaN where the ray meets the plane behind the camera (a steep plane through the view)."""
+    from pickgrid.geometry.plane import Plane
+    from pickgrid.grid.ours import _plane_z
+
+    camera = render().camera
+    T = camera.T_world_camera
+    normal = T[:3, :3] @ np.array([0.0, np.sin(tilt), -np.cos(tilt)])
+    plane = Plane(T[:3, 3] + 0.8 * T[:3, 2], normal)
+    box = (100, 50, 340, 260)
+    vv, uu = np.mgrid[box[1] : box[3], box[0] : box[2]]
+    origin, dirs = camera.rays_world(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
+    expected = ((plane.intersect(origin, dirs) - T[:3, 3]) @ T[:3, 2]).reshape(vv.shape)
+    z = _plane_z(camera, plane, box)
+    assert z.shape == (210, 240)
+    assert_allclose(z, expected, rtol=1e-12, atol=0.0)  # NaN where expected is NaN
+    assert np.isnan(expected).any() == (tilt > 1.0)
+
+
+def test_a_squarish_box_gives_the_evidence_of_no_box_and_an_elongated_one_does_not(render):
+    """suggest_ours builds one evidence for both orders of a squarish product's sides (the box
+    in use is None): build_evidence must then not depend on such a box at all."""
+    from pickgrid.grid.evidence import build_evidence, footprint_box_in_use
+    from pickgrid.grid.ours import ours_plane
+
+    scan = render()
+    seeds = click_seeds(scan, "row", 4, np.random.default_rng(0))
+    uv = seeds[:, :2]
+    plane = ours_plane(scan.depth_m, scan.camera, uv, 6.0)
+    fp = 60.0
+
+    def evidence(box):
+        return build_evidence(scan.rgb, scan.depth_m, scan.camera, plane, fp, uv[0], 0.01, uv, box)
+
+    assert footprint_box_in_use((fp, 1.25 * fp, 0.3), scan.depth_m.shape) is None
+    assert footprint_box_in_use((1.5 * fp, fp, 0.3), scan.depth_m.shape) == (1.5 * fp, fp, 0.3)
+    assert footprint_box_in_use((4e4, 1e4, 0.3), (100, 200)) == (200.0, 50.0, 0.3)
+    plain = evidence(None)
+    for box in ((fp, 1.25 * fp, 0.3), (1.25 * fp, fp, -1.0)):
+        ev = evidence(box)
+        for name in ("valid", "depth_match", "ncc", "shape_ncc", "nms_kernel", "grey"):
+            np.testing.assert_array_equal(getattr(ev, name), getattr(plain, name))
+        assert ev.appearance is not None and plain.appearance is not None
+        np.testing.assert_array_equal(ev.appearance.z, plain.appearance.z)
+    long = evidence((1.5 * fp, fp, 0.3))
+    assert long.nms_kernel is not None
+    assert not np.array_equal(long.depth_match, plain.depth_match, equal_nan=True)
+
+
+def test_a_squarish_products_two_orders_build_one_evidence(render, monkeypatch):
+    """Both orders of a box 1.2 times longer than wide are tried, on one evidence and one set of
+    detections (the same maps would come out twice); a box 1.6 times longer gets two."""
+    from pickgrid.grid import ours
+
+    built, detected = [], []
+    build, detect = ours.build_evidence, ours._detections
+    monkeypatch.setattr(ours, "build_evidence", lambda *a, **k: built.append(1) or build(*a, **k))
+    monkeypatch.setattr(ours, "_detections", lambda *a: detected.append(1) or detect(*a))
+    for ratio, evidences in ((1.2, 1), (1.6, 2)):
+        built.clear()
+        detected.clear()
+        scan = render(shape="box", texture="label", width=0.06, length=0.06 * ratio, height=0.04)
+        res, _ = _suggest(scan, "corners")
+        assert (len(built), len(detected)) == (evidences, evidences)
+        assert match(scan, res, tol=0.02)[:2] == (len(scan.products), len(scan.products))

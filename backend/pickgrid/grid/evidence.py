@@ -561,10 +561,7 @@ def build_evidence(
         )
     # a product larger than the scan is looked for as one the size of the scan
     footprint_px = float(min(footprint_px, max(H, W)))
-    if footprint_box is not None:
-        a_px, b_px, angle = footprint_box
-        scale = min(1.0, max(H, W) / max(a_px, b_px, 1e-9))
-        footprint_box = (a_px * scale, b_px * scale, angle)
+    footprint_box = footprint_box_in_use(footprint_box, (H, W))
     scale_px = footprint_px
     if footprint_box is not None and max(footprint_box[:2]) > 2.0 * min(footprint_box[:2]):
         # a bar: its area sets the scale, not its width
@@ -665,6 +662,21 @@ def build_evidence(
     return ev
 
 
+def footprint_box_in_use(
+    footprint_box: tuple[float, float, float] | None, shape: tuple[int, int]
+) -> tuple[float, float, float] | None:
+    """The footprint box (a_px, b_px, angle) that `build_evidence` works with on a scan of `shape`
+    (H, W): scaled down to fit the scan, and None unless one side is more than 1.3 times the other
+    (a squarer product's evidence is that of its smaller side alone). Two boxes with the same box
+    in use give the same evidence: a squarish product's two orders of its sides need one."""
+    if footprint_box is None:
+        return None
+    a_px, b_px, angle = footprint_box
+    scale = min(1.0, max(shape) / max(a_px, b_px, 1e-9))
+    a_px, b_px = a_px * scale, b_px * scale
+    return (a_px, b_px, angle) if max(a_px, b_px) > 1.3 * min(a_px, b_px) else None
+
+
 def _blind_at_seeds(ev: Evidence, seeds_uv: np.ndarray) -> bool:
     """Whether depth, template and look cannot tell at most of the clicked products: presence is
     NaN at more than half of the seeds after the first (the template's own). Only then does the
@@ -719,7 +731,7 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     log-brightness against the ring's, and the mean log-gradient magnitude in disc and ring. Means
     over squares of the disc's and ring's areas (box filters): nearly the same at any yaw."""
     rgb = small_rgb.astype(np.float32) + 1.0
-    total = rgb.sum(axis=2)
+    total = _channel_sum(rgb)
     chroma = rgb[..., :2] / total[..., None]
     log_i = np.log(total)
     gx = cv2.Sobel(log_i, cv2.CV_32F, 1, 0, ksize=3)
@@ -727,7 +739,7 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     grad = np.sqrt(gx * gx + gy * gy)
     inner = max(3, int(round(0.55 * fp)) | 1)
     outer = max(inner + 2, int(round(0.9 * fp)) | 1)
-    stack = np.dstack([chroma, log_i, grad]).astype(np.float32)
+    stack = np.dstack([chroma, log_i, grad]).astype(np.float32, copy=False)
     a_in = cv2.boxFilter(stack, -1, (inner, inner), borderType=cv2.BORDER_REPLICATE)
     s_out = cv2.boxFilter(
         stack, -1, (outer, outer), normalize=False, borderType=cv2.BORDER_REPLICATE
@@ -735,7 +747,7 @@ def appearance_maps(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     ring = (s_out - a_in * inner * inner) / float(outer * outer - inner * inner)
     return np.dstack(
         [a_in[..., :2], ring[..., :2], a_in[..., 2] - ring[..., 2], a_in[..., 3], ring[..., 3]]
-    ).astype(np.float32)
+    ).astype(np.float32, copy=False)  # float32 already: no second copy of the whole map
 
 
 @dataclass
@@ -951,6 +963,19 @@ def _template_ncc(
     return out
 
 
+def _channel_sum(img: np.ndarray) -> np.ndarray:
+    """(h, w) sum over the 3 channels of an image (h, w, 3): the values of img.sum(axis=2), added
+    in the same order, but one pass per channel (a reduction over a last axis this short costs
+    about 8 times as much: 10 ms against 1.3 on a 600 x 800 image)."""
+    return img[..., 0] + img[..., 1] + img[..., 2]
+
+
+def _channel_max(img: np.ndarray) -> np.ndarray:
+    """(h, w) largest of the 3 channels of an image (h, w, 3), NaN where one is: the values of
+    img.max(axis=2) at a fifteenth of its cost (17 ms against 1 on a 600 x 800 image)."""
+    return np.maximum(np.maximum(img[..., 0], img[..., 1]), img[..., 2])
+
+
 def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     """(h, w) float32: each colour channel minus its local mean over its local spread (squares of
     about two footprints), the largest of the three. A product's outline, the gaps around it and
@@ -960,7 +985,7 @@ def contrast_normalised(small_rgb: np.ndarray, fp: float) -> np.ndarray:
     mean = cv2.boxFilter(img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
     sq = cv2.boxFilter(img * img, -1, (side, side), borderType=cv2.BORDER_REFLECT)
     spread = np.sqrt(np.maximum(sq - mean * mean, 1.0))
-    return np.max((img - mean) / spread, axis=2).astype(np.float32)
+    return _channel_max((img - mean) / spread).astype(np.float32)
 
 
 @dataclass
@@ -1075,7 +1100,7 @@ def shape_template(
     win = (2 * hx + 1, 2 * hy + 1)
     mean = cv2.boxFilter(rgb, -1, win, borderType=cv2.BORDER_REFLECT)
     sq = cv2.boxFilter(rgb * rgb, -1, win, borderType=cv2.BORDER_REFLECT)
-    spread = np.sqrt(np.maximum(sq - mean * mean, 0.0)).max(axis=2)
+    spread = _channel_max(np.sqrt(np.maximum(sq - mean * mean, 0.0)))
     idx = np.round(np.asarray(seeds_small, dtype=float)[have]).astype(int)
     seed_spread = float(np.median(spread[idx[:, 1], idx[:, 0]]))
     plain = spread < MATCH_CONTRAST * seed_spread

@@ -56,6 +56,7 @@ from pickgrid.grid.evidence import (
     _rotated_rect,
     anchor_offset,
     build_evidence,
+    footprint_box_in_use,
     repeat_value,
 )
 from pickgrid.grid.lattice import (
@@ -257,12 +258,28 @@ def _window_on_plane(depth_m, camera: CameraModel, plane: Plane, uv0, ppm: float
     if missing.any():
         _, (iy, ix) = distance_transform_edt(missing, return_indices=True)
         win = win[iy, ix]
+    return win, _plane_z(camera, plane, (u0, v0, u1, v1)), (u - u0, v - v0)
+
+
+def _plane_z(camera: CameraModel, plane: Plane, box: tuple[int, int, int, int]) -> np.ndarray:
+    """(v1 - v0, u1 - u0) z-depth (metres, camera frame) at which each pixel's ray of the window
+    box = (u0, v0, u1, v1) meets `plane`; NaN where it runs parallel to the plane or meets it
+    behind the camera. In the camera frame a ray through the normalised point (x, y) is
+    z (x, y, 1), so z = offset / (n_c . (x, y, 1)): no unit rays and no 3D points per pixel
+    (a window of 400 x 400 pixels took about 50 ms that way)."""
+    u0, v0, u1, v1 = box
     vv, uu = np.mgrid[v0:v1, u0:u1]
-    origin, dirs = camera.rays_world(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
-    z_plane = (
-        plane.intersect(origin, dirs) - camera.T_world_camera[:3, 3]
-    ) @ camera.T_world_camera[:3, 2]
-    return win, z_plane.reshape(win.shape), (u - u0, v - v0)
+    xy = camera.normalized(np.column_stack([uu.ravel(), vv.ravel()]).astype(float))
+    R, t = camera.T_world_camera[:3, :3], camera.T_world_camera[:3, 3]
+    n_c = R.T @ plane.normal
+    offset = float(plane.normal @ (plane.point - t))
+    x, y = xy[:, 0], xy[:, 1]
+    denom = x * n_c[0] + y * n_c[1] + n_c[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = offset / denom
+    parallel = np.abs(denom) < 1e-12 * np.sqrt(x * x + y * y + 1.0)  # as Plane.intersect
+    z[parallel | ~(z > 0)] = np.nan
+    return z.reshape(v1 - v0, u1 - u0)
 
 
 def footprints(frame: _Frame, yaw: float, size: tuple[float, float, float]) -> tuple[float, float]:
@@ -1082,15 +1099,21 @@ def suggest_ours(
     tol = float(np.clip(0.3 * size[2], 0.004, 0.015))
     xy_seeds = frame.to2(pts)
     best, look = None, None
+    # the evidence and its detections by the box in use: a squarish product's two orders give
+    # the same evidence, hence the same anchor offset and detections
+    built: dict[tuple[float, float, float] | None, tuple[Evidence, np.ndarray]] = {}
     for order in orders[:1] if previous is not None else orders:
         deadline.check("the evidence")
         box_px = _footprint_box(frame, order, ppm)
-        ev = build_evidence(
-            rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
-        )
+        key = footprint_box_in_use(box_px, depth_m.shape)
+        if key not in built:
+            ev = build_evidence(
+                rgb, depth_m, camera, plane, min(size[:2]) * ppm, uv[0], tol, uv, box_px, look
+            )
+            ev.offset = anchor_offset(ev, uv)
+            built[key] = (ev, _detections(ev, frame))
+        ev, xy_det = built[key]
         look = ev.appearance
-        ev.offset = anchor_offset(ev, uv)
-        xy_det = _detections(ev, frame)
         xy = np.vstack([xy_seeds, xy_det])
         w = np.concatenate([np.full(len(xy_seeds), 2.0), np.ones(len(xy_det))])
         found = _best_lattice(xy, w, len(xy_seeds), [order], ev, frame, previous, deadline)
