@@ -234,6 +234,18 @@ class Evidence:
         lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
         return centre & (lv >= 1.0)
 
+    def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
+        """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`
+        (N, 2), clipped onto the image; None without an appearance map."""
+        if self.appearance is None:
+            return None
+        look = self.appearance
+        uvs, _ = self.small_pixels(uv)
+        h, w = look.z.shape[:2]
+        rows = np.clip(uvs[:, 1] // look.scale, 0, h - 1)
+        cols = np.clip(uvs[:, 0] // look.scale, 0, w - 1)
+        return look.z[rows, cols]
+
     def cut_unseen(self, uv: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
         """(N,) bool: whether a footprint centred at pixels `uv` (N, 2) runs off the image (no
         template window: it says nothing against a product there) and, where the learned look

@@ -24,7 +24,9 @@
    neighbouring site the scan shows a product on, in rings, until none is added (a flood fill over
    the lattice, so the outline follows the products, whatever the lattice's own axes are). Where
    the scan cannot tell at a site past the seeds along an axis they do not span, the image's
-   repetition from the accepted neighbours can.
+   repetition from the accepted neighbours can. Where depth is silent, a group of sites that look
+   alike, away from every seed, and that the learned look does not call centres is dropped (a
+   tray's empty cups, `pickgrid.grid.empties`).
 8. Suggestions snap onto the product seen nearby; a seed's suggestion stays within `SEED_SNAP` of
    the click.
 
@@ -49,6 +51,7 @@ from scipy.ndimage import distance_transform_edt
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
+from pickgrid.grid.empties import empty_lookalikes
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
 from pickgrid.grid.evidence import (
     REPEAT_NCC,
@@ -1098,6 +1101,8 @@ def suggest_ours(
             best = (found, ev)
     assert best is not None  # orders is never empty
     (_, lat, sources, frame, ij_seeds, cells, box, told, points, on_product), ev = best
+    keep = ~_empty_sites(ev, frame, cells, ij_seeds, points)
+    cells, points, on_product = cells[keep], points[keep], on_product[keep]
     if notice is None and ev.depth_contrast < 0.05:
         notice = FLAT_DEPTH
     if not told:
@@ -1137,6 +1142,23 @@ def suggest_ours(
             "extent_from_scan": told,
         },
     )
+
+
+def _empty_sites(
+    ev: Evidence, frame: _Frame, cells: np.ndarray, ij_seeds: np.ndarray, points: np.ndarray
+) -> np.ndarray:
+    """(K,) bool: the extent's sites (cells (K, 2), plane points (K, 2)) that are empty cells
+    looking alike (`pickgrid.grid.empties`); never a seed, nor a site where depth tells, nor
+    anything without a learned look."""
+    if ev.appearance is None or ev.appearance.learned is None or len(cells) == 0:
+        return np.zeros(len(cells), dtype=bool)
+    uv = frame.pixels(points)
+    z = ev.look_descriptors(uv)
+    assert z is not None
+    is_seed = (cells[:, None, :] == ij_seeds[None]).all(axis=2).any(axis=1)
+    centre = ev.learned_centre(uv, radius_frac=LEARNED_CENTRE_RADIUS)
+    # depth, where it tells, speaks for itself (a top face there is a product, whatever its look)
+    return empty_lookalikes(z, is_seed, centre) & ~is_seed & ~_depth_tells(ev, uv)
 
 
 def _check_scale(size, ppm: float, shape: tuple[int, int]) -> None:

@@ -1,0 +1,64 @@
+"""Empty cups of a moulded fruit tray: told by looking alike to each other, away from the seeds."""
+
+import numpy as np
+import pytest
+
+from pickgrid.grid.empties import empty_lookalikes, split_empty
+from tests.grid.grid_helpers import ours_on_photo
+
+
+def _tray(rng: np.random.Generator, n_red=12, n_yellow=10, n_empty=8):
+    """Descriptors (K, 7) of red and yellow fruit (two seeds each) and a compact group of empty
+    cups lying between the two fruit looks on average but off both in chromaticity."""
+    red = rng.normal([5.0, 6.0, 6.0, 5.0, 2.0, 2.0, 4.5], 0.25, (n_red, 7))
+    yellow = rng.normal([5.3, 3.8, 6.8, 3.5, 1.6, 2.2, 3.4], 0.25, (n_yellow, 7))
+    empty = rng.normal([3.6, 4.8, 5.2, 4.4, 1.2, 4.0, 4.0], 0.25, (n_empty, 7))
+    z = np.vstack([red, yellow, empty])
+    is_seed = np.zeros(len(z), dtype=bool)
+    is_seed[[0, 1, n_red, n_red + 1]] = True
+    truth_empty = np.zeros(len(z), dtype=bool)
+    truth_empty[n_red + n_yellow :] = True
+    return z, is_seed, truth_empty
+
+
+def test_the_empty_cups_form_the_group_away_from_the_seeds():
+    z, is_seed, empty = _tray(np.random.default_rng(0))
+    assert np.array_equal(split_empty(z, is_seed), empty)
+
+
+def test_empty_cups_the_learned_look_does_not_call_centres_are_dropped():
+    z, is_seed, empty = _tray(np.random.default_rng(1))
+    centre = ~empty
+    centre[-2:] = True  # two empty cups the learned look calls centres stay
+    drop = empty_lookalikes(z, is_seed, centre)
+    assert np.array_equal(drop, empty & ~centre)
+
+
+def test_nothing_is_dropped_where_the_learned_look_misses_the_products():
+    """Caps of many colours: the learned look calls few products centres, so it cannot speak
+    for the products' group, and no group is dropped."""
+    z, is_seed, empty = _tray(np.random.default_rng(2))
+    centre = np.zeros(len(z), dtype=bool)
+    centre[::3] = True
+    assert not empty_lookalikes(z, is_seed, centre).any()
+
+
+def test_a_group_larger_than_the_products_is_not_taken_for_empty_cups():
+    """One clicked row seen otherwise than the rows beyond it: the rows beyond form the larger
+    group, which is the array, not its empty cups."""
+    z, is_seed, empty = _tray(np.random.default_rng(3), n_red=4, n_yellow=4, n_empty=14)
+    centre = ~empty
+    assert not empty_lookalikes(z, is_seed, centre).any()
+
+
+def test_descriptors_of_the_wrong_shape_are_refused():
+    with pytest.raises(ValueError, match="expected"):
+        split_empty(np.zeros(5), np.zeros(5, dtype=bool))
+
+
+@pytest.mark.parametrize(("name", "before"), [("nectarine_tray", 0.64), ("nectarine_tray_2", 0.53)])
+def test_empty_cups_of_a_fruit_tray_get_no_suggestions(name, before):
+    """Corners clicked. Before: precision 0.64 and 0.53, a suggestion on most empty cups."""
+    out = ours_on_photo(name, "corners")
+    assert out.precision >= before + 0.15
+    assert out.recall >= 0.9
