@@ -62,3 +62,11 @@ def test_empty_cups_of_a_fruit_tray_get_no_suggestions(name, before):
     out = ours_on_photo(name, "corners")
     assert out.precision >= before + 0.15
     assert out.recall >= 0.9
+
+
+def test_empty_cups_are_dropped_where_the_learned_look_calls_fewer_fruit_centres():
+    """A corner's neighbours clicked: the learned look calls 73 % of the fruit past the seeds
+    centres (not 80 %). Before: precision 0.56, F1 0.71."""
+    out = ours_on_photo("nectarine_tray_2", "neighbours")
+    assert out.precision >= 0.68
+    assert out.recall >= 0.9

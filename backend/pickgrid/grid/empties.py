@@ -19,9 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 SPLIT_ROUNDS = 10  # reassignment rounds of the two-group clustering at most
-PRODUCT_CENTRE_SHARE = (
-    0.8  # share of the products' group past the seeds the learned look must call centres
-)
+PRODUCT_CENTRE_SHARE = 0.65  # share of the products' group (past the seeds) called centres
 EMPTY_NOT_CENTRE_SHARE = 0.5  # share of the empty group the learned look must not call centres
 MIN_GROUP = 4  # sites in the empty group at least
 
