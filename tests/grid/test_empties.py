@@ -26,12 +26,30 @@ def test_the_empty_cups_form_the_group_away_from_the_seeds():
     assert np.array_equal(split_empty(z, is_seed), empty)
 
 
+def _scores(centre: np.ndarray) -> np.ndarray:
+    return np.where(centre, 1.5, -0.5)
+
+
 def test_empty_cups_the_learned_look_does_not_call_centres_are_dropped():
     z, is_seed, empty = _tray(np.random.default_rng(1))
     centre = ~empty
     centre[-2:] = True  # two empty cups the learned look calls centres stay
-    drop = empty_lookalikes(z, is_seed, centre)
+    drop = empty_lookalikes(z, is_seed, centre, _scores(centre))
     assert np.array_equal(drop, empty & ~centre)
+
+
+def test_a_compact_group_scored_below_the_fruit_is_dropped_though_mostly_called_centres():
+    """The learned look calls 6 of 8 empty cups centres, but scores every cup below every fruit:
+    the two it calls no centre go."""
+    z, is_seed, empty = _tray(np.random.default_rng(4))
+    centre = np.ones(len(z), dtype=bool)
+    centre[-2:] = False
+    score = np.where(empty, 1.1, 2.0)
+    score[-2:] = 0.2
+    drop = empty_lookalikes(z, is_seed, centre, score)
+    assert np.array_equal(drop, empty & ~centre)
+    # scored like the fruit, the same group says nothing
+    assert not empty_lookalikes(z, is_seed, centre, np.where(centre, 2.0, 1.9)).any()
 
 
 def test_nothing_is_dropped_where_the_learned_look_misses_the_products():
@@ -40,7 +58,7 @@ def test_nothing_is_dropped_where_the_learned_look_misses_the_products():
     z, is_seed, empty = _tray(np.random.default_rng(2))
     centre = np.zeros(len(z), dtype=bool)
     centre[::3] = True
-    assert not empty_lookalikes(z, is_seed, centre).any()
+    assert not empty_lookalikes(z, is_seed, centre, _scores(centre)).any()
 
 
 def test_a_group_larger_than_the_products_is_not_taken_for_empty_cups():
@@ -48,7 +66,7 @@ def test_a_group_larger_than_the_products_is_not_taken_for_empty_cups():
     group, which is the array, not its empty cups."""
     z, is_seed, empty = _tray(np.random.default_rng(3), n_red=4, n_yellow=4, n_empty=14)
     centre = ~empty
-    assert not empty_lookalikes(z, is_seed, centre).any()
+    assert not empty_lookalikes(z, is_seed, centre, _scores(centre)).any()
 
 
 def test_descriptors_of_the_wrong_shape_are_refused():
@@ -70,3 +88,12 @@ def test_empty_cups_are_dropped_where_the_learned_look_calls_fewer_fruit_centres
     out = ours_on_photo("nectarine_tray_2", "neighbours")
     assert out.precision >= 0.68
     assert out.recall >= 0.9
+
+
+def test_empty_cups_are_dropped_where_the_learned_look_calls_most_of_them_centres():
+    """Random clicks (the second draw): the learned look calls more than half of the empty cups
+    centres, but scores the cups below the fruit in 87 % of pairs. Before: precision 0.30,
+    recall 0.29 on this draw."""
+    out = ours_on_photo("nectarine_tray", "random", rng_seed=8)
+    assert out.precision >= 0.55
+    assert out.recall >= 0.45

@@ -9,9 +9,10 @@ seeds are held in the products' group (each site goes to the nearer of its neare
 other group's mean).
 
 The group is only believed where the learned look speaks for the products' group (most of its
-sites past the seeds are centres), and of its sites only those the learned look does not call a
-centre are dropped: on an array whose learned look misses many products (caps of many colours)
-nothing is dropped.
+sites past the seeds are centres) and against the group (many of its sites are no centre, or a
+compact group scores below the products nearly always), and of its sites only those the learned
+look does not call a centre are dropped: on an array whose learned look misses many products
+(caps of many colours) nothing is dropped.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ import numpy as np
 SPLIT_ROUNDS = 10  # reassignment rounds of the two-group clustering at most
 PRODUCT_CENTRE_SHARE = 0.65  # share of the products' group (past the seeds) called centres
 EMPTY_NOT_CENTRE_SHARE = 0.5  # share of the empty group the learned look must not call centres
+SCORE_ORDER = 0.8  # share of (empty, product) site pairs the learned look scores in that order
+GROUP_SPREAD = 0.9  # feature spreads: RMS distance of the group's sites to its mean, below
 MIN_GROUP = 4  # sites in the empty group at least
 
 
@@ -54,12 +57,19 @@ def split_empty(z: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
     return group if group.sum() >= MIN_GROUP else np.zeros(len(z), dtype=bool)
 
 
-def empty_lookalikes(z: np.ndarray, is_seed: np.ndarray, centre: np.ndarray) -> np.ndarray:
+def empty_lookalikes(
+    z: np.ndarray, is_seed: np.ndarray, centre: np.ndarray, score: np.ndarray
+) -> np.ndarray:
     """(K,) bool: sites to drop as empty, for sites with descriptors `z` (K, F), `is_seed` (K,)
-    bool and `centre` (K,) bool (the learned look calls the site a product's centre). A site of
-    `split_empty`'s group that is no centre, where the learned look calls at least
-    PRODUCT_CENTRE_SHARE of the other group's sites past the seeds centres."""
+    bool, `centre` (K,) bool (the learned look calls the site a product's centre) and `score`
+    (K,) float (its calibrated score there, NaN unknown): the sites of `split_empty`'s group that
+    are no centre, where the group has at least MIN_GROUP sites and is the array's smaller part,
+    the learned look calls at least PRODUCT_CENTRE_SHARE of the other group's sites past the
+    seeds centres, and it speaks against the group: it calls at least EMPTY_NOT_CENTRE_SHARE of
+    the group no centre, or the group is compact (spread below GROUP_SPREAD) and scored below the
+    other group in at least SCORE_ORDER of the (group, other) pairs."""
     centre = np.asarray(centre, dtype=bool)
+    score = np.nan_to_num(np.asarray(score, dtype=float), nan=-np.inf)
     group = split_empty(z, is_seed)
     none = np.zeros(len(centre), dtype=bool)
     rest = ~group & ~np.asarray(is_seed, dtype=bool)
@@ -68,5 +78,8 @@ def empty_lookalikes(z: np.ndarray, is_seed: np.ndarray, centre: np.ndarray) -> 
     if float(np.mean(centre[rest])) < PRODUCT_CENTRE_SHARE:
         return none  # the learned look does not speak for the products' group
     if float(np.mean(~centre[group])) < EMPTY_NOT_CENTRE_SHARE:
-        return none  # nor against the other group
+        order = float(np.mean(score[group][:, None] < score[rest][None]))
+        spread = float(np.sqrt(np.mean(_rms(z[group], z[group].mean(axis=0)) ** 2)))
+        if order < SCORE_ORDER or spread >= GROUP_SPREAD:
+            return none  # nor against the other group
     return group & ~centre

@@ -234,6 +234,23 @@ class Evidence:
         lv = np.max(np.where(inside.reshape(n, -1), lv, -np.inf), axis=1)
         return centre & (lv >= 1.0)
 
+    def learned_score(self, uv: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
+        """(N,) float: the learned look's calibrated score (`LearnedLook.score_map`, 0 half-way
+        between the seeds' and the negatives') at its highest within radius_frac * footprint of
+        pixels `uv` (N, 2); NaN where it is not fitted or off the image."""
+        out = np.full(len(uv), np.nan)
+        if len(uv) == 0 or self.appearance is None or self.appearance.learned is None:
+            return out
+        look = self.appearance
+        assert look.learned is not None
+        score = look.learned.score_map()
+        rows, cols, inside, centre = self._windows(uv, radius_frac)
+        h, w = score.shape
+        sc = score[np.clip(rows // look.scale, 0, h - 1), np.clip(cols // look.scale, 0, w - 1)]
+        best = np.max(np.where(inside, sc, -np.inf).reshape(len(uv), -1), axis=1)
+        out[centre] = best[centre]
+        return out
+
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
         """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`
         (N, 2), clipped onto the image; None without an appearance map."""

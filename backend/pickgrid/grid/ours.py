@@ -1158,7 +1158,9 @@ def _empty_sites(
     is_seed = (cells[:, None, :] == ij_seeds[None]).all(axis=2).any(axis=1)
     centre = ev.learned_centre(uv, radius_frac=LEARNED_CENTRE_RADIUS)
     # depth, where it tells, speaks for itself (a top face there is a product, whatever its look)
-    return empty_lookalikes(z, is_seed, centre) & ~is_seed & ~_depth_tells(ev, uv)
+    score = ev.learned_score(uv, radius_frac=LEARNED_CENTRE_RADIUS)
+    empty = empty_lookalikes(z, is_seed, centre, score)
+    return empty & ~is_seed & ~_depth_tells(ev, uv)
 
 
 def _check_scale(size, ppm: float, shape: tuple[int, int]) -> None:
