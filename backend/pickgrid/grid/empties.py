@@ -1,0 +1,85 @@
+"""Empty sites that look alike: a tray's empty cups, told apart from the products by the array itself.
+
+An empty cell of a moulded tray (a silver or dark lining) is matched by the products' outline and
+lies within the clicked products' spread of looks when that spread is wide (red and yellow fruit),
+and the learned look is between "a centre" and "not a centre" there. What tells it is that the
+empty cells look like *each other*: a compact group of sites away from every seed. `split_empty`
+finds that group among the sites of a finished extent with a two-group clustering in which the
+seeds are held in the products' group (each site goes to the nearer of its nearest seed and the
+other group's mean).
+
+The group is only believed where the learned look speaks for the products' group (most of its
+sites past the seeds are centres) and against the group (many of its sites are no centre, or a
+compact group scores below the products nearly always), and of its sites only those the learned
+look does not call a centre are dropped: on an array whose learned look misses many products
+(caps of many colours) nothing is dropped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SPLIT_ROUNDS = 10  # reassignment rounds of the two-group clustering at most
+PRODUCT_CENTRE_SHARE = 0.65  # share of the products' group (past the seeds) called centres
+EMPTY_NOT_CENTRE_SHARE = 0.5  # share of the empty group the learned look must not call centres
+SCORE_ORDER = 0.8  # share of (empty, product) site pairs the learned look scores in that order
+GROUP_SPREAD = 0.9  # feature spreads: RMS distance of the group's sites to its mean, below
+MIN_GROUP = 4  # sites in the empty group at least
+
+
+def _rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """RMS difference over the last axis of broadcast arrays `a` and `b`."""
+    return np.sqrt(np.mean((a - b) ** 2, axis=-1))
+
+
+def split_empty(z: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
+    """(K,) bool: the sites of the group away from the seeds, among sites with descriptors `z`
+    (K, F) float (feature spreads), `is_seed` (K,) bool holding the clicked products. The group
+    starts at the site farthest from every seed; a site joins it when it is nearer to the group's
+    mean than to its nearest seed. Empty when there are fewer than two sites past the seeds."""
+    z = np.asarray(z, dtype=float)
+    is_seed = np.asarray(is_seed, dtype=bool)
+    if z.ndim != 2 or is_seed.shape != (len(z),):
+        raise ValueError(
+            f"expected (K, F) descriptors and (K,) seeds, got {z.shape}, {is_seed.shape}"
+        )
+    group = np.zeros(len(z), dtype=bool)
+    free = ~is_seed
+    if free.sum() < MIN_GROUP or not is_seed.any():
+        return group
+    d_seed = _rms(z[:, None], z[is_seed][None]).min(axis=1)
+    group[np.argmax(np.where(free, d_seed, -np.inf))] = True
+    for _ in range(SPLIT_ROUNDS):
+        nearer = free & (_rms(z, z[group].mean(axis=0)) < d_seed)
+        if np.array_equal(nearer, group) or not nearer.any():
+            break
+        group = nearer
+    return group if group.sum() >= MIN_GROUP else np.zeros(len(z), dtype=bool)
+
+
+def empty_lookalikes(
+    z: np.ndarray, is_seed: np.ndarray, centre: np.ndarray, score: np.ndarray
+) -> np.ndarray:
+    """(K,) bool: sites to drop as empty, for sites with descriptors `z` (K, F), `is_seed` (K,)
+    bool, `centre` (K,) bool (the learned look calls the site a product's centre) and `score`
+    (K,) float (its calibrated score there, NaN unknown): the sites of `split_empty`'s group that
+    are no centre, where the group has at least MIN_GROUP sites and is the array's smaller part,
+    the learned look calls at least PRODUCT_CENTRE_SHARE of the other group's sites past the
+    seeds centres, and it speaks against the group: it calls at least EMPTY_NOT_CENTRE_SHARE of
+    the group no centre, or the group is compact (spread below GROUP_SPREAD) and scored below the
+    other group in at least SCORE_ORDER of the (group, other) pairs."""
+    centre = np.asarray(centre, dtype=bool)
+    score = np.nan_to_num(np.asarray(score, dtype=float), nan=-np.inf)
+    group = split_empty(z, is_seed)
+    none = np.zeros(len(centre), dtype=bool)
+    rest = ~group & ~np.asarray(is_seed, dtype=bool)
+    if group.sum() < MIN_GROUP or not rest.any() or group.sum() >= (~group).sum():
+        return none  # the products are the array's larger part
+    if float(np.mean(centre[rest])) < PRODUCT_CENTRE_SHARE:
+        return none  # the learned look does not speak for the products' group
+    if float(np.mean(~centre[group])) < EMPTY_NOT_CENTRE_SHARE:
+        order = float(np.mean(score[group][:, None] < score[rest][None]))
+        spread = float(np.sqrt(np.mean(_rms(z[group], z[group].mean(axis=0)) ** 2)))
+        if order < SCORE_ORDER or spread >= GROUP_SPREAD:
+            return none  # nor against the other group
+    return group & ~centre
