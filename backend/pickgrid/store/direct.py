@@ -73,6 +73,23 @@ class _Compiled:
         return {name: _convert(binds[name], values[name]) for name in self.names}
 
 
+def _fetched(compiled: _Compiled, cursor: Any) -> list[dict[str, Any]]:
+    """The rows of an executed `cursor` as dicts by column key, converted as SQLAlchemy would;
+    closes the cursor."""
+    try:
+        fetched = cursor.fetchall()
+        keys, results = compiled.keys, compiled.results(cursor.description or ())
+    finally:
+        cursor.close()
+    return [
+        {
+            key: _convert(process, value)
+            for key, process, value in zip(keys, results, row, strict=True)
+        }
+        for row in fetched
+    ]
+
+
 def _convert(process: Processor, value: Any) -> Any:
     return value if process is None else process(value)  # None too: JSON None is 'null'
 
@@ -96,18 +113,7 @@ class Direct:
     def rows(self, where: Session | Connection, **params: Any) -> list[dict[str, Any]]:
         """The returned rows as dicts by column key (converted as SQLAlchemy would)."""
         compiled, cursor = self._run(where, params)
-        try:
-            fetched = cursor.fetchall()
-            keys, results = compiled.keys, compiled.results(cursor.description or ())
-        finally:
-            cursor.close()
-        return [
-            {
-                key: _convert(process, value)
-                for key, process, value in zip(keys, results, row, strict=True)
-            }
-            for row in fetched
-        ]
+        return _fetched(compiled, cursor)
 
     def rows_alone(self, connection: Connection, **params: Any) -> list[dict[str, Any]]:
         """`rows`, with the statement as a transaction of its own: the driver's autocommit for this
@@ -119,21 +125,16 @@ class Direct:
         compiled = self._compiled(connection.dialect)
         was_autocommit = dbapi_connection.autocommit
         dbapi_connection.autocommit = True
-        cursor = dbapi_connection.cursor()
         try:
-            cursor.execute(compiled.sql, compiled.parameters(params))
-            fetched = cursor.fetchall()
-            results = compiled.results(cursor.description or ())
+            cursor = dbapi_connection.cursor()
+            try:
+                cursor.execute(compiled.sql, compiled.parameters(params))
+            except BaseException:
+                cursor.close()
+                raise
+            return _fetched(compiled, cursor)
         finally:
-            cursor.close()
             dbapi_connection.autocommit = was_autocommit
-        return [
-            {
-                key: _convert(process, value)
-                for key, process, value in zip(compiled.keys, results, row, strict=True)
-            }
-            for row in fetched
-        ]
 
     def run_many(self, where: Session | Connection, rows: Sequence[dict[str, Any]]) -> int:
         """Execute a statement that returns no rows once per parameter set in `rows`, in one

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from datetime import datetime
 from types import SimpleNamespace
 from typing import Any, cast
 
@@ -151,6 +152,33 @@ def labels_by_key(
     return {row["client_key"]: LabelRow(**row) for row in rows}
 
 
+def new_label_columns(
+    scan_id: int, item: dict[str, Any], user_id: int | None, now: datetime
+) -> dict[str, Any]:
+    """The columns of a new label (all but its id) from a create's item (kind, u, v, yaw and
+    optional status, source, grid_index, position, client_key): a manual label defaults to
+    `accepted`, a grid label to `suggested`."""
+    source = item.get("source") or LabelSource.manual.value
+    default_status = (
+        LabelStatus.accepted if source == LabelSource.manual.value else LabelStatus.suggested
+    )
+    return {
+        "scan_id": scan_id,
+        "kind": item["kind"],
+        "u": float(item["u"]),
+        "v": float(item["v"]),
+        "yaw": float(item.get("yaw") or 0.0),
+        "status": item.get("status") or default_status.value,
+        "source": source,
+        "grid_index": item.get("grid_index"),
+        "position": item.get("position"),
+        "client_key": item.get("client_key"),
+        "created_by": user_id,
+        "created_at": now,
+        "updated_at": now,
+    }
+
+
 def create_labels(
     session: Session | Connection,
     scan: Scan | ScanRow,
@@ -176,28 +204,7 @@ def create_labels(
             order.append(known[key])
             continue
         _check_inside(scan, item["u"], item["v"])
-        source = item.get("source") or LabelSource.manual.value
-        default_status = (
-            LabelStatus.accepted if source == LabelSource.manual.value else LabelStatus.suggested
-        )
-        now = utcnow()
-        values.append(
-            {
-                "scan_id": scan.id,
-                "kind": item["kind"],
-                "u": float(item["u"]),
-                "v": float(item["v"]),
-                "yaw": float(item.get("yaw") or 0.0),
-                "status": item.get("status") or default_status.value,
-                "source": source,
-                "grid_index": item.get("grid_index"),
-                "position": item.get("position"),
-                "client_key": key,
-                "created_by": user_id,
-                "created_at": now,
-                "updated_at": now,
-            }
-        )
+        values.append(new_label_columns(scan.id, item, user_id, utcnow()))
         order.append(len(values) - 1)
         if key:
             known[key] = len(values) - 1  # the same key twice in one request: one label

@@ -26,11 +26,9 @@ from sqlalchemy import JSON, Boolean, Connection, Float, Integer, String, Table,
 from sqlalchemy.sql.elements import TextClause
 
 from pickgrid.store.direct import Direct
-from pickgrid.store.labels import LabelRow
+from pickgrid.store.labels import LabelRow, new_label_columns
 from pickgrid.store.models import (
     Label,
-    LabelSource,
-    LabelStatus,
     Role,
     ScanStatus,
     User,
@@ -40,6 +38,14 @@ from pickgrid.store.models import (
 _LABELS = cast(Table, Label.__table__)
 _ALL = ", ".join(f"labels.{column.name}" for column in _LABELS.c)
 _NEW = [column.name for column in _LABELS.c if column.name != "id"]
+_NEW_VALUES = ", ".join(  # in _NEW's order; JSON parameters cast (psycopg sends them as text)
+    "scans.id"
+    if name == "scan_id"
+    else f"CAST(:{name} AS json)"
+    if isinstance(_LABELS.c[name].type, JSON)
+    else f":{name}"
+    for name in _NEW
+)
 
 # The scan checks of store.labels and store.scans, as SQL on the `scans` row (`:lease_free`: the
 # user is not a labeller, whom only a lease binds).
@@ -64,8 +70,7 @@ _CREATE = Direct(
         f"""
 WITH made AS (
     INSERT INTO labels ({", ".join(_NEW)})
-    SELECT scans.id, :kind, :u, :v, :yaw, :status, :source, CAST(:grid_index AS json),
-           CAST(:position AS json), :client_key, :user_id, :now, :now
+    SELECT {_NEW_VALUES}
     FROM scans
     WHERE scans.id = :scan_id AND {_SCAN_EDITABLE} AND {_INSIDE.format(u=":u", v=":v")}
       AND NOT EXISTS (SELECT 1 FROM labels
@@ -80,11 +85,7 @@ WITH made AS (
     FROM made
 )
 SELECT * FROM made""",
-        **{
-            name: _LABELS.c[name].type
-            for name in _NEW
-            if name not in ("created_by", "created_at", "updated_at")
-        },
+        **{name: _LABELS.c[name].type for name in _NEW},
     ).columns(*_LABELS.c),
     write=True,
 )
@@ -153,28 +154,11 @@ def _who(user: User, now: datetime) -> dict[str, Any]:
 def create(
     connection: Connection, scan_id: int, item: dict[str, Any], user: User, now: datetime
 ) -> LabelRow | None:
-    """The label made from `item` (kind, u, v, yaw and optional status, source, grid_index,
-    position, client_key, as `store.labels.create_labels` takes them), with its event; None when
-    the statement made none (a check failed, or the client key is known: the general path says
-    which and answers)."""
-    source = item.get("source") or LabelSource.manual.value
-    default_status = (
-        LabelStatus.accepted if source == LabelSource.manual.value else LabelStatus.suggested
-    )
-    rows = _CREATE.rows_alone(
-        connection,
-        **_who(user, now),
-        scan_id=scan_id,
-        kind=item["kind"],
-        u=float(item["u"]),
-        v=float(item["v"]),
-        yaw=float(item.get("yaw") or 0.0),
-        status=item.get("status") or default_status.value,
-        source=source,
-        grid_index=item.get("grid_index"),
-        position=item.get("position"),
-        client_key=item.get("client_key"),
-    )
+    """The label made from `item` (as `store.labels.create_labels` takes it), with its event;
+    None when the statement made none (a check failed, or the client key is known: the general
+    path says which and answers)."""
+    columns = new_label_columns(scan_id, item, user.id, now)
+    rows = _CREATE.rows_alone(connection, **_who(user, now), **columns)
     return LabelRow(**rows[0]) if rows else None
 
 
