@@ -97,3 +97,23 @@ def test_empty_cups_are_dropped_where_the_learned_look_calls_most_of_them_centre
     out = ours_on_photo("nectarine_tray", "random", rng_seed=8)
     assert out.precision >= 0.55
     assert out.recall >= 0.45
+
+
+@pytest.mark.parametrize(
+    ("name", "protocol", "before", "after"),
+    [
+        ("nectarine_tray", "row", 0.50, 0.55),
+        ("nectarine_tray_2", "row", 0.54, 0.58),
+        ("peach_tray", "corners", 0.79, 0.88),
+    ],
+)
+def test_a_window_that_reaches_the_fruit_beside_an_empty_cup_does_not_make_it_a_product(
+    name, protocol, before, after
+):
+    """Where the learned look cannot tell, the nearest seed's look decides alone, at its best in
+    the site's window; at an empty cup that window reaches the fruit beside it, whose look goes
+    on rising past the window's edge. The look counts only where it peaks within the window.
+    Before: precision `before` (a suggestion on most empty cups the fill reached)."""
+    out = ours_on_photo(name, protocol)
+    assert out.precision >= after
+    assert out.recall >= 0.78

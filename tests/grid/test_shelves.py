@@ -104,3 +104,13 @@ def test_past_the_clicks_the_learned_look_decides_where_the_first_patch_misses_a
     out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=9)
     assert out.recall == 1.0
     assert out.count <= 20
+
+
+def test_the_nearest_packs_look_reached_from_the_shelf_edge_is_no_pack_there():
+    """Light-blue multipacks, five random clicks (the third draw). Where the learned look cannot
+    tell, the nearest seed's look decided at its best within the site's window: a window on the
+    shelf's light edge below the packs reaches their look, and the fill ran along the edge and
+    on (15 suggestions for 8 packs, precision 0.53). The look must now peak within the window."""
+    out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=9)
+    assert out.recall == 1.0
+    assert out.count <= 10

@@ -68,6 +68,7 @@ APPEARANCE_FLOOR = 1.6  # descriptor distance (feature spreads) that always coun
 APPEARANCE_LOO = 1.5  # times the seeds' leave-one-out distance, the other bound of "alike"
 APPEARANCE_PX = 14.0  # product size in pixels at which the appearance map is computed
 APPEARANCE_ABSENT = 0.5  # below this a site's look says "no product" whatever else says
+PEAK_MARGIN = 0.15  # footprints past a site's window in which the nearest seed's look must not rise
 APPEARANCE_TOO_COMMON = (
     0.8  # share of the scan looking like a product above which looks cannot tell
 )
@@ -152,7 +153,11 @@ class Evidence:
         return np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1), inside, centre
 
     def presence(
-        self, uv: np.ndarray, radius_frac: float = 0.2, material: bool = False
+        self,
+        uv: np.ndarray,
+        radius_frac: float = 0.2,
+        material: bool = False,
+        peaked: bool = False,
     ) -> np.ndarray:
         """(N,) evidence of a product at pixels `uv` (N, 2), scaled so that >= 1 means "present".
 
@@ -162,6 +167,12 @@ class Evidence:
         material: whether the pixels show what products are made of, centred or not (the gap
         between two products): the nearest seed's look alone, where it tells, not the learned
         look of a product's centre.
+        peaked: whether a product must be centred in the window (a site of the array's extent):
+        where the nearest seed's look decides alone (the learned look cannot tell), it says
+        "present" only where it peaks within the window, i.e. does not rise further on the ring
+        out to PEAK_MARGIN footprints past the window's edge; where it does, the look the window
+        reaches is a neighbouring product's (an empty cup between fruit, a shelf's edge below
+        the packs), and the look cannot tell.
         """
         if len(uv) == 0:
             return np.zeros(0)
@@ -207,6 +218,8 @@ class Evidence:
                     nv = self.appearance.at(rows, cols, which="nearest").reshape(n, -1)
                     nv = np.max(np.where(inside.reshape(n, -1), nv, -np.inf), axis=1)
                     a = np.where(band, nv, a)
+                    if peaked:
+                        a = np.where(band & self._look_rises(uv, radius_frac, nv), np.nan, a)
                 else:
                     a[band] = np.nan
         out = np.fmax(np.fmax(d, c), a)
@@ -221,6 +234,16 @@ class Evidence:
         out = np.where(np.isfinite(d) & (d < 0.5), d, out)
         out[~centre] = np.nan
         return out
+
+    def _look_rises(self, uv: np.ndarray, radius_frac: float, inner: np.ndarray) -> np.ndarray:
+        """(N,) bool: whether the nearest seed's look, at most `inner` (N,) within radius_frac *
+        footprint of pixels `uv` (N, 2), stands higher within PEAK_MARGIN footprints more."""
+        assert self.appearance is not None
+        rows, cols, inside, _ = self._windows(uv, radius_frac + PEAK_MARGIN)
+        n = len(rows)
+        outer = self.appearance.at(rows, cols, which="nearest").reshape(n, -1)
+        outer = np.max(np.where(inside.reshape(n, -1), outer, -np.inf), axis=1)
+        return outer > inner
 
     def learned_centre(self, uv: np.ndarray, radius_frac: float = 0.15) -> np.ndarray:
         """(N,) bool: whether the learned look says "a product's centre" (>= 1, isolated) within

@@ -962,7 +962,7 @@ def _site_presence(
     )
     pres = np.full(len(cells), np.nan)
     if np.any(inside):
-        pres[inside] = ev.presence(uv[inside], radius_frac=0.25)
+        pres[inside] = ev.presence(uv[inside], radius_frac=0.25, peaked=True)
     return pres, inside
 
 
