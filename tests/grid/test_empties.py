@@ -38,6 +38,22 @@ def test_empty_cups_the_learned_look_does_not_call_centres_are_dropped():
     assert np.array_equal(drop, empty & ~centre)
 
 
+def test_empty_cups_called_centres_go_where_the_fruit_look_there_is_the_neighbours():
+    """Two empty cups the learned look calls centres stay, unless the fruit's look their windows
+    show rises past the window (a neighbour's); a product with a borrowed look stays: it is not in
+    the empty cups' group."""
+    z, is_seed, empty = _tray(np.random.default_rng(1))
+    centre = ~empty
+    centre[-2:] = True
+    borrowed = np.zeros(len(z), dtype=bool)
+    borrowed[-1] = True  # one of the two cups called centres
+    borrowed[2] = True  # a red fruit
+    drop = empty_lookalikes(z, is_seed, centre, _scores(centre), borrowed)
+    expected = empty & ~centre
+    expected[-1] = True
+    assert np.array_equal(drop, expected)
+
+
 def test_a_compact_group_scored_below_the_fruit_is_dropped_though_mostly_called_centres():
     """The learned look calls 6 of 8 empty cups centres, but scores every cup below every fruit:
     the two it calls no centre go."""
@@ -117,3 +133,18 @@ def test_a_window_that_reaches_the_fruit_beside_an_empty_cup_does_not_make_it_a_
     out = ours_on_photo(name, protocol)
     assert out.precision >= after
     assert out.recall >= 0.78
+
+
+@pytest.mark.parametrize(
+    ("protocol", "rng_seed", "before"), [("corners", 7, 0.81), ("random", 9, 0.71)]
+)
+def test_empty_cups_the_learned_look_calls_centres_go_where_their_fruit_look_is_borrowed(
+    protocol, rng_seed, before
+):
+    """Nectarines: the empty cups' group is told, but the learned look calls some cups centres
+    (their lining curves like a fruit), and those stayed. At such a cup the fruit's look is at its
+    best on the window's edge, and rises past it (the neighbouring fruit's). Before: precision
+    `before`."""
+    out = ours_on_photo("nectarine_tray", protocol, rng_seed=rng_seed)
+    assert out.precision >= before + 0.08
+    assert out.recall >= 0.9

@@ -11,8 +11,9 @@ other group's mean).
 The group is only believed where the learned look speaks for the products' group (most of its
 sites past the seeds are centres) and against the group (many of its sites are no centre, or a
 compact group scores below the products nearly always), and of its sites only those the learned
-look does not call a centre are dropped: on an array whose learned look misses many products
-(caps of many colours) nothing is dropped.
+look does not call a centre are dropped, or that it calls one while the products' look there is
+only the neighbours' (it rises past the site's window): on an array whose learned look misses
+many products (caps of many colours) nothing is dropped.
 """
 
 from __future__ import annotations
@@ -58,12 +59,18 @@ def split_empty(z: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
 
 
 def empty_lookalikes(
-    z: np.ndarray, is_seed: np.ndarray, centre: np.ndarray, score: np.ndarray
+    z: np.ndarray,
+    is_seed: np.ndarray,
+    centre: np.ndarray,
+    score: np.ndarray,
+    borrowed: np.ndarray | None = None,
 ) -> np.ndarray:
     """(K,) bool: sites to drop as empty, for sites with descriptors `z` (K, F), `is_seed` (K,)
-    bool, `centre` (K,) bool (the learned look calls the site a product's centre) and `score`
-    (K,) float (its calibrated score there, NaN unknown): the sites of `split_empty`'s group that
-    are no centre, where the group has at least MIN_GROUP sites and is the array's smaller part,
+    bool, `centre` (K,) bool (the learned look calls the site a product's centre), `score`
+    (K,) float (its calibrated score there, NaN unknown) and `borrowed` (K,) bool (the products'
+    look the site's window shows is a neighbour's: it rises past the window; default none): the
+    sites of `split_empty`'s group that are no centre, or a centre whose products' look is
+    borrowed, where the group has at least MIN_GROUP sites and is the array's smaller part,
     the learned look calls at least PRODUCT_CENTRE_SHARE of the other group's sites past the
     seeds centres, and it speaks against the group: it calls at least EMPTY_NOT_CENTRE_SHARE of
     the group no centre, or the group is compact (spread below GROUP_SPREAD) and scored below the
@@ -82,4 +89,7 @@ def empty_lookalikes(
         spread = float(np.sqrt(np.mean(_rms(z[group], z[group].mean(axis=0)) ** 2)))
         if order < SCORE_ORDER or spread >= GROUP_SPREAD:
             return none  # nor against the other group
-    return group & ~centre
+    # a centre of the learned look stays, unless the products' look at it is a neighbour's: an
+    # empty cup shaped like the fruit, the fruit's colour only at its window's edge
+    kept = centre if borrowed is None else centre & ~np.asarray(borrowed, dtype=bool)
+    return group & ~kept

@@ -245,6 +245,21 @@ class Evidence:
         outer = np.max(np.where(inside.reshape(n, -1), outer, -np.inf), axis=1)
         return outer > inner
 
+    def look_borrowed(self, uv: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
+        """(N,) bool: whether the nearest seed's look, at its best within radius_frac * footprint
+        of pixels `uv` (N, 2), stands higher still past that window (`_look_rises`): the look the
+        window shows is a neighbouring product's, not one centred there. False where that look
+        cannot tell (not fitted, too common on this scan) or off the image."""
+        out = np.zeros(len(uv), dtype=bool)
+        look = self.appearance
+        if len(uv) == 0 or look is None or not look.distance_tells:
+            return out
+        rows, cols, inside, centre = self._windows(uv, radius_frac)
+        n = len(rows)
+        nv = look.at(rows, cols, which="nearest").reshape(n, -1)
+        nv = np.max(np.where(inside.reshape(n, -1), nv, -np.inf), axis=1)
+        return centre & self._look_rises(uv, radius_frac, nv)
+
     def learned_centre(self, uv: np.ndarray, radius_frac: float = 0.15) -> np.ndarray:
         """(N,) bool: whether the learned look says "a product's centre" (>= 1, isolated) within
         radius_frac * footprint of pixels `uv` (N, 2); False where it is not fitted or off the image."""

@@ -1182,7 +1182,8 @@ def _empty_sites(
     centre = ev.learned_centre(uv, radius_frac=LEARNED_CENTRE_RADIUS)
     # depth, where it tells, speaks for itself (a top face there is a product, whatever its look)
     score = ev.learned_score(uv, radius_frac=LEARNED_CENTRE_RADIUS)
-    empty = empty_lookalikes(z, is_seed, centre, score)
+    borrowed = ev.look_borrowed(uv, radius_frac=LEARNED_CENTRE_RADIUS)
+    empty = empty_lookalikes(z, is_seed, centre, score, borrowed)
     return empty & ~is_seed & ~_depth_tells(ev, uv)
 
 
