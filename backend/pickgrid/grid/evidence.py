@@ -218,8 +218,9 @@ class Evidence:
                     nv = self.appearance.at(rows, cols, which="nearest").reshape(n, -1)
                     nv = np.max(np.where(inside.reshape(n, -1), nv, -np.inf), axis=1)
                     a = np.where(band, nv, a)
-                    if peaked:
-                        a = np.where(band & self._look_rises(uv, radius_frac, nv), np.nan, a)
+                    if peaked and np.any(band):
+                        ask = np.nonzero(band)[0]
+                        a[ask[self._look_rises(uv[ask], radius_frac, nv[ask])]] = np.nan
                 else:
                     a[band] = np.nan
         out = np.fmax(np.fmax(d, c), a)
