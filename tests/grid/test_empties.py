@@ -38,6 +38,22 @@ def test_empty_cups_the_learned_look_does_not_call_centres_are_dropped():
     assert np.array_equal(drop, empty & ~centre)
 
 
+def test_empty_cups_called_centres_go_where_the_fruit_look_there_is_the_neighbours():
+    """Two empty cups the learned look calls centres stay, unless the fruit's look their windows
+    show rises past the window (a neighbour's); a product with a borrowed look stays: it is not in
+    the empty cups' group."""
+    z, is_seed, empty = _tray(np.random.default_rng(1))
+    centre = ~empty
+    centre[-2:] = True
+    borrowed = np.zeros(len(z), dtype=bool)
+    borrowed[-1] = True  # one of the two cups called centres
+    borrowed[2] = True  # a red fruit
+    drop = empty_lookalikes(z, is_seed, centre, _scores(centre), borrowed)
+    expected = empty & ~centre
+    expected[-1] = True
+    assert np.array_equal(drop, expected)
+
+
 def test_a_compact_group_scored_below_the_fruit_is_dropped_though_mostly_called_centres():
     """The learned look calls 6 of 8 empty cups centres, but scores every cup below every fruit:
     the two it calls no centre go."""
@@ -97,3 +113,38 @@ def test_empty_cups_are_dropped_where_the_learned_look_calls_most_of_them_centre
     out = ours_on_photo("nectarine_tray", "random", rng_seed=8)
     assert out.precision >= 0.55
     assert out.recall >= 0.45
+
+
+@pytest.mark.parametrize(
+    ("name", "protocol", "before", "after"),
+    [
+        ("nectarine_tray", "row", 0.50, 0.55),
+        ("nectarine_tray_2", "row", 0.54, 0.58),
+        ("peach_tray", "corners", 0.79, 0.88),
+    ],
+)
+def test_a_window_that_reaches_the_fruit_beside_an_empty_cup_does_not_make_it_a_product(
+    name, protocol, before, after
+):
+    """Where the learned look cannot tell, the nearest seed's look decides alone, at its best in
+    the site's window; at an empty cup that window reaches the fruit beside it, whose look goes
+    on rising past the window's edge. The look counts only where it peaks within the window.
+    Before: precision `before` (a suggestion on most empty cups the fill reached)."""
+    out = ours_on_photo(name, protocol)
+    assert out.precision >= after
+    assert out.recall >= 0.78
+
+
+@pytest.mark.parametrize(
+    ("protocol", "rng_seed", "before"), [("corners", 7, 0.81), ("random", 9, 0.71)]
+)
+def test_empty_cups_the_learned_look_calls_centres_go_where_their_fruit_look_is_borrowed(
+    protocol, rng_seed, before
+):
+    """Nectarines: the empty cups' group is told, but the learned look calls some cups centres
+    (their lining curves like a fruit), and those stayed. At such a cup the fruit's look is at its
+    best on the window's edge, and rises past it (the neighbouring fruit's). Before: precision
+    `before`."""
+    out = ours_on_photo("nectarine_tray", protocol, rng_seed=rng_seed)
+    assert out.precision >= before + 0.08
+    assert out.recall >= 0.9
