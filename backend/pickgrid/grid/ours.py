@@ -105,6 +105,7 @@ LOCATE_REACH = (
     0.35  # footprints: a new site's product is looked for this far from where it should be
 )
 SHARP_SHARE = 0.75  # share of the other seeds the first seed's patch must locate to be relied on
+SHARP_SEEDS = 2  # ... taken over this many other seeds at least
 WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
 ALIGN_ROUNDS = 6  # refits of the row's line as it takes in more of the row's points
 LEARNED_REACH = 0.2  # footprints: a site no template locates moves to the learned centre this near
@@ -611,7 +612,9 @@ def extent(
     gaps = _gaps_look_empty(lat, warp, ij_seeds, xy_seeds, ev, frame)
     # where the first seed's patch locates the other seeds, it locates every product of the array:
     # a site it does not locate is no product, however much else looks alike there
-    sharp = ev.ncc is not None and len(xy_seeds) > 1
+    # (a share of one other seed is one match: two clicks say nothing of how many products the
+    # patch locates; a peach's patch matched its neighbour in the clicked row and 7 of 28 peaches)
+    sharp = ev.ncc is not None and len(xy_seeds) > SHARP_SEEDS
     sharp = sharp and float(np.mean(_onto_products(ev, frame, xy_seeds[1:])[1])) >= SHARP_SHARE
     # the rule of the fill past the clicks holds where a template tells this array's products:
     # the seeds' outline (many prints), or the first seed's patch where it matches every seed or
