@@ -4,6 +4,8 @@ The fruit sits off its cup's lattice point and the view's perspective changes th
 the tray, so a product is found where it is seen, not where one lattice puts it.
 """
 
+import pytest
+
 from tests.grid.grid_helpers import ours_on_photo
 
 
@@ -14,3 +16,16 @@ def test_two_clicks_in_a_row_do_not_make_the_first_peach_the_judge_of_every_peac
     out = ours_on_photo("peach_tray_3", "row")
     assert out.recall >= 0.25
     assert out.precision >= 0.5
+
+
+@pytest.mark.parametrize(
+    ("name", "recall", "precision"), [("peach_tray_3", 0.35, 0.65), ("plant_pots", 0.87, 0.97)]
+)
+def test_a_site_the_fill_placed_on_the_learned_centre_keeps_its_place(name, recall, precision):
+    # a site no template located in the fill is placed on the learned look's centre; the final
+    # snap's wider search then took it to a peak of the first seed's patch on a part of the
+    # product that resembles the first one's print, or onto its neighbour (one row clicked:
+    # peaches recall 0.32 / precision 0.56, plant pots 0.83 / 0.94 before)
+    out = ours_on_photo(name, "row")
+    assert out.recall >= recall
+    assert out.precision >= precision

@@ -109,6 +109,7 @@ SHARP_SEEDS = 2  # ... taken over this many other seeds at least
 WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
 ALIGN_ROUNDS = 6  # refits of the row's line as it takes in more of the row's points
 LEARNED_REACH = 0.2  # footprints: a site no template locates moves to the learned centre this near
+LEARNED_PLACED = 0.1  # footprints: a learned centre this near a site's place puts it on its product
 DRIFT_MAX = 0.2  # a site found from its neighbours lies at most this many steps off the lattice
 SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
 SNAP_MAX_TEMPLATE = 0.5  # ... or this share where the template's sharp peak locates the products
@@ -576,10 +577,14 @@ def extent(
     frame: _Frame,
     deadline: Deadline | None = None,
     warp: PlaneWarp | None = None,
-) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int], bool, np.ndarray, np.ndarray]:
+) -> tuple[
+    np.ndarray, np.ndarray, tuple[int, int, int, int], bool, np.ndarray, np.ndarray, np.ndarray
+]:
     """(seed cells (N, 2), occupied cells (K, 2), their index box, whether the scan told anything
     beyond the seeds, the cells' plane points (K, 2), whether each was located on its product
-    (K,) bool: a seed, or a site moved onto a localisation peak). The cells of the seeds' index box that the
+    (K,) bool: a seed, or a site moved onto a localisation peak, and whether each was placed on
+    the learned look's centre instead (K,) bool: no template located it, and the learned look
+    calls a centre within LEARNED_PLACED footprints of its place). The cells of the seeds' index box that the
     scan does not show empty, then, ring by ring, every neighbouring site (8-connected) the scan
     shows a product on. A new site is looked for where its accepted neighbours put it (their
     located products plus the lattice step), and moved onto the product seen there: the fill
@@ -609,6 +614,7 @@ def extent(
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
     located = {(int(c[0]), int(c[1])) for c in ij_seeds}
+    placed: set[tuple[int, int]] = set()
     gaps = _gaps_look_empty(lat, warp, ij_seeds, xy_seeds, ev, frame)
     # where the first seed's patch locates the other seeds, it locates every product of the array:
     # a site it does not locate is no product, however much else looks alike there
@@ -661,6 +667,8 @@ def extent(
         # array laid by hand (pots, trays of unequal pitch) is followed site by site instead of
         # drifting with the lattice; it is not "located" (the perspective refit stays the template's)
         xy = _onto_learned(ev, frame, xy, ~snapped & ~by_repeat)
+        on_look = ~snapped & ~by_repeat
+        on_look[on_look] = ev.learned_centre(frame.pixels(xy[on_look]), LEARNED_PLACED)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
         if ev.ncc is None and ev.appearance is not None and ev.appearance.learned is not None:
@@ -709,10 +717,12 @@ def extent(
         if len(accepted) + len(new) > MAX_SITES:
             logger.info("extent: stopped at %d sites", MAX_SITES)
             break
-        for c, p, hit in zip(new, xy[ok], snapped[ok], strict=True):
+        for c, p, hit, seen in zip(new, xy[ok], snapped[ok], on_look[ok], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
             if hit:
                 located.add((int(c[0]), int(c[1])))
+            elif seen:
+                placed.add((int(c[0]), int(c[1])))
         accepted.update(map(tuple, new.tolist()))
         frontier = new
         if ev.ncc is not None:
@@ -726,7 +736,8 @@ def extent(
     )
     points = np.array([pos[(int(i), int(j))] for i, j in cells])
     on_product = np.array([(int(i), int(j)) in located for i, j in cells], dtype=bool)
-    return ij_seeds, cells, box_out, told, points, on_product
+    on_look = np.array([(int(i), int(j)) in placed for i, j in cells], dtype=bool)
+    return ij_seeds, cells, box_out, told, points, on_product, on_look
 
 
 def _onto_learned(ev: Evidence, frame: _Frame, xy: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -996,6 +1007,7 @@ def snap_cells(
     clicks: np.ndarray | None = None,
     start: np.ndarray | None = None,
     located: np.ndarray | None = None,
+    placed: np.ndarray | None = None,
 ):
     """Cells (K, 2), their pixels (K, 2) moved onto the product seen, and presence (K,).
 
@@ -1006,6 +1018,11 @@ def snap_cells(
     half depth's broad top-face peak, and the wider search of the final snap finds the print or
     label on the same top face (a case's barcode) as often as anything better. (Where the
     template alone locates, its sharp peak within the wider search is the better one.)
+
+    placed : (K,) bool, with `start`: the cells the fill placed on the learned look's centre (no
+    template located them). Such a cell stays: the wider search would take it to a template peak,
+    and a template that did not locate the product in the fill's narrower search peaks on a part
+    of it that resembles the first seed's print (a peach's blush), or on its neighbour.
 
     cells : (K, 2) the grid's cells to consider (default: every cell of its box). Cells where the scan
     shows no product are dropped, except those listed in `keep` (M, 2) (the seeds). A suggestion moves
@@ -1037,6 +1054,8 @@ def snap_cells(
     if located is not None and start is not None:
         stay = np.asarray(located, dtype=bool) & (seed_row < 0) & _depth_tells(ev, uv)
         good &= ~stay
+    if placed is not None and start is not None:
+        good &= ~(np.asarray(placed, dtype=bool) & (seed_row < 0))
     uv = np.where(good[:, None], moved, uv)
     seen = ~(np.isfinite(pres) & (pres < 1.0)) | (seed_row >= 0)
     return ij[seen], uv[seen], pres[seen]
@@ -1126,9 +1145,9 @@ def suggest_ours(
         if best is None or found[0] > best[0][0]:
             best = (found, ev)
     assert best is not None  # orders is never empty
-    (_, lat, sources, frame, ij_seeds, cells, box, told, points, on_product), ev = best
+    (_, lat, sources, frame, ij_seeds, cells, box, told, points, on_product, on_look), ev = best
     keep = ~_empty_sites(ev, frame, cells, ij_seeds, points)
-    cells, points, on_product = cells[keep], points[keep], on_product[keep]
+    cells, points, on_product, on_look = cells[keep], points[keep], on_product[keep], on_look[keep]
     if notice is None and ev.depth_contrast < 0.05:
         notice = FLAT_DEPTH
     if not told:
@@ -1148,6 +1167,7 @@ def suggest_ours(
             clicks=uv,
             start=frame.pixels(points),
             located=on_product,
+            placed=on_look,
         )
         suggestions = suggestion_dicts(
             grid, camera, depth_m.shape, ij=ij, uv=uv_s, extras={"score": pres}
@@ -1247,12 +1267,24 @@ def _best_lattice(
             affine = _box_judge(lat, pts[:n_seeds], ev, fr)(PlaneWarp.identity())
             if not warp0.is_identity and judge0(warp0) > affine:
                 lat, warp = lat0, warp0
-        ij_seeds, cells, box, told, points, on_product = extent(
+        ij_seeds, cells, box, told, points, on_product, on_look = extent(
             lat, pts[:n_seeds], ev, fr, deadline, warp
         )
         score = _centred(points, ev, fr)
         if best is None or score > best[0]:
-            best = (score, lat, sources, fr, ij_seeds, cells, box, told, points, on_product)
+            best = (
+                score,
+                lat,
+                sources,
+                fr,
+                ij_seeds,
+                cells,
+                box,
+                told,
+                points,
+                on_product,
+                on_look,
+            )
     assert best is not None  # orders is never empty
     return best
 
