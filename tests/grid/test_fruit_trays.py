@@ -29,3 +29,12 @@ def test_a_site_the_fill_placed_on_the_learned_centre_keeps_its_place(name, reca
     out = ours_on_photo(name, "row")
     assert out.recall >= recall
     assert out.precision >= precision
+
+
+def test_the_fill_steps_on_by_the_pitch_of_the_products_it_located():
+    # one row of nectarines clicked: the fill stepped on from each located nectarine by the
+    # lattice's step, which the far end of the tray outgrows (perspective), so the sites there
+    # drifted off the fruit; the step between the two located products behind a site follows
+    # the pitch where the fill is (recall 0.74 before)
+    out = ours_on_photo("nectarine_tray", "row")
+    assert out.recall >= 0.8

@@ -650,7 +650,9 @@ def extent(
         visited.update(map(tuple, cand.tolist()))
         # a flat top face's depth peak is broad: there the lattice alone places the sites
         nominal = warp.apply(lat.at(cand))
-        guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
+        guess = (
+            _predicted(lat, warp, cand, pos, located | placed) if ev.ncc is not None else nominal
+        )
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
         open_ = _unspanned(cand, ij_seeds) & ~np.isfinite(pres)
         if np.any(open_):
@@ -913,22 +915,38 @@ def _warp_smooth(lat: PlaneLattice, warp: PlaneWarp, cells: np.ndarray) -> bool:
     return True
 
 
-def _predicted(lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict) -> np.ndarray:
+def _predicted(
+    lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict, found: set | None = None
+) -> np.ndarray:
     """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
-    8-neighbours) of the neighbour's point plus the (warped) lattice's offset between the two cells."""
+    8-neighbours) of the neighbour's point plus the step to the cell: the (warped) lattice's offset
+    between the two cells, or, where the neighbour and its own neighbour on the far side are both
+    in `found` (cells located on their products), the step between those two products, when it is
+    within WARP_SCALE of the lattice's (the pitch where the fill is: perspective widens it towards
+    the camera, and a tray's pitch varies more than one homography follows)."""
     here = warp.apply(lat.at(cand))
     out = here.copy()
-    nbs = (cand[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 2)
-    there = warp.apply(lat.at(nbs)).reshape(len(cand), len(_NEIGHBOURS), 2)
+    nbs = (cand[:, None, :] + _NEIGHBOURS[None]).reshape(len(cand), len(_NEIGHBOURS), 2)
+    there = warp.apply(lat.at(nbs.reshape(-1, 2))).reshape(len(cand), len(_NEIGHBOURS), 2)
     four = _NEIGHBOURS.min(axis=1) * _NEIGHBOURS.max(axis=1) == 0
+    found = set() if found is None else found
     for k in range(len(cand)):
-        have = np.array([(int(a), int(b)) in pos for a, b in nbs.reshape(len(cand), -1, 2)[k]])
+        have = np.array([(int(a), int(b)) in pos for a, b in nbs[k]])
         use = have & four if np.any(have & four) else have
-        if np.any(use):
-            seen = np.array(
-                [pos[(int(a), int(b))] for a, b in nbs.reshape(len(cand), -1, 2)[k][use]]
-            )
-            out[k] = np.mean(seen + here[k] - there[k][use], axis=0)
+        if not np.any(use):
+            continue
+        guesses = []
+        for (a, b), at in zip(nbs[k][use], there[k][use], strict=True):
+            nb = (int(a), int(b))
+            step = here[k] - at
+            back = (2 * nb[0] - int(cand[k, 0]), 2 * nb[1] - int(cand[k, 1]))
+            if nb in found and back in found:
+                seen = pos[nb] - pos[back]
+                ratio = np.linalg.norm(seen) / max(float(np.linalg.norm(step)), 1e-12)
+                if 1 / WARP_SCALE <= ratio <= WARP_SCALE:
+                    step = seen
+            guesses.append(pos[nb] + step)
+        out[k] = np.mean(guesses, axis=0)
     # drift from the lattice stays bounded, so that one wrong snap cannot lead the fill astray
     limit = DRIFT_MAX * min(np.linalg.norm(lat.A1), np.linalg.norm(lat.A2))
     drift = out - here
