@@ -4,8 +4,11 @@ The fruit sits off its cup's lattice point and the view's perspective changes th
 the tray, so a product is found where it is seen, not where one lattice puts it.
 """
 
+import numpy as np
 import pytest
+from benchmarks import grid_real
 
+from pickgrid.grid import suggest_grid
 from tests.grid.grid_helpers import ours_on_photo
 
 
@@ -38,3 +41,15 @@ def test_the_fill_steps_on_by_the_pitch_of_the_products_it_located():
     # the pitch where the fill is (recall 0.74 before)
     out = ours_on_photo("nectarine_tray", "row")
     assert out.recall >= 0.8
+
+
+def test_two_cells_snapped_onto_one_peach_give_one_suggestion():
+    # the lattice does not fit the tray (perspective), so two cells of the fill ended on one
+    # peach, 0.1 and 0.15 footprints apart
+    photo = grid_real.load_photo("peach_tray_3")
+    cells = grid_real.seed_cells(photo, "neighbours", np.random.default_rng(7))
+    seeds = grid_real.click_seeds(photo, cells)
+    result = suggest_grid(photo.rgb, photo.depth_m, photo.camera, seeds, photo.object_size)
+    pos = np.array([s["position"] for s in result.suggestions])
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2) + np.eye(len(pos))
+    assert d.min() >= 0.3 * min(photo.object_size[:2])

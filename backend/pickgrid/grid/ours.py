@@ -1076,7 +1076,35 @@ def snap_cells(
         good &= ~(np.asarray(placed, dtype=bool) & (seed_row < 0))
     uv = np.where(good[:, None], moved, uv)
     seen = ~(np.isfinite(pres) & (pres < 1.0)) | (seed_row >= 0)
+    if start is not None:  # the fill's own sites (a grid the UI edited keeps every cell)
+        seen &= ~_duplicates(grid, camera, uv, pres, seed_row >= 0, seen)
     return ij[seen], uv[seen], pres[seen]
+
+
+def _duplicates(
+    grid: Grid, camera: CameraModel, uv: np.ndarray, pres: np.ndarray, is_seed, alive
+) -> np.ndarray:
+    """(K,) bool: the suggestions at pixels `uv` (K, 2) among those `alive` (K,) bool that lie on
+    the pick face within DUPLICATE_FRACTION of the smaller footprint side of one kept before
+    them (the seeds first, then by presence `pres` (K,), highest first): one product, reached
+    from two cells (two sites snapped onto one peach, or a site placed on its neighbour's
+    centre). A seed is never one."""
+    out = np.zeros(len(uv), dtype=bool)
+    if len(uv) < 2:
+        return out
+    origin, dirs = camera.rays_world(uv)
+    p = grid.plane.intersect(origin, dirs)
+    fp = min(grid.object_size[:2]) if grid.object_size else 0.9 * min(grid.steps)
+    limit = DUPLICATE_FRACTION * fp
+    kept: list[int] = []
+    for k in np.lexsort((-np.nan_to_num(pres, nan=-1.0), ~np.asarray(is_seed, dtype=bool))):
+        if not alive[k] or not np.all(np.isfinite(p[k])):
+            continue
+        if kept and not is_seed[k] and np.linalg.norm(p[kept] - p[k], axis=1).min() < limit:
+            out[k] = True
+            continue
+        kept.append(int(k))
+    return out
 
 
 def _limit_seed_moves(grid: Grid, camera: CameraModel, uv, moved, is_seed) -> np.ndarray:
