@@ -636,6 +636,7 @@ def extent(
         or one_look
         or bool(np.all(ev.outline_matches(frame.pixels(xy_seeds))))
     )
+    follow = ev.ncc is not None or (learned and not bool(np.any(np.isfinite(ev.depth_match))))
     accepted = set(pos)
     visited = set(accepted)
     frontier = np.array(sorted(accepted))
@@ -648,11 +649,11 @@ def extent(
         if len(cand) == 0:
             break
         visited.update(map(tuple, cand.tolist()))
-        # a flat top face's depth peak is broad: there the lattice alone places the sites
+        # a flat top face's depth peak is broad: there the lattice alone places the sites; where
+        # a template or (on a scan without depth contrast) the learned look places the products,
+        # a new site is looked for where the accepted neighbours' products put it
         nominal = warp.apply(lat.at(cand))
-        guess = (
-            _predicted(lat, warp, cand, pos, located | placed) if ev.ncc is not None else nominal
-        )
+        guess = _predicted(lat, warp, cand, pos, located | placed) if follow else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
         open_ = _unspanned(cand, ij_seeds) & ~np.isfinite(pres)
         if np.any(open_):
