@@ -917,7 +917,11 @@ def _warp_smooth(lat: PlaneLattice, warp: PlaneWarp, cells: np.ndarray) -> bool:
 
 
 def _predicted(
-    lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict, found: set | None = None
+    lat: PlaneLattice,
+    warp: PlaneWarp,
+    cand: np.ndarray,
+    pos: dict,
+    found: set[tuple[int, int]] | None = None,
 ) -> np.ndarray:
     """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
     8-neighbours) of the neighbour's point plus the step to the cell: the (warped) lattice's offset
@@ -1083,7 +1087,12 @@ def snap_cells(
 
 
 def _duplicates(
-    grid: Grid, camera: CameraModel, uv: np.ndarray, pres: np.ndarray, is_seed, alive
+    grid: Grid,
+    camera: CameraModel,
+    uv: np.ndarray,
+    pres: np.ndarray,
+    is_seed: np.ndarray,
+    alive: np.ndarray,
 ) -> np.ndarray:
     """(K,) bool: the suggestions at pixels `uv` (K, 2) among those `alive` (K,) bool that lie on
     the pick face within DUPLICATE_FRACTION of the smaller footprint side of one kept before
