@@ -105,9 +105,11 @@ LOCATE_REACH = (
     0.35  # footprints: a new site's product is looked for this far from where it should be
 )
 SHARP_SHARE = 0.75  # share of the other seeds the first seed's patch must locate to be relied on
+SHARP_SEEDS = 2  # ... taken over this many other seeds at least
 WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
 ALIGN_ROUNDS = 6  # refits of the row's line as it takes in more of the row's points
 LEARNED_REACH = 0.2  # footprints: a site no template locates moves to the learned centre this near
+LEARNED_PLACED = 0.1  # footprints: a learned centre this near a site's place puts it on its product
 DRIFT_MAX = 0.2  # a site found from its neighbours lies at most this many steps off the lattice
 SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
 SNAP_MAX_TEMPLATE = 0.5  # ... or this share where the template's sharp peak locates the products
@@ -575,10 +577,14 @@ def extent(
     frame: _Frame,
     deadline: Deadline | None = None,
     warp: PlaneWarp | None = None,
-) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int], bool, np.ndarray, np.ndarray]:
+) -> tuple[
+    np.ndarray, np.ndarray, tuple[int, int, int, int], bool, np.ndarray, np.ndarray, np.ndarray
+]:
     """(seed cells (N, 2), occupied cells (K, 2), their index box, whether the scan told anything
     beyond the seeds, the cells' plane points (K, 2), whether each was located on its product
-    (K,) bool: a seed, or a site moved onto a localisation peak). The cells of the seeds' index box that the
+    (K,) bool: a seed, or a site moved onto a localisation peak, and whether each was placed on
+    the learned look's centre instead (K,) bool: no template located it, and the learned look
+    calls a centre within LEARNED_PLACED footprints of its place). The cells of the seeds' index box that the
     scan does not show empty, then, ring by ring, every neighbouring site (8-connected) the scan
     shows a product on. A new site is looked for where its accepted neighbours put it (their
     located products plus the lattice step), and moved onto the product seen there: the fill
@@ -608,10 +614,13 @@ def extent(
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
     located = {(int(c[0]), int(c[1])) for c in ij_seeds}
+    placed: set[tuple[int, int]] = set()
     gaps = _gaps_look_empty(lat, warp, ij_seeds, xy_seeds, ev, frame)
     # where the first seed's patch locates the other seeds, it locates every product of the array:
     # a site it does not locate is no product, however much else looks alike there
-    sharp = ev.ncc is not None and len(xy_seeds) > 1
+    # (a share of one other seed is one match: two clicks say nothing of how many products the
+    # patch locates; a peach's patch matched its neighbour in the clicked row and 7 of 28 peaches)
+    sharp = ev.ncc is not None and len(xy_seeds) > SHARP_SEEDS
     sharp = sharp and float(np.mean(_onto_products(ev, frame, xy_seeds[1:])[1])) >= SHARP_SHARE
     # the rule of the fill past the clicks holds where a template tells this array's products:
     # the seeds' outline (many prints), or the first seed's patch where it matches every seed or
@@ -627,6 +636,7 @@ def extent(
         or one_look
         or bool(np.all(ev.outline_matches(frame.pixels(xy_seeds))))
     )
+    follow = ev.ncc is not None or (learned and not bool(np.any(np.isfinite(ev.depth_match))))
     accepted = set(pos)
     visited = set(accepted)
     frontier = np.array(sorted(accepted))
@@ -639,9 +649,11 @@ def extent(
         if len(cand) == 0:
             break
         visited.update(map(tuple, cand.tolist()))
-        # a flat top face's depth peak is broad: there the lattice alone places the sites
+        # a flat top face's depth peak is broad: there the lattice alone places the sites; where
+        # a template or (on a scan without depth contrast) the learned look places the products,
+        # a new site is looked for where the accepted neighbours' products put it
         nominal = warp.apply(lat.at(cand))
-        guess = _predicted(lat, warp, cand, pos) if ev.ncc is not None else nominal
+        guess = _predicted(lat, warp, cand, pos, located | placed) if follow else nominal
         pres, inside = _site_presence(lat, cand, ev, frame, guess)
         open_ = _unspanned(cand, ij_seeds) & ~np.isfinite(pres)
         if np.any(open_):
@@ -658,6 +670,8 @@ def extent(
         # array laid by hand (pots, trays of unequal pitch) is followed site by site instead of
         # drifting with the lattice; it is not "located" (the perspective refit stays the template's)
         xy = _onto_learned(ev, frame, xy, ~snapped & ~by_repeat)
+        on_look = ~snapped & ~by_repeat
+        on_look[on_look] = ev.learned_centre(frame.pixels(xy[on_look]), LEARNED_PLACED)
         told = told or bool(np.any(inside & np.isfinite(pres)))
         ok = inside & np.isfinite(pres) & (pres >= 1.0)
         if ev.ncc is None and ev.appearance is not None and ev.appearance.learned is not None:
@@ -706,10 +720,12 @@ def extent(
         if len(accepted) + len(new) > MAX_SITES:
             logger.info("extent: stopped at %d sites", MAX_SITES)
             break
-        for c, p, hit in zip(new, xy[ok], snapped[ok], strict=True):
+        for c, p, hit, seen in zip(new, xy[ok], snapped[ok], on_look[ok], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
             if hit:
                 located.add((int(c[0]), int(c[1])))
+            elif seen:
+                placed.add((int(c[0]), int(c[1])))
         accepted.update(map(tuple, new.tolist()))
         frontier = new
         if ev.ncc is not None:
@@ -723,7 +739,8 @@ def extent(
     )
     points = np.array([pos[(int(i), int(j))] for i, j in cells])
     on_product = np.array([(int(i), int(j)) in located for i, j in cells], dtype=bool)
-    return ij_seeds, cells, box_out, told, points, on_product
+    on_look = np.array([(int(i), int(j)) in placed for i, j in cells], dtype=bool)
+    return ij_seeds, cells, box_out, told, points, on_product, on_look
 
 
 def _onto_learned(ev: Evidence, frame: _Frame, xy: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -899,22 +916,42 @@ def _warp_smooth(lat: PlaneLattice, warp: PlaneWarp, cells: np.ndarray) -> bool:
     return True
 
 
-def _predicted(lat: PlaneLattice, warp: PlaneWarp, cand: np.ndarray, pos: dict) -> np.ndarray:
+def _predicted(
+    lat: PlaneLattice,
+    warp: PlaneWarp,
+    cand: np.ndarray,
+    pos: dict,
+    found: set[tuple[int, int]] | None = None,
+) -> np.ndarray:
     """Plane points (K, 2) for cells `cand` (K, 2): the mean over their accepted 4-neighbours (else
-    8-neighbours) of the neighbour's point plus the (warped) lattice's offset between the two cells."""
+    8-neighbours) of the neighbour's point plus the step to the cell: the (warped) lattice's offset
+    between the two cells, or, where the neighbour and its own neighbour on the far side are both
+    in `found` (cells located on their products), the step between those two products, when it is
+    within WARP_SCALE of the lattice's (the pitch where the fill is: perspective widens it towards
+    the camera, and a tray's pitch varies more than one homography follows)."""
     here = warp.apply(lat.at(cand))
     out = here.copy()
-    nbs = (cand[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 2)
-    there = warp.apply(lat.at(nbs)).reshape(len(cand), len(_NEIGHBOURS), 2)
+    nbs = (cand[:, None, :] + _NEIGHBOURS[None]).reshape(len(cand), len(_NEIGHBOURS), 2)
+    there = warp.apply(lat.at(nbs.reshape(-1, 2))).reshape(len(cand), len(_NEIGHBOURS), 2)
     four = _NEIGHBOURS.min(axis=1) * _NEIGHBOURS.max(axis=1) == 0
+    found = set() if found is None else found
     for k in range(len(cand)):
-        have = np.array([(int(a), int(b)) in pos for a, b in nbs.reshape(len(cand), -1, 2)[k]])
+        have = np.array([(int(a), int(b)) in pos for a, b in nbs[k]])
         use = have & four if np.any(have & four) else have
-        if np.any(use):
-            seen = np.array(
-                [pos[(int(a), int(b))] for a, b in nbs.reshape(len(cand), -1, 2)[k][use]]
-            )
-            out[k] = np.mean(seen + here[k] - there[k][use], axis=0)
+        if not np.any(use):
+            continue
+        guesses = []
+        for (a, b), at in zip(nbs[k][use], there[k][use], strict=True):
+            nb = (int(a), int(b))
+            step = here[k] - at
+            back = (2 * nb[0] - int(cand[k, 0]), 2 * nb[1] - int(cand[k, 1]))
+            if nb in found and back in found:
+                seen = pos[nb] - pos[back]
+                ratio = np.linalg.norm(seen) / max(float(np.linalg.norm(step)), 1e-12)
+                if 1 / WARP_SCALE <= ratio <= WARP_SCALE:
+                    step = seen
+            guesses.append(pos[nb] + step)
+        out[k] = np.mean(guesses, axis=0)
     # drift from the lattice stays bounded, so that one wrong snap cannot lead the fill astray
     limit = DRIFT_MAX * min(np.linalg.norm(lat.A1), np.linalg.norm(lat.A2))
     drift = out - here
@@ -993,6 +1030,7 @@ def snap_cells(
     clicks: np.ndarray | None = None,
     start: np.ndarray | None = None,
     located: np.ndarray | None = None,
+    placed: np.ndarray | None = None,
 ):
     """Cells (K, 2), their pixels (K, 2) moved onto the product seen, and presence (K,).
 
@@ -1003,6 +1041,11 @@ def snap_cells(
     half depth's broad top-face peak, and the wider search of the final snap finds the print or
     label on the same top face (a case's barcode) as often as anything better. (Where the
     template alone locates, its sharp peak within the wider search is the better one.)
+
+    placed : (K,) bool, with `start`: the cells the fill placed on the learned look's centre (no
+    template located them). Such a cell stays: the wider search would take it to a template peak,
+    and a template that did not locate the product in the fill's narrower search peaks on a part
+    of it that resembles the first seed's print (a peach's blush), or on its neighbour.
 
     cells : (K, 2) the grid's cells to consider (default: every cell of its box). Cells where the scan
     shows no product are dropped, except those listed in `keep` (M, 2) (the seeds). A suggestion moves
@@ -1034,9 +1077,44 @@ def snap_cells(
     if located is not None and start is not None:
         stay = np.asarray(located, dtype=bool) & (seed_row < 0) & _depth_tells(ev, uv)
         good &= ~stay
+    if placed is not None and start is not None:
+        good &= ~(np.asarray(placed, dtype=bool) & (seed_row < 0))
     uv = np.where(good[:, None], moved, uv)
     seen = ~(np.isfinite(pres) & (pres < 1.0)) | (seed_row >= 0)
+    if start is not None:  # the fill's own sites (a grid the UI edited keeps every cell)
+        seen &= ~_duplicates(grid, camera, uv, pres, seed_row >= 0, seen)
     return ij[seen], uv[seen], pres[seen]
+
+
+def _duplicates(
+    grid: Grid,
+    camera: CameraModel,
+    uv: np.ndarray,
+    pres: np.ndarray,
+    is_seed: np.ndarray,
+    alive: np.ndarray,
+) -> np.ndarray:
+    """(K,) bool: the suggestions at pixels `uv` (K, 2) among those `alive` (K,) bool that lie on
+    the pick face within DUPLICATE_FRACTION of the smaller footprint side of one kept before
+    them (the seeds first, then by presence `pres` (K,), highest first): one product, reached
+    from two cells (two sites snapped onto one peach, or a site placed on its neighbour's
+    centre). A seed is never one."""
+    out = np.zeros(len(uv), dtype=bool)
+    if len(uv) < 2:
+        return out
+    origin, dirs = camera.rays_world(uv)
+    p = grid.plane.intersect(origin, dirs)
+    fp = min(grid.object_size[:2]) if grid.object_size else 0.9 * min(grid.steps)
+    limit = DUPLICATE_FRACTION * fp
+    kept: list[int] = []
+    for k in np.lexsort((-np.nan_to_num(pres, nan=-1.0), ~np.asarray(is_seed, dtype=bool))):
+        if not alive[k] or not np.all(np.isfinite(p[k])):
+            continue
+        if kept and not is_seed[k] and np.linalg.norm(p[kept] - p[k], axis=1).min() < limit:
+            out[k] = True
+            continue
+        kept.append(int(k))
+    return out
 
 
 def _limit_seed_moves(grid: Grid, camera: CameraModel, uv, moved, is_seed) -> np.ndarray:
@@ -1123,9 +1201,9 @@ def suggest_ours(
         if best is None or found[0] > best[0][0]:
             best = (found, ev)
     assert best is not None  # orders is never empty
-    (_, lat, sources, frame, ij_seeds, cells, box, told, points, on_product), ev = best
+    (_, lat, sources, frame, ij_seeds, cells, box, told, points, on_product, on_look), ev = best
     keep = ~_empty_sites(ev, frame, cells, ij_seeds, points)
-    cells, points, on_product = cells[keep], points[keep], on_product[keep]
+    cells, points, on_product, on_look = cells[keep], points[keep], on_product[keep], on_look[keep]
     if notice is None and ev.depth_contrast < 0.05:
         notice = FLAT_DEPTH
     if not told:
@@ -1145,6 +1223,7 @@ def suggest_ours(
             clicks=uv,
             start=frame.pixels(points),
             located=on_product,
+            placed=on_look,
         )
         suggestions = suggestion_dicts(
             grid, camera, depth_m.shape, ij=ij, uv=uv_s, extras={"score": pres}
@@ -1245,12 +1324,24 @@ def _best_lattice(
             affine = _box_judge(lat, pts[:n_seeds], ev, fr)(PlaneWarp.identity())
             if not warp0.is_identity and judge0(warp0) > affine:
                 lat, warp = lat0, warp0
-        ij_seeds, cells, box, told, points, on_product = extent(
+        ij_seeds, cells, box, told, points, on_product, on_look = extent(
             lat, pts[:n_seeds], ev, fr, deadline, warp
         )
         score = _centred(points, ev, fr)
         if best is None or score > best[0]:
-            best = (score, lat, sources, fr, ij_seeds, cells, box, told, points, on_product)
+            best = (
+                score,
+                lat,
+                sources,
+                fr,
+                ij_seeds,
+                cells,
+                box,
+                told,
+                points,
+                on_product,
+                on_look,
+            )
     assert best is not None  # orders is never empty
     return best
 
