@@ -195,3 +195,58 @@ def test_on_postgresql_a_valid_click_is_one_statement_and_a_refused_one_none(
         "label.updated",
         "label.deleted",
     ]
+
+
+class _Sent:
+    """Stands in for the PostgreSQL relay: keeps what `Hub.publish` would NOTIFY."""
+
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+
+    def send(self, text: str) -> None:
+        self.texts.append(text)
+
+
+def test_on_postgresql_the_statement_notifies_the_event_publish_would_send(
+    server: LiveServer, admin: httpx.Client
+) -> None:
+    """The one-statement path sends its `labels.changed` event itself (pg_notify, at its commit),
+    byte for byte what `services.notify.labels_changed` publishes, a name that JSON escapes too;
+    with no channel it sends nothing."""
+    if server.database != "postgresql":
+        pytest.skip("the one-statement path is PostgreSQL's")
+    import psycopg
+
+    from pickgrid.api.broadcast import Hub
+    from pickgrid.services import notify
+
+    name = 'Zoë "quoted" \\ 标注'
+    token = admin.post("/api/tokens", json={"name": name, "role": "labeller"}).json()["token"]
+    scan_id = sf.new_scan(admin)
+    url = server.settings.resolved_database_url
+    engine = make_engine(url)
+    user = token_owner(engine, token)
+    assert user is not None
+    channel = "pickgrid_test_events"
+    listener = psycopg.connect(url.replace("postgresql+psycopg", "postgresql"), autocommit=True)
+    sent = _Sent()
+    expected = Hub(sent)  # type: ignore[arg-type]
+    try:
+        listener.execute(f"LISTEN {channel}")
+        with engine.connect() as connection:
+            now = utcnow()
+            item = {"kind": "pick", "u": 3.0, "v": 4.0}
+            made = labels_one_trip.create(connection, scan_id, item, user, now, channel)
+            assert made is not None
+            moved = labels_one_trip.patch(connection, made.id, {"u": 8.0}, user, now, channel)
+            assert moved is not None
+            assert labels_one_trip.patch(connection, made.id, {"u": 9.0}, user, now) is not None
+            assert labels_one_trip.delete(connection, made.id, user, now, channel) is not None
+        for action in ("created", "updated", "deleted"):
+            notify.labels_changed(expected, scan_id, action, [made.id], name)
+        heard = [note.payload for note in listener.notifies(timeout=2.0, stop_after=3)]
+    finally:
+        listener.close()
+        engine.dispose()
+    assert heard == sent.texts
+    assert json.loads(heard[0])["by"] == name

@@ -73,11 +73,14 @@ def create_one(
 ) -> Label | LabelRow:
     if labels_one_trip.applies(connection):
         try:
-            made = labels_one_trip.create(connection, scan_id, item, user, utcnow())
+            made = labels_one_trip.create(
+                connection, scan_id, item, user, utcnow(), state.hub.statement_channel
+            )
         except integrity_errors(connection):  # its client key, made at this moment by another
             made = None
         if made is not None:
-            notify.labels_changed(state.hub, scan_id, "created", [made.id], user.name)
+            if state.hub.statement_channel is None:  # else the statement sent it
+                notify.labels_changed(state.hub, scan_id, "created", [made.id], user.name)
             return made
     (label,) = create(state, connection, user, scan_id, [item])
     return label
@@ -87,9 +90,12 @@ def patch_one(
     state: AppState, connection: Connection, user: User, label_id: int, change: dict[str, Any]
 ) -> LabelRow:
     if labels_one_trip.applies(connection):
-        patched = labels_one_trip.patch(connection, label_id, change, user, utcnow())
+        patched = labels_one_trip.patch(
+            connection, label_id, change, user, utcnow(), state.hub.statement_channel
+        )
         if patched is not None:
-            notify.labels_changed(state.hub, patched.scan_id, "updated", [label_id], user.name)
+            if state.hub.statement_channel is None:  # else the statement sent it
+                notify.labels_changed(state.hub, patched.scan_id, "updated", [label_id], user.name)
             return patched
     (label,) = patch(state, connection, user, [{"id": label_id, **change}])
     return label
@@ -97,8 +103,11 @@ def patch_one(
 
 def delete_one(state: AppState, connection: Connection, user: User, label_id: int) -> None:
     if labels_one_trip.applies(connection):
-        deleted = labels_one_trip.delete(connection, label_id, user, utcnow())
+        deleted = labels_one_trip.delete(
+            connection, label_id, user, utcnow(), state.hub.statement_channel
+        )
         if deleted is not None:
-            notify.labels_changed(state.hub, deleted.scan_id, "deleted", [label_id], user.name)
+            if state.hub.statement_channel is None:  # else the statement sent it
+                notify.labels_changed(state.hub, deleted.scan_id, "deleted", [label_id], user.name)
             return
     delete(state, connection, user, [label_id])
