@@ -14,13 +14,14 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.caches import ObjectModels
-from pickgrid.api.limits import AUTHENTICATED
+from pickgrid.api.limits import AUTHENTICATED, owner_of_token
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.db import reads_inline
+from pickgrid.store.loop_reads import LoopReader
 from pickgrid.store.models import Role, User
-from pickgrid.store.users import token_owner, user_for_token
+from pickgrid.store.users import user_for_token
 
 if TYPE_CHECKING:
     from pickgrid.api.compute import ComputePool
@@ -45,6 +46,8 @@ class AppState:
     engine: (
         Engine  # the sessions' engine: the single-label routes write on a plain connection of it
     )
+    # PostgreSQL: single reads on the event loop itself (store.loop_reads; the token lookups)
+    loop_reader: LoopReader | None = None
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
     compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)
 
@@ -92,10 +95,10 @@ async def get_current_user(
         session.add(known[1])
         return known[1]
     if _local(session):  # an indexed SQLite read: cheaper here than a thread hop
-        user = user_for_token(session, token)
-    else:
-        user = await anyio.to_thread.run_sync(user_for_token, session, token)
-    return _known(user)
+        return _known(user_for_token(session, token))
+    user = _known(await owner_of_token(request.app.state.pickgrid, token))  # on the loop
+    session.add(user)  # adopted detached, as above: no query
+    return user
 
 
 def _bearer_token(credentials: HTTPAuthorizationCredentials | None) -> str:
@@ -152,12 +155,8 @@ def require_detached(*roles: Role) -> Callable[..., Awaitable[User]]:
         known = request.scope.get(AUTHENTICATED)
         if known is not None and known[0] == token:
             user: User | None = known[1]  # RequestLimits looked it up a moment ago
-        else:
-            reader: Engine = request.app.state.pickgrid.reader
-            if reads_inline(reader):
-                user = token_owner(reader, token)
-            else:
-                user = await anyio.to_thread.run_sync(token_owner, reader, token)
+        else:  # a GET: looked up here, as RequestLimits does
+            user = await owner_of_token(request.app.state.pickgrid, token)
         return _check_role(_known(user), allowed)
 
     return check
@@ -168,6 +167,7 @@ LabellerDetached = Annotated[User, Depends(require_detached(Role.labeller))]
 Robot = Annotated[User, Depends(require(Role.robot))]
 Admin = Annotated[User, Depends(require())]
 AnyRole = Annotated[User, Depends(require(Role.labeller, Role.robot))]
+AnyRoleDetached = Annotated[User, Depends(require_detached(Role.labeller, Role.robot))]
 
 
 def websocket_user(websocket: WebSocket, token: str | None) -> User | None:

@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 import anyio
 from fastapi import HTTPException
@@ -25,7 +26,11 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from pickgrid.api import jsonsafe
 from pickgrid.store.db import reads_inline
-from pickgrid.store.users import token_owner
+from pickgrid.store.models import User
+from pickgrid.store.users import token_owner, token_owner_on_loop
+
+if TYPE_CHECKING:
+    from pickgrid.api.deps import AppState
 
 logger = logging.getLogger(__name__)
 
@@ -134,11 +139,7 @@ class RequestLimits:
             return _reply(401, "missing bearer token", challenge)
         if "\x00" in token:
             return _reply(401, "unknown token", challenge)
-        reader = scope["app"].state.reader
-        if reads_inline(reader):
-            user = token_owner(reader, token)
-        else:
-            user = await anyio.to_thread.run_sync(token_owner, reader, token)
+        user = await owner_of_token(scope["app"].state.pickgrid, token)
         if user is None:
             return _reply(401, "unknown token", challenge)
         scope[AUTHENTICATED] = (token, user)  # deps.get_current_user takes it from here
@@ -184,6 +185,17 @@ class RequestLimits:
             except ValueError:  # malformed JSON: FastAPI answers it with its own 422
                 pass
         await self.app(scope, _replay(body, receive), send)
+
+
+async def owner_of_token(state: AppState, token: str) -> User | None:
+    """The active user of `token` (detached), looked up without blocking the event loop: on
+    PostgreSQL on the loop's own connections (store/loop_reads.py: no thread hand-over), on SQLite
+    inline (an indexed local read, cheaper than a hand-over); in a worker thread otherwise."""
+    if state.loop_reader is not None:
+        return await token_owner_on_loop(state.loop_reader, token)
+    if reads_inline(state.reader):
+        return token_owner(state.reader, token)
+    return await anyio.to_thread.run_sync(token_owner, state.reader, token)
 
 
 def _content_length(scope: Scope) -> int | None:

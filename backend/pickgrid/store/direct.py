@@ -78,9 +78,16 @@ def _fetched(compiled: _Compiled, cursor: Any) -> list[dict[str, Any]]:
     closes the cursor."""
     try:
         fetched = cursor.fetchall()
-        keys, results = compiled.keys, compiled.results(cursor.description or ())
+        description = cursor.description or ()
     finally:
         cursor.close()
+    return _converted(compiled, fetched, description)
+
+
+def _converted(
+    compiled: _Compiled, fetched: Sequence[Sequence[Any]], description: Sequence[Any]
+) -> list[dict[str, Any]]:
+    keys, results = compiled.keys, compiled.results(description)
     return [
         {
             key: _convert(process, value)
@@ -135,6 +142,19 @@ class Direct:
             return _fetched(compiled, cursor)
         finally:
             dbapi_connection.autocommit = was_autocommit
+
+    async def rows_async(
+        self, connection: Any, dialect: Dialect, **params: Any
+    ) -> list[dict[str, Any]]:
+        """`rows` on a `psycopg.AsyncConnection` in autocommit (store/loop_reads.py), compiled for
+        `dialect` (the engine's, whose connections it mirrors). Reads only: no writer lock."""
+        if self.write:
+            raise TypeError("rows_async runs reads only")
+        compiled = self._compiled(dialect)
+        async with connection.cursor() as cursor:
+            await cursor.execute(compiled.sql, compiled.parameters(params))
+            fetched = await cursor.fetchall()
+            return _converted(compiled, fetched, cursor.description or ())
 
     def run_many(self, where: Session | Connection, rows: Sequence[dict[str, Any]]) -> int:
         """Execute a statement that returns no rows once per parameter set in `rows`, in one

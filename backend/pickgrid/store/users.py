@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import Engine, bindparam, select
 from sqlalchemy.orm import Session, make_transient_to_detached
@@ -19,6 +20,9 @@ from pickgrid.store.db import read
 from pickgrid.store.direct import Direct
 from pickgrid.store.errors import Conflict, Forbidden, Invalid, NotFound
 from pickgrid.store.models import Role, User
+
+if TYPE_CHECKING:
+    from pickgrid.store.loop_reads import LoopReader
 
 ADMIN_NAME = "admin"
 
@@ -79,6 +83,16 @@ def token_owner(engine: Engine, token: str) -> User | None:
     session or the ORM's loading: the request gate runs this before every request with a body."""
     token_hash = hash_token(token)
     rows = read(engine, lambda connection: _TOKEN_OWNER.rows(connection, token_hash=token_hash))
+    return _owner(rows, token_hash)
+
+
+async def token_owner_on_loop(reader: LoopReader, token: str) -> User | None:
+    """`token_owner`, read on the event loop (PostgreSQL, store/loop_reads.py): no thread."""
+    token_hash = hash_token(token)
+    return _owner(await reader.rows(_TOKEN_OWNER, token_hash=token_hash), token_hash)
+
+
+def _owner(rows: list[dict[str, Any]], token_hash: str) -> User | None:
     if not rows or not hmac.compare_digest(rows[0]["token_hash"], token_hash):
         return None
     (row,) = rows

@@ -6,7 +6,14 @@ from fastapi import APIRouter, Response
 from sqlalchemy import Connection
 
 from pickgrid.api import schemas
-from pickgrid.api.deps import AnyRole, IdPath, Labeller, LabellerDetached, SessionDep, StateDep
+from pickgrid.api.deps import (
+    AnyRoleDetached,
+    IdPath,
+    Labeller,
+    LabellerDetached,
+    SessionDep,
+    StateDep,
+)
 from pickgrid.api.views import json_response, label_out, labels_json
 from pickgrid.services import jobs as job_service
 from pickgrid.services import labels as label_service
@@ -40,7 +47,7 @@ def create_labels(
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
-def list_labels(state: StateDep, _user: AnyRole, scan_id: IdPath) -> Response:
+def list_labels(state: StateDep, _user: AnyRoleDetached, scan_id: IdPath) -> Response:
     """(Read on the reader engine, outside any transaction: on PostgreSQL one SELECT, not a ping,
     BEGIN, the scan check, the SELECT and ROLLBACK (store.db.read); a scan with labels exists, so
     only an empty answer checks the scan.)"""
