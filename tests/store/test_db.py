@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import pytest
 from sqlalchemy import Connection, Engine, create_engine, event, func, select, text
 
 from pickgrid.store.db import SQLITE_BUSY_TIMEOUT_MS, make_engine, read, reader, sqlite_settings
@@ -192,3 +193,40 @@ def test_a_reader_replaces_connections_the_database_dropped() -> None:
 
 def _backend_pid(connection: Connection) -> int:
     return int(connection.execute(text("SELECT pg_backend_pid()")).scalar_one())
+
+
+def test_a_loop_reader_reads_on_the_loop_and_replaces_connections_the_database_dropped() -> None:
+    """store.loop_reads: a read on the event loop gives what the reader engine's gives, reuses its
+    connection, and after the server dropped it (a restart) answers on a new one; a wrong
+    statement is raised, not retried."""
+    import asyncio
+
+    from pickgrid.store.loop_reads import LoopReader
+
+    with postgres_database() as url:
+        engine = make_engine(url)
+        loop_reader = LoopReader(engine, size=2)
+
+        async def pids() -> list[int]:
+            async def pid() -> int:
+                return int((await loop_reader.rows(BACKEND_PID))[0]["pid"])
+
+            first = await pid()
+            again = await pid()
+            with engine.connect() as admin:
+                admin.execute(text("SELECT pg_terminate_backend(:pid)"), {"pid": first})
+            await asyncio.sleep(0.2)
+            replaced = await pid()
+            with pytest.raises(Exception, match="does_not_exist"):
+                await loop_reader.rows(Direct(text("SELECT does_not_exist"), write=False))
+            after_error = await pid()
+            await loop_reader.close()
+            return [first, again, replaced, after_error]
+
+        try:
+            first, again, replaced, after_error = asyncio.run(pids())
+        finally:
+            engine.dispose()
+    assert again == first
+    assert replaced != first
+    assert after_error == replaced  # a refused statement leaves its connection usable

@@ -49,8 +49,11 @@ class LoopReader:
                 try:
                     rows = await statement.rows_async(connection, self.dialect, **params)
                 except BaseException as error:
+                    if _idle_after(connection, error):  # the statement was refused: no harm
+                        self._idle.append(connection)
+                        raise
                     lost = _lost(connection, error)
-                    await connection.close()  # in an unknown state: never reused
+                    await connection.close()  # in an unknown state (cancelled?): never reused
                     if attempt or not lost:
                         raise
                     await self._drop_idle()  # gone with the server, most likely
@@ -71,6 +74,18 @@ class LoopReader:
         idle, self._idle = self._idle, []
         for connection in idle:
             await connection.close()
+
+
+def _idle_after(connection: Any, error: BaseException) -> bool:
+    """Whether the connection is idle and usable after `error` (a statement the server refused)."""
+    import psycopg
+
+    return (
+        isinstance(error, psycopg.Error)
+        and not isinstance(error, psycopg.OperationalError)
+        and not (connection.closed or connection.broken)
+        and connection.info.transaction_status == psycopg.pq.TransactionStatus.IDLE
+    )
 
 
 def _lost(connection: Any, error: BaseException) -> bool:
