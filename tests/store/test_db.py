@@ -195,21 +195,21 @@ def _backend_pid(connection: Connection) -> int:
     return int(connection.execute(text("SELECT pg_backend_pid()")).scalar_one())
 
 
-def test_a_loop_reader_reads_on_the_loop_and_replaces_connections_the_database_dropped() -> None:
-    """store.loop_reads: a read on the event loop gives what the reader engine's gives, reuses its
+def test_a_loop_db_reads_on_the_loop_and_replaces_connections_the_database_dropped() -> None:
+    """store.loop_db: a read on the event loop gives what the reader engine's gives, reuses its
     connection, and after the server dropped it (a restart) answers on a new one; a wrong
     statement is raised, not retried."""
     import asyncio
 
-    from pickgrid.store.loop_reads import LoopReader
+    from pickgrid.store.loop_db import LoopDatabase
 
     with postgres_database() as url:
         engine = make_engine(url)
-        loop_reader = LoopReader(engine, size=2)
+        loop_db = LoopDatabase(engine, size=2)
 
         async def pids() -> list[int]:
             async def pid() -> int:
-                return int((await loop_reader.rows(BACKEND_PID))[0]["pid"])
+                return int((await loop_db.rows(BACKEND_PID))[0]["pid"])
 
             first = await pid()
             again = await pid()
@@ -218,9 +218,9 @@ def test_a_loop_reader_reads_on_the_loop_and_replaces_connections_the_database_d
             await asyncio.sleep(0.2)
             replaced = await pid()
             with pytest.raises(Exception, match="does_not_exist"):
-                await loop_reader.rows(Direct(text("SELECT does_not_exist"), write=False))
+                await loop_db.rows(Direct(text("SELECT does_not_exist"), write=False))
             after_error = await pid()
-            await loop_reader.close()
+            await loop_db.close()
             return [first, again, replaced, after_error]
 
         try:

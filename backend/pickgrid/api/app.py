@@ -47,7 +47,7 @@ from pickgrid.services import notify
 from pickgrid.store import jobs as job_queue
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.db import make_engine, make_session_factory, reader
-from pickgrid.store.loop_reads import LoopReader
+from pickgrid.store.loop_db import LoopDatabase
 from pickgrid.store.migrate import upgrade
 from pickgrid.store.users import ensure_admin
 
@@ -92,7 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     state = app.state.pickgrid
     if engine.dialect.name == "postgresql":
-        state.loop_reader = LoopReader(engine)
+        state.loop_db = LoopDatabase(engine)
     state.compute = ComputePool(settings.blob_dir, state.images, settings.compute_workers)
     state.repeat = RepeatRunner(state.sessions, state.images, state.hub, compute=state.compute)
     install_error_handlers(app)
@@ -166,8 +166,8 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
             await asyncio.to_thread(state.compute.shutdown)
         app.state.engine.dispose()
         app.state.reader.dispose()  # on PostgreSQL a pool of its own (store.db.reader)
-        if state.loop_reader is not None:
-            await state.loop_reader.close()
+        if state.loop_db is not None:
+            await state.loop_db.close()
 
 
 def _prepare_database(app: FastAPI) -> None:

@@ -19,7 +19,7 @@ from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.db import reads_inline
-from pickgrid.store.loop_reads import LoopReader
+from pickgrid.store.loop_db import LoopDatabase
 from pickgrid.store.models import Role, User
 from pickgrid.store.users import user_for_token
 
@@ -46,8 +46,8 @@ class AppState:
     engine: (
         Engine  # the sessions' engine: the single-label routes write on a plain connection of it
     )
-    # PostgreSQL: single reads on the event loop itself (store.loop_reads; the token lookups)
-    loop_reader: LoopReader | None = None
+    # PostgreSQL: single reads on the event loop itself (store.loop_db; the token lookups)
+    loop_db: LoopDatabase | None = None
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
     compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)
 

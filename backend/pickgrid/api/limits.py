@@ -189,10 +189,10 @@ class RequestLimits:
 
 async def owner_of_token(state: AppState, token: str) -> User | None:
     """The active user of `token` (detached), looked up without blocking the event loop: on
-    PostgreSQL on the loop's own connections (store/loop_reads.py: no thread hand-over), on SQLite
+    PostgreSQL on the loop's own connections (store/loop_db.py: no thread hand-over), on SQLite
     inline (an indexed local read, cheaper than a hand-over); in a worker thread otherwise."""
-    if state.loop_reader is not None:
-        return await token_owner_on_loop(state.loop_reader, token)
+    if state.loop_db is not None:
+        return await token_owner_on_loop(state.loop_db, token)
     if reads_inline(state.reader):
         return token_owner(state.reader, token)
     return await anyio.to_thread.run_sync(token_owner, state.reader, token)

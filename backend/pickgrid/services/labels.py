@@ -12,6 +12,7 @@ from pickgrid.services import notify
 from pickgrid.store import labels, labels_one_trip, scans
 from pickgrid.store.direct import integrity_errors
 from pickgrid.store.labels import LabelRow
+from pickgrid.store.loop_db import LoopDatabase
 from pickgrid.store.models import Label, User, utcnow
 
 
@@ -63,51 +64,106 @@ def delete(state: AppState, session: Session | Connection, user: User, ids: list
     return len(deleted)
 
 
-# One label, as a click changes it: on PostgreSQL first in one statement (store.labels_one_trip);
-# when that changes nothing (a check failed, a client key is known) the general path above runs,
-# and it says why or, if the scan changed in between, makes the change itself.
+# One label, as a click changes it: on PostgreSQL first in one statement (store.labels_one_trip),
+# on the event loop (`*_on_loop`: the routes' way) or on the route's connection; when that changes
+# nothing (a check failed, a client key is known) the general path above runs (`one_trip=False`
+# after a try on the loop), and it says why or, if the scan changed in between, makes the change.
+
+
+def _clicked(state: AppState, user: User, action: str, label: LabelRow) -> None:
+    if state.hub.statement_channel is None:  # else the statement sent it itself
+        notify.labels_changed(state.hub, label.scan_id, action, [label.id], user.name)
 
 
 def create_one(
-    state: AppState, connection: Connection, user: User, scan_id: int, item: dict[str, Any]
+    state: AppState,
+    connection: Connection,
+    user: User,
+    scan_id: int,
+    item: dict[str, Any],
+    one_trip: bool = True,
 ) -> Label | LabelRow:
-    if labels_one_trip.applies(connection):
+    if one_trip and labels_one_trip.applies(connection):
+        click = labels_one_trip.create_click(
+            scan_id, item, user, utcnow(), state.hub.statement_channel
+        )
         try:
-            made = labels_one_trip.create(
-                connection, scan_id, item, user, utcnow(), state.hub.statement_channel
-            )
+            made = labels_one_trip.run(connection, click)
         except integrity_errors(connection):  # its client key, made at this moment by another
             made = None
         if made is not None:
-            if state.hub.statement_channel is None:  # else the statement sent it
-                notify.labels_changed(state.hub, scan_id, "created", [made.id], user.name)
+            _clicked(state, user, "created", made)
             return made
     (label,) = create(state, connection, user, scan_id, [item])
     return label
 
 
 def patch_one(
-    state: AppState, connection: Connection, user: User, label_id: int, change: dict[str, Any]
+    state: AppState,
+    connection: Connection,
+    user: User,
+    label_id: int,
+    change: dict[str, Any],
+    one_trip: bool = True,
 ) -> LabelRow:
-    if labels_one_trip.applies(connection):
-        patched = labels_one_trip.patch(
-            connection, label_id, change, user, utcnow(), state.hub.statement_channel
+    if one_trip and labels_one_trip.applies(connection):
+        click = labels_one_trip.patch_click(
+            label_id, change, user, utcnow(), state.hub.statement_channel
         )
+        patched = labels_one_trip.run(connection, click)
         if patched is not None:
-            if state.hub.statement_channel is None:  # else the statement sent it
-                notify.labels_changed(state.hub, patched.scan_id, "updated", [label_id], user.name)
+            _clicked(state, user, "updated", patched)
             return patched
     (label,) = patch(state, connection, user, [{"id": label_id, **change}])
     return label
 
 
-def delete_one(state: AppState, connection: Connection, user: User, label_id: int) -> None:
-    if labels_one_trip.applies(connection):
-        deleted = labels_one_trip.delete(
-            connection, label_id, user, utcnow(), state.hub.statement_channel
-        )
+def delete_one(
+    state: AppState, connection: Connection, user: User, label_id: int, one_trip: bool = True
+) -> None:
+    if one_trip and labels_one_trip.applies(connection):
+        click = labels_one_trip.delete_click(label_id, user, utcnow(), state.hub.statement_channel)
+        deleted = labels_one_trip.run(connection, click)
         if deleted is not None:
-            if state.hub.statement_channel is None:  # else the statement sent it
-                notify.labels_changed(state.hub, deleted.scan_id, "deleted", [label_id], user.name)
+            _clicked(state, user, "deleted", deleted)
             return
     delete(state, connection, user, [label_id])
+
+
+async def create_one_on_loop(
+    state: AppState, database: LoopDatabase, user: User, scan_id: int, item: dict[str, Any]
+) -> LabelRow | None:
+    """`create_one`'s one statement, on the event loop; None: it made nothing, run `create_one`
+    with `one_trip=False` (in a worker thread) to learn why."""
+    click = labels_one_trip.create_click(scan_id, item, user, utcnow(), state.hub.statement_channel)
+    try:
+        made = await labels_one_trip.run_on_loop(database, click)
+    except database.integrity_error:  # its client key, made at this moment by another
+        return None
+    if made is not None:
+        _clicked(state, user, "created", made)
+    return made
+
+
+async def patch_one_on_loop(
+    state: AppState, database: LoopDatabase, user: User, label_id: int, change: dict[str, Any]
+) -> LabelRow | None:
+    """`patch_one`'s one statement, on the event loop; None: see `create_one_on_loop`."""
+    click = labels_one_trip.patch_click(
+        label_id, change, user, utcnow(), state.hub.statement_channel
+    )
+    patched = await labels_one_trip.run_on_loop(database, click)
+    if patched is not None:
+        _clicked(state, user, "updated", patched)
+    return patched
+
+
+async def delete_one_on_loop(
+    state: AppState, database: LoopDatabase, user: User, label_id: int
+) -> bool:
+    """`delete_one`'s one statement, on the event loop; False: see `create_one_on_loop`."""
+    click = labels_one_trip.delete_click(label_id, user, utcnow(), state.hub.statement_channel)
+    deleted = await labels_one_trip.run_on_loop(database, click)
+    if deleted is not None:
+        _clicked(state, user, "deleted", deleted)
+    return deleted is not None

@@ -129,7 +129,7 @@ def _replace_if_closed_by_server(dbapi_connection: Any, _record: Any, _proxy: An
     """(pool checkout) DisconnectionError, so that the pool opens another connection, when the
     server closed this one while it was idle; one `poll` of its socket, no round trip unless the
     server sent something."""
-    if not _server_spoke(dbapi_connection):
+    if not server_spoke(dbapi_connection):
         return
     try:  # something arrived unasked: most likely the server's goodbye; ask it once
         with dbapi_connection.cursor() as cursor:
@@ -140,7 +140,7 @@ def _replace_if_closed_by_server(dbapi_connection: Any, _record: Any, _proxy: An
         raise exc.DisconnectionError(f"the server closed this connection: {error}") from error
 
 
-def _server_spoke(dbapi_connection: Any) -> bool:
+def server_spoke(dbapi_connection: Any) -> bool:
     """Whether the idle connection's socket has anything to read (or is no longer usable)."""
     if dbapi_connection.closed:
         return True

@@ -146,10 +146,9 @@ class Direct:
     async def rows_async(
         self, connection: Any, dialect: Dialect, **params: Any
     ) -> list[dict[str, Any]]:
-        """`rows` on a `psycopg.AsyncConnection` in autocommit (store/loop_reads.py), compiled for
-        `dialect` (the engine's, whose connections it mirrors). Reads only: no writer lock."""
-        if self.write:
-            raise TypeError("rows_async runs reads only")
+        """`rows` on a `psycopg.AsyncConnection` in autocommit (store/loop_db.py: PostgreSQL
+        only, so no SQLite writer lock), compiled for `dialect` (the engine's, whose connections
+        it mirrors)."""
         compiled = self._compiled(dialect)
         async with connection.cursor() as cursor:
             await cursor.execute(compiled.sql, compiled.parameters(params))

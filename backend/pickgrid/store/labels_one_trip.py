@@ -41,6 +41,7 @@ from sqlalchemy.types import NullType
 
 from pickgrid.store.direct import Direct
 from pickgrid.store.labels import LabelRow, new_label_columns
+from pickgrid.store.loop_db import LoopDatabase
 from pickgrid.store.models import (
     Label,
     Role,
@@ -210,6 +211,56 @@ def _label(rows: list[dict[str, Any]]) -> LabelRow | None:
     return LabelRow(**row)
 
 
+# A click's statement and its parameters: run on an engine connection in a worker thread (`run`),
+# or on the event loop (`run_on_loop`, store/loop_db.py: the label routes on PostgreSQL).
+Click = tuple[Direct, dict[str, Any]]
+
+
+def run(connection: Connection, click: Click) -> LabelRow | None:
+    """The click's label, its statement run as a transaction of its own on `connection`; None
+    when the statement changed nothing (the general path says why)."""
+    statement, params = click
+    return _label(statement.rows_alone(connection, **params))
+
+
+async def run_on_loop(database: LoopDatabase, click: Click) -> LabelRow | None:
+    """`run` on the event loop's own connections; a client key's race raises
+    `database.integrity_error`."""
+    statement, params = click
+    return _label(await database.write_alone(statement, **params))
+
+
+def create_click(
+    scan_id: int, item: dict[str, Any], user: User, now: datetime, channel: str | None = None
+) -> Click:
+    """Making the label of `item` (as `store.labels.create_labels` takes it), with its event;
+    changes nothing when a check fails or the scan has the item's client key already."""
+    columns = new_label_columns(scan_id, item, user.id, now)
+    return _CREATE, {**_who(user, now, channel), **columns}
+
+
+def patch_click(
+    label_id: int, change: dict[str, Any], user: User, now: datetime, channel: str | None = None
+) -> Click:
+    """Applying `change` (any of u, v, yaw, status; None or absent = unchanged), with its event."""
+    fields = {k: change[k] for k in ("u", "v", "yaw", "status") if change.get(k) is not None}
+    statement = _PATCH_MOVED if "u" in fields or "v" in fields else _PATCH_UNMOVED
+    return statement, {
+        **_who(user, now, channel),
+        "label_id": label_id,
+        "u": fields.get("u"),
+        "v": fields.get("v"),
+        "yaw": fields.get("yaw"),
+        "status": fields.get("status"),
+        "payload": {"label_id": label_id, "fields": sorted(fields)},
+    }
+
+
+def delete_click(label_id: int, user: User, now: datetime, channel: str | None = None) -> Click:
+    """Deleting the label, with its event."""
+    return _DELETE, {**_who(user, now, channel), "label_id": label_id}
+
+
 def create(
     connection: Connection,
     scan_id: int,
@@ -218,12 +269,9 @@ def create(
     now: datetime,
     channel: str | None = None,
 ) -> LabelRow | None:
-    """The label made from `item` (as `store.labels.create_labels` takes it), with its event;
-    None when the statement made none (a check failed, or the client key is known: the general
-    path says which and answers)."""
-    columns = new_label_columns(scan_id, item, user.id, now)
-    rows = _CREATE.rows_alone(connection, **_who(user, now, channel), **columns)
-    return _label(rows)
+    """The label made from `item`, with its event; None when the statement made none (a check
+    failed, or the client key is known: the general path says which and answers)."""
+    return run(connection, create_click(scan_id, item, user, now, channel))
 
 
 def patch(
@@ -234,27 +282,12 @@ def patch(
     now: datetime,
     channel: str | None = None,
 ) -> LabelRow | None:
-    """The label after `change` (any of u, v, yaw, status; None or absent = unchanged), with its
-    event; None when the statement changed nothing (the general path says why)."""
-    fields = {k: change[k] for k in ("u", "v", "yaw", "status") if change.get(k) is not None}
-    statement = _PATCH_MOVED if "u" in fields or "v" in fields else _PATCH_UNMOVED
-    rows = statement.rows_alone(
-        connection,
-        **_who(user, now, channel),
-        label_id=label_id,
-        u=fields.get("u"),
-        v=fields.get("v"),
-        yaw=fields.get("yaw"),
-        status=fields.get("status"),
-        payload={"label_id": label_id, "fields": sorted(fields)},
-    )
-    return _label(rows)
+    """The label after `change`, with its event; None when the statement changed nothing."""
+    return run(connection, patch_click(label_id, change, user, now, channel))
 
 
 def delete(
     connection: Connection, label_id: int, user: User, now: datetime, channel: str | None = None
 ) -> LabelRow | None:
-    """The label deleted, its event appended; None when nothing was deleted (the general path
-    says why)."""
-    rows = _DELETE.rows_alone(connection, **_who(user, now, channel), label_id=label_id)
-    return _label(rows)
+    """The label deleted, its event appended; None when nothing was deleted."""
+    return run(connection, delete_click(label_id, user, now, channel))

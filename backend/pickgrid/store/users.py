@@ -22,7 +22,7 @@ from pickgrid.store.errors import Conflict, Forbidden, Invalid, NotFound
 from pickgrid.store.models import Role, User
 
 if TYPE_CHECKING:
-    from pickgrid.store.loop_reads import LoopReader
+    from pickgrid.store.loop_db import LoopDatabase
 
 ADMIN_NAME = "admin"
 
@@ -86,8 +86,8 @@ def token_owner(engine: Engine, token: str) -> User | None:
     return _owner(rows, token_hash)
 
 
-async def token_owner_on_loop(reader: LoopReader, token: str) -> User | None:
-    """`token_owner`, read on the event loop (PostgreSQL, store/loop_reads.py): no thread."""
+async def token_owner_on_loop(reader: LoopDatabase, token: str) -> User | None:
+    """`token_owner`, read on the event loop (PostgreSQL, store/loop_db.py): no thread."""
     token_hash = hash_token(token)
     return _owner(await reader.rows(_TOKEN_OWNER, token_hash=token_hash), token_hash)
 

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+import anyio
 from fastapi import APIRouter, Response
 from sqlalchemy import Connection
 
 from pickgrid.api import schemas
 from pickgrid.api.deps import (
     AnyRoleDetached,
+    AppState,
     IdPath,
     Labeller,
     LabellerDetached,
@@ -19,22 +23,41 @@ from pickgrid.services import jobs as job_service
 from pickgrid.services import labels as label_service
 from pickgrid.store import scans
 from pickgrid.store.db import read
+from pickgrid.store.labels import LabelRow
+from pickgrid.store.models import Label, User
 
 router = APIRouter(prefix="/api", tags=["labels"])
 
 
-# The single-label routes (one click each: the hot path) write on a plain connection opened here, in
-# the route's worker thread, rather than in a request session (see deps.require_detached): their
-# statements are Core ones, and a session's transaction bookkeeping cost more than their commit.
+# The single-label routes (one click each: the hot path) are async: on PostgreSQL the click's one
+# statement runs on the event loop itself (store/loop_db.py), with no hand-over to a worker thread
+# (two thread hand-overs cost more CPU than the statement). Only when it changes nothing (a refusal,
+# or a case it cannot check) does the general path run, in a worker thread, to say why; with SQLite
+# every click goes to a worker thread, as a sync route would. The thread writes on a plain
+# connection rather than in a request session (see deps.require_detached): the statements are Core
+# ones, and a session's transaction bookkeeping cost more than their commit.
 
 
 @router.post("/scans/{scan_id}/labels", status_code=201, response_model=schemas.LabelOut)
-def create_label(
+async def create_label(
     state: StateDep, user: LabellerDetached, scan_id: IdPath, body: schemas.LabelIn
 ) -> Response:
-    with state.engine.connect() as connection:
-        label = label_service.create_one(state, connection, user, scan_id, body.model_dump())
+    item = body.model_dump()
+    if state.loop_db is not None:
+        made = await label_service.create_one_on_loop(state, state.loop_db, user, scan_id, item)
+        if made is not None:
+            return json_response(label_out(made), 201)
+    label = await anyio.to_thread.run_sync(_create_one, state, user, scan_id, item)
     return json_response(label_out(label), 201)
+
+
+def _create_one(
+    state: AppState, user: User, scan_id: int, item: dict[str, Any]
+) -> Label | LabelRow:
+    with state.engine.connect() as connection:
+        return label_service.create_one(
+            state, connection, user, scan_id, item, one_trip=state.loop_db is None
+        )
 
 
 @router.post("/scans/{scan_id}/labels/bulk", status_code=201, response_model=list[schemas.LabelOut])
@@ -62,12 +85,25 @@ def list_labels(state: StateDep, _user: AnyRoleDetached, scan_id: IdPath) -> Res
 
 
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)
-def patch_label(
+async def patch_label(
     state: StateDep, user: LabellerDetached, label_id: IdPath, body: schemas.LabelPatch
 ) -> Response:
-    with state.engine.connect() as connection:
-        label = label_service.patch_one(state, connection, user, label_id, body.model_dump())
+    change = body.model_dump()
+    if state.loop_db is not None:
+        patched = await label_service.patch_one_on_loop(
+            state, state.loop_db, user, label_id, change
+        )
+        if patched is not None:
+            return json_response(label_out(patched))
+    label = await anyio.to_thread.run_sync(_patch_one, state, user, label_id, change)
     return json_response(label_out(label))
+
+
+def _patch_one(state: AppState, user: User, label_id: int, change: dict[str, Any]) -> LabelRow:
+    with state.engine.connect() as connection:
+        return label_service.patch_one(
+            state, connection, user, label_id, change, one_trip=state.loop_db is None
+        )
 
 
 @router.patch("/labels", response_model=list[schemas.LabelOut])
@@ -93,10 +129,17 @@ def set_status(
 
 
 @router.delete("/labels/{label_id}", status_code=204)
-def delete_label(state: StateDep, user: LabellerDetached, label_id: IdPath) -> Response:
-    with state.engine.connect() as connection:
-        label_service.delete_one(state, connection, user, label_id)
+async def delete_label(state: StateDep, user: LabellerDetached, label_id: IdPath) -> Response:
+    if state.loop_db is None or not await label_service.delete_one_on_loop(
+        state, state.loop_db, user, label_id
+    ):
+        await anyio.to_thread.run_sync(_delete_one, state, user, label_id)
     return Response(status_code=204)
+
+
+def _delete_one(state: AppState, user: User, label_id: int) -> None:
+    with state.engine.connect() as connection:
+        label_service.delete_one(state, connection, user, label_id, one_trip=state.loop_db is None)
 
 
 @router.post("/labels/delete", response_model=schemas.Deleted)
