@@ -7,6 +7,7 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 from functools import lru_cache
+from typing import Any
 
 from fastapi import Response
 from pydantic import BaseModel
@@ -16,6 +17,7 @@ from sqlalchemy.orm import Session
 from pickgrid import contract
 from pickgrid.api import schemas
 from pickgrid.store import jobs
+from pickgrid.store.direct import Direct
 from pickgrid.store.labels import LabelRow
 from pickgrid.store.models import Job, Label, ModelStatus, PickResult, Product, Scan, User
 
@@ -61,7 +63,14 @@ def labels_json(session: Session | Connection, scan_id: int) -> bytes:
     decoding and no validation of what the database just gave (tests/api/test_labels.py checks
     that the values equal label_out's).
     """
-    rows = session.execute(_SCAN_LABELS, {"scan_id": scan_id}).all()
+    return labels_body(session.execute(_SCAN_LABELS, {"scan_id": scan_id}).all())
+
+
+SCAN_LABELS = Direct(_SCAN_LABELS, write=False)  # for the event loop's reads (store/loop_db.py)
+
+
+def labels_body(rows: Sequence[Sequence[Any]]) -> bytes:
+    """`labels_json`'s body from the rows of `_SCAN_LABELS` (or `SCAN_LABELS`)."""
     pi, two_pi, text, iso = math.pi, _TWO_PI, _text, iso_from_db_text
     items = [
         f'{{"id":{id_},"scan_id":{scan},"kind":{text(kind)},"u":{float(u)!r},"v":{float(v)!r},'

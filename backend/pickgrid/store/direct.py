@@ -54,14 +54,16 @@ class _Compiled:
         self.keys = [column.key for column in self.columns]
         self._results: list[Processor] | None = None
 
-    def results(self, description: Sequence[Any]) -> list[Processor]:
-        """The columns' result processors, made on the first execution: some depend on the
-        driver's type code of the column (psycopg's numeric types), as SQLAlchemy's do."""
+    def results(self, cursor: Any) -> list[Processor]:
+        """The columns' result processors, made on the first execution from the executed
+        `cursor`'s description: some depend on the driver's type code of the column (psycopg's
+        numeric types), as SQLAlchemy's do. (Read once: psycopg builds a new description, an
+        object per column, on every access.)"""
         if self._results is None:
             dialect = self.dialect
             self._results = [
                 column.type.dialect_impl(dialect).result_processor(dialect, entry[1])
-                for column, entry in zip(self.columns, description, strict=True)
+                for column, entry in zip(self.columns, cursor.description or (), strict=True)
             ]
         return self._results
 
@@ -78,16 +80,16 @@ def _fetched(compiled: _Compiled, cursor: Any) -> list[dict[str, Any]]:
     closes the cursor."""
     try:
         fetched = cursor.fetchall()
-        description = cursor.description or ()
+        results = compiled.results(cursor)
     finally:
         cursor.close()
-    return _converted(compiled, fetched, description)
+    return _converted(compiled, fetched, results)
 
 
 def _converted(
-    compiled: _Compiled, fetched: Sequence[Sequence[Any]], description: Sequence[Any]
+    compiled: _Compiled, fetched: Sequence[Sequence[Any]], results: list[Processor]
 ) -> list[dict[str, Any]]:
-    keys, results = compiled.keys, compiled.results(description)
+    keys = compiled.keys
     return [
         {
             key: _convert(process, value)
@@ -153,7 +155,22 @@ class Direct:
         async with connection.cursor() as cursor:
             await cursor.execute(compiled.sql, compiled.parameters(params))
             fetched = await cursor.fetchall()
-            return _converted(compiled, fetched, cursor.description or ())
+            return _converted(compiled, fetched, compiled.results(cursor))
+
+    async def tuples_async(
+        self, connection: Any, dialect: Dialect, **params: Any
+    ) -> Sequence[Sequence[Any]]:
+        """`rows_async`'s rows as the driver's tuples, in the statement's column order: converted
+        only when a column has a result processor (none for text and numbers on psycopg), so a
+        long list costs no per-value call."""
+        compiled = self._compiled(dialect)
+        async with connection.cursor() as cursor:
+            await cursor.execute(compiled.sql, compiled.parameters(params))
+            fetched: list[Any] = await cursor.fetchall()
+            results = compiled.results(cursor)
+        if all(process is None for process in results):
+            return fetched
+        return [tuple(map(_convert, results, row)) for row in fetched]
 
     def run_many(self, where: Session | Connection, rows: Sequence[dict[str, Any]]) -> int:
         """Execute a statement that returns no rows once per parameter set in `rows`, in one

@@ -20,6 +20,7 @@ the one it used turns out dead; `write_alone` never sends a statement twice. Eve
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Sequence
 from typing import Any
 
 from sqlalchemy import Engine
@@ -57,6 +58,18 @@ class LoopDatabase:
                     await self._drop_idle()  # gone with the server, most likely
         raise AssertionError("unreachable")
 
+    async def tuples(self, statement: Direct, **params: Any) -> Sequence[Sequence[Any]]:
+        """`rows` as tuples in the statement's column order (`Direct.tuples_async`)."""
+        async with self._slot():
+            for attempt in range(2):
+                try:
+                    return await self._run(statement, params, tuples=True)
+                except _Lost:
+                    if attempt:
+                        raise
+                    await self._drop_idle()
+        raise AssertionError("unreachable")
+
     async def write_alone(self, statement: Direct, **params: Any) -> list[dict[str, Any]]:
         """A write (its own transaction: autocommit) and the rows it returns; sent once."""
         async with self._slot():
@@ -74,10 +87,13 @@ class LoopDatabase:
             self._slots = asyncio.Semaphore(self._size)
         return self._slots
 
-    async def _run(self, statement: Direct, params: dict[str, Any]) -> list[dict[str, Any]]:
+    async def _run(self, statement: Direct, params: dict[str, Any], tuples: bool = False) -> Any:
         connection = await self._connection()
         try:
-            rows = await statement.rows_async(connection, self.dialect, **params)
+            if tuples:
+                rows: Any = await statement.tuples_async(connection, self.dialect, **params)
+            else:
+                rows = await statement.rows_async(connection, self.dialect, **params)
         except BaseException as error:
             if _idle_after(connection, error):  # the server refused the statement: no harm
                 self._idle.append(connection)

@@ -13,7 +13,9 @@ from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, selectinload
 
 from pickgrid.store.db import is_postgres
+from pickgrid.store.direct import Direct
 from pickgrid.store.errors import Invalid, LeaseLost, NotFound, StaleVersion
+from pickgrid.store.loop_db import LoopDatabase
 from pickgrid.store.models import Cell, Product, Role, Scan, ScanStatus, User, utcnow
 
 # built once: the label routes look a scan up on every request (see store/labels)
@@ -34,6 +36,15 @@ def get_scan(session: Session, scan_id: int) -> Scan:
 def check_scan_exists(session: Session | Connection, scan_id: int) -> None:
     """NotFound unless the scan exists (one indexed lookup; no row is loaded)."""
     if session.scalar(_SCAN_EXISTS, {"scan_id": scan_id}) is None:
+        raise NotFound(f"scan {scan_id} does not exist")
+
+
+_SCAN_EXISTS_DIRECT = Direct(_SCAN_EXISTS, write=False)
+
+
+async def check_scan_exists_on_loop(database: LoopDatabase, scan_id: int) -> None:
+    """`check_scan_exists` on the event loop's connections (store/loop_db.py)."""
+    if not await database.rows(_SCAN_EXISTS_DIRECT, scan_id=scan_id):
         raise NotFound(f"scan {scan_id} does not exist")
 
 

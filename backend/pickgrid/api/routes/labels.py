@@ -18,7 +18,7 @@ from pickgrid.api.deps import (
     SessionDep,
     StateDep,
 )
-from pickgrid.api.views import json_response, label_out, labels_json
+from pickgrid.api.views import SCAN_LABELS, json_response, label_out, labels_body, labels_json
 from pickgrid.services import jobs as job_service
 from pickgrid.services import labels as label_service
 from pickgrid.store import scans
@@ -70,10 +70,15 @@ def create_labels(
 
 
 @router.get("/scans/{scan_id}/labels", response_model=list[schemas.LabelOut])
-def list_labels(state: StateDep, _user: AnyRoleDetached, scan_id: IdPath) -> Response:
-    """(Read on the reader engine, outside any transaction: on PostgreSQL one SELECT, not a ping,
-    BEGIN, the scan check, the SELECT and ROLLBACK (store.db.read); a scan with labels exists, so
-    only an empty answer checks the scan.)"""
+async def list_labels(state: StateDep, _user: AnyRoleDetached, scan_id: IdPath) -> Response:
+    """(On PostgreSQL one SELECT on the event loop's connections, no worker thread; on SQLite in a
+    worker thread on the reader engine. A scan with labels exists, so only an empty answer checks
+    the scan.)"""
+    if state.loop_db is not None:
+        body = labels_body(await state.loop_db.tuples(SCAN_LABELS, scan_id=scan_id))
+        if body == b"[]":
+            await scans.check_scan_exists_on_loop(state.loop_db, scan_id)
+        return Response(body, media_type="application/json")
 
     def answer(connection: Connection) -> bytes:
         body = labels_json(connection, scan_id)
@@ -81,7 +86,8 @@ def list_labels(state: StateDep, _user: AnyRoleDetached, scan_id: IdPath) -> Res
             scans.check_scan_exists(connection, scan_id)
         return body
 
-    return Response(read(state.reader, answer), media_type="application/json")
+    body = await anyio.to_thread.run_sync(read, state.reader, answer)
+    return Response(body, media_type="application/json")
 
 
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)
