@@ -7,13 +7,7 @@
 With SQLite there is one API process and the hub fans out in it. With PostgreSQL `publish` hands the
 event to a sender thread that NOTIFYs it on its own connection; every process (this one too) LISTENs
 and fans out what arrives, so every browser sees the same events in the same order whichever process
-made the change. A statement may instead send its event itself (`pg_notify` on `statement_channel`,
-delivered at its commit: the single-label routes' one statement, store/labels_one_trip.py), which saves
-the hand-over to the sender thread and its round trip; PostgreSQL delivers the notifications of all
-connections to every listener in one order (commit order), so every process still sees the same
-sequence. (Neither way orders events exactly as their changes committed across threads: `publish`
-is called after a commit, by whichever thread gets there first; that was so before too.)
-NOTIFY payloads stop at 8000 bytes: a larger event is written to `broadcast_events`
+made the change. NOTIFY payloads stop at 8000 bytes: a larger event is written to `broadcast_events`
 and the notification carries its id. `publish` is safe to call from any thread and never blocks; each
 event is serialised once, not once per client.
 """
@@ -67,13 +61,6 @@ class Hub:
 
     def unsubscribe(self, events: asyncio.Queue[str]) -> None:
         self._queues.discard(events)
-
-    @property
-    def statement_channel(self) -> str | None:
-        """The channel a PostgreSQL statement may `pg_notify` an event on itself (sent at its
-        commit, to every process, this one included), in place of `publish`; None when events
-        are fanned out in this process only (SQLite)."""
-        return CHANNEL if self._relay is not None else None
 
     @property
     def clients(self) -> int:

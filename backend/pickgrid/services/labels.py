@@ -71,8 +71,7 @@ def delete(state: AppState, session: Session | Connection, user: User, ids: list
 
 
 def _clicked(state: AppState, user: User, action: str, label: LabelRow) -> None:
-    if state.hub.statement_channel is None:  # else the statement sent it itself
-        notify.labels_changed(state.hub, label.scan_id, action, [label.id], user.name)
+    notify.labels_changed(state.hub, label.scan_id, action, [label.id], user.name)
 
 
 def create_one(
@@ -84,9 +83,7 @@ def create_one(
     one_trip: bool = True,
 ) -> Label | LabelRow:
     if one_trip and labels_one_trip.applies(connection):
-        click = labels_one_trip.create_click(
-            scan_id, item, user, utcnow(), state.hub.statement_channel
-        )
+        click = labels_one_trip.create_click(scan_id, item, user, utcnow())
         try:
             made = labels_one_trip.run(connection, click)
         except integrity_errors(connection):  # its client key, made at this moment by another
@@ -107,9 +104,7 @@ def patch_one(
     one_trip: bool = True,
 ) -> LabelRow:
     if one_trip and labels_one_trip.applies(connection):
-        click = labels_one_trip.patch_click(
-            label_id, change, user, utcnow(), state.hub.statement_channel
-        )
+        click = labels_one_trip.patch_click(label_id, change, user, utcnow())
         patched = labels_one_trip.run(connection, click)
         if patched is not None:
             _clicked(state, user, "updated", patched)
@@ -122,7 +117,7 @@ def delete_one(
     state: AppState, connection: Connection, user: User, label_id: int, one_trip: bool = True
 ) -> None:
     if one_trip and labels_one_trip.applies(connection):
-        click = labels_one_trip.delete_click(label_id, user, utcnow(), state.hub.statement_channel)
+        click = labels_one_trip.delete_click(label_id, user, utcnow())
         deleted = labels_one_trip.run(connection, click)
         if deleted is not None:
             _clicked(state, user, "deleted", deleted)
@@ -135,7 +130,7 @@ async def create_one_on_loop(
 ) -> LabelRow | None:
     """`create_one`'s one statement, on the event loop; None: it made nothing, run `create_one`
     with `one_trip=False` (in a worker thread) to learn why."""
-    click = labels_one_trip.create_click(scan_id, item, user, utcnow(), state.hub.statement_channel)
+    click = labels_one_trip.create_click(scan_id, item, user, utcnow())
     try:
         made = await labels_one_trip.run_on_loop(database, click)
     except database.integrity_error:  # its client key, made at this moment by another
@@ -149,9 +144,7 @@ async def patch_one_on_loop(
     state: AppState, database: LoopDatabase, user: User, label_id: int, change: dict[str, Any]
 ) -> LabelRow | None:
     """`patch_one`'s one statement, on the event loop; None: see `create_one_on_loop`."""
-    click = labels_one_trip.patch_click(
-        label_id, change, user, utcnow(), state.hub.statement_channel
-    )
+    click = labels_one_trip.patch_click(label_id, change, user, utcnow())
     patched = await labels_one_trip.run_on_loop(database, click)
     if patched is not None:
         _clicked(state, user, "updated", patched)
@@ -162,7 +155,7 @@ async def delete_one_on_loop(
     state: AppState, database: LoopDatabase, user: User, label_id: int
 ) -> bool:
     """`delete_one`'s one statement, on the event loop; False: see `create_one_on_loop`."""
-    click = labels_one_trip.delete_click(label_id, user, utcnow(), state.hub.statement_channel)
+    click = labels_one_trip.delete_click(label_id, user, utcnow())
     deleted = await labels_one_trip.run_on_loop(database, click)
     if deleted is not None:
         _clicked(state, user, "deleted", deleted)

@@ -5,8 +5,7 @@ A labeller's click (create, move/rotate/accept, delete one label) is, on the gen
 write the label, append the event, COMMIT; each costs the API process a send, a receive and a
 thread hand-over, and the database a statement. Here the same change is one statement, run as its
 own transaction (`Direct.rows_alone`: autocommit, so no BEGIN and no COMMIT): data-modifying
-`WITH` clauses write the label and append its event together (and its result `pg_notify`s the
-WebSocket event, see `_notified`), and the statement's `WHERE` holds
+`WITH` clauses write the label and append its event together, and the statement's `WHERE` holds
 every check the general path makes in Python (the scan exists and is not submitted, no other
 labeller holds a live lease, the label stays inside the image; for a create, no label has its
 client key yet).
@@ -20,24 +19,11 @@ makes the change after all). So the checks and the errors stay written once, in 
 
 from __future__ import annotations
 
-import json
 from datetime import datetime
 from typing import Any, cast
 
-from sqlalchemy import (
-    JSON,
-    Boolean,
-    Connection,
-    Float,
-    Integer,
-    String,
-    Table,
-    bindparam,
-    column,
-    text,
-)
+from sqlalchemy import JSON, Boolean, Connection, Float, Integer, String, Table, bindparam, text
 from sqlalchemy.sql.selectable import TextualSelect
-from sqlalchemy.types import NullType
 
 from pickgrid.store.direct import Direct
 from pickgrid.store.labels import LabelRow, new_label_columns
@@ -72,43 +58,12 @@ _INSIDE = """
     {u} BETWEEN -0.5 AND scans.width - 0.5 AND {v} BETWEEN -0.5 AND scans.height - 0.5"""
 
 
-def _notified(action: str, row: str) -> str:
-    """A result column that NOTIFYs the `labels.changed` event of the label in CTE `row` on
-    channel `:channel` (nothing when it is NULL), in the bytes `services.notify.labels_changed`
-    would publish (`contract.LabelsChangedEvent`, compact JSON; `:by` is the user's name as JSON).
-
-    A NOTIFY is sent at commit, so the event leaves with the change itself: no round trip and no
-    hand-over to the relay's sender thread (api/broadcast.py), and PostgreSQL delivers it to every
-    listening process in commit order."""
-    payload = " || ".join(
-        [
-            """'{"type":"labels.changed","scan_id":'""",
-            f"{row}.scan_id",
-            f"""',"action":"{action}","label_ids":['""",
-            f"{row}.id",
-            """'],"by":'""",
-            "CAST(:by AS text)",
-            "'}'",
-        ]
-    )
-    return f"CASE WHEN CAST(:channel AS text) IS NOT NULL THEN pg_notify(:channel, {payload}) END"
-
-
-_NOTIFIED = "notified"  # the result column of _notified (void: no value)
-
-
 def _typed(sql: str, **types: Any) -> TextualSelect:
     """`sql` with the types of its parameters (so that Direct converts them as the ORM would) and
-    the labels table's columns (then `_notified`'s) as its result."""
-    common = {
-        "lease_free": Boolean(),
-        "user_id": Integer(),
-        "now": UTCDateTime(),
-        "channel": String(),
-        "by": String(),
-    }
+    the labels table's columns as its result."""
+    common = {"lease_free": Boolean(), "user_id": Integer(), "now": UTCDateTime()}
     params = [bindparam(name, type_=type_) for name, type_ in {**common, **types}.items()]
-    return text(sql).bindparams(*params).columns(*_LABELS.c, column(_NOTIFIED, NullType()))
+    return text(sql).bindparams(*params).columns(*_LABELS.c)
 
 
 _CREATE = Direct(
@@ -130,7 +85,7 @@ WITH made AS (
            :now
     FROM made
 )
-SELECT made.*, {_notified("created", "made")} FROM made""",
+SELECT * FROM made""",
         **{name: _LABELS.c[name].type for name in _NEW},
     ),
     write=True,
@@ -154,7 +109,7 @@ WITH changed AS (
     INSERT INTO events (type, user_id, scan_id, payload, at)
     SELECT 'label.updated', :user_id, changed.scan_id, CAST(:payload AS json), :now FROM changed
 )
-SELECT changed.*, {_notified("updated", "changed")} FROM changed""",
+SELECT * FROM changed""",
             label_id=Integer(),
             u=Float(),
             v=Float(),
@@ -181,7 +136,7 @@ WITH gone AS (
     SELECT 'label.deleted', :user_id, gone.scan_id, json_build_object('label_id', gone.id), :now
     FROM gone
 )
-SELECT gone.*, {_notified("deleted", "gone")} FROM gone""",
+SELECT * FROM gone""",
         label_id=Integer(),
     ),
     write=True,
@@ -193,22 +148,12 @@ def applies(connection: Connection) -> bool:
     return connection.dialect.name == "postgresql"
 
 
-def _who(user: User, now: datetime, channel: str | None) -> dict[str, Any]:
-    return {
-        "lease_free": user.role != Role.labeller.value,
-        "user_id": user.id,
-        "now": now,
-        "channel": channel,
-        "by": json.dumps(user.name),  # as Hub.publish serialises it
-    }
+def _who(user: User, now: datetime) -> dict[str, Any]:
+    return {"lease_free": user.role != Role.labeller.value, "user_id": user.id, "now": now}
 
 
 def _label(rows: list[dict[str, Any]]) -> LabelRow | None:
-    if not rows:
-        return None
-    row = rows[0]
-    del row[_NOTIFIED]
-    return LabelRow(**row)
+    return LabelRow(**rows[0]) if rows else None
 
 
 # A click's statement and its parameters: run on an engine connection in a worker thread (`run`),
@@ -230,23 +175,19 @@ async def run_on_loop(database: LoopDatabase, click: Click) -> LabelRow | None:
     return _label(await database.write_alone(statement, **params))
 
 
-def create_click(
-    scan_id: int, item: dict[str, Any], user: User, now: datetime, channel: str | None = None
-) -> Click:
+def create_click(scan_id: int, item: dict[str, Any], user: User, now: datetime) -> Click:
     """Making the label of `item` (as `store.labels.create_labels` takes it), with its event;
     changes nothing when a check fails or the scan has the item's client key already."""
     columns = new_label_columns(scan_id, item, user.id, now)
-    return _CREATE, {**_who(user, now, channel), **columns}
+    return _CREATE, {**_who(user, now), **columns}
 
 
-def patch_click(
-    label_id: int, change: dict[str, Any], user: User, now: datetime, channel: str | None = None
-) -> Click:
+def patch_click(label_id: int, change: dict[str, Any], user: User, now: datetime) -> Click:
     """Applying `change` (any of u, v, yaw, status; None or absent = unchanged), with its event."""
     fields = {k: change[k] for k in ("u", "v", "yaw", "status") if change.get(k) is not None}
     statement = _PATCH_MOVED if "u" in fields or "v" in fields else _PATCH_UNMOVED
     return statement, {
-        **_who(user, now, channel),
+        **_who(user, now),
         "label_id": label_id,
         "u": fields.get("u"),
         "v": fields.get("v"),
@@ -256,9 +197,9 @@ def patch_click(
     }
 
 
-def delete_click(label_id: int, user: User, now: datetime, channel: str | None = None) -> Click:
+def delete_click(label_id: int, user: User, now: datetime) -> Click:
     """Deleting the label, with its event."""
-    return _DELETE, {**_who(user, now, channel), "label_id": label_id}
+    return _DELETE, {**_who(user, now), "label_id": label_id}
 
 
 def create(
@@ -267,11 +208,10 @@ def create(
     item: dict[str, Any],
     user: User,
     now: datetime,
-    channel: str | None = None,
 ) -> LabelRow | None:
     """The label made from `item`, with its event; None when the statement made none (a check
     failed, or the client key is known: the general path says which and answers)."""
-    return run(connection, create_click(scan_id, item, user, now, channel))
+    return run(connection, create_click(scan_id, item, user, now))
 
 
 def patch(
@@ -280,14 +220,11 @@ def patch(
     change: dict[str, Any],
     user: User,
     now: datetime,
-    channel: str | None = None,
 ) -> LabelRow | None:
     """The label after `change`, with its event; None when the statement changed nothing."""
-    return run(connection, patch_click(label_id, change, user, now, channel))
+    return run(connection, patch_click(label_id, change, user, now))
 
 
-def delete(
-    connection: Connection, label_id: int, user: User, now: datetime, channel: str | None = None
-) -> LabelRow | None:
+def delete(connection: Connection, label_id: int, user: User, now: datetime) -> LabelRow | None:
     """The label deleted, its event appended; None when nothing was deleted."""
-    return run(connection, delete_click(label_id, user, now, channel))
+    return run(connection, delete_click(label_id, user, now))
