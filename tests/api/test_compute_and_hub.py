@@ -162,3 +162,49 @@ def test_events_without_clients_are_dropped_quietly() -> None:
         return queue.qsize()
 
     assert run_on_own_loop(scenario) == 1
+
+
+def test_postgresql_relay_sends_events_from_the_loop_and_from_threads_in_order() -> None:
+    """The relay's sender runs on the event loop: events published on the loop itself and from
+    worker threads all come back through NOTIFY/LISTEN, each publisher's in its own order, one
+    order for every client; a large event (past one NOTIFY) too; close() stops it."""
+    from sqlalchemy import create_engine
+
+    from pickgrid.api.broadcast import NOTIFY_LIMIT, PostgresRelay
+    from pickgrid.store.migrate import upgrade
+    from tests.conftest import postgres_database
+
+    with postgres_database() as url:
+        engine = create_engine(url)
+        upgrade(engine)  # broadcast_events holds the large event
+        engine.dispose()
+
+        async def scenario() -> list[list[str]]:
+            hub = Hub(PostgresRelay(url))
+            await asyncio.to_thread(hub.bind, asyncio.get_running_loop())
+            queues = [hub.subscribe() for _ in range(2)]
+
+            def publisher() -> None:
+                for i in range(40):
+                    hub.publish("test", source="thread", i=i)
+
+            in_thread = asyncio.create_task(asyncio.to_thread(publisher))  # as a sync route
+            for i in range(40):
+                hub.publish("test", source="loop", i=i)
+                await asyncio.sleep(0)
+            await in_thread  # its events were queued before the loop learnt that it ended
+            hub.publish("test", source="big", blob="x" * NOTIFY_LIMIT)
+            for _ in range(500):
+                if all(queue.qsize() >= 81 for queue in queues):
+                    break
+                await asyncio.sleep(0.01)
+            await asyncio.to_thread(hub.close)
+            return [[queue.get_nowait() for _ in range(queue.qsize())] for queue in queues]
+
+        received = run_on_own_loop(scenario)
+    assert received[0] == received[1]
+    assert len(received[0]) == 81
+    for name in ("thread", "loop"):
+        mine = [text for text in received[0] if f'"source":"{name}"' in text]
+        assert mine == [f'{{"type":"test","source":"{name}","i":{i}}}' for i in range(40)]
+    assert received[0][-1] == f'{{"type":"test","source":"big","blob":"{"x" * NOTIFY_LIMIT}"}}'

@@ -1,23 +1,27 @@
 """Fan-out of JSON events to the connected WebSocket clients, across API processes.
 
-    route thread --publish--> Hub --(SQLite)--------------------------> every client of this process
-                               \\--(PostgreSQL) NOTIFY pickgrid_events --> the LISTEN thread of every
-                                   process (this one included) --> every client of that process
+    route --publish--> Hub --(SQLite)-------------------------------> every client of this process
+                        \\--(PostgreSQL) sender task on the loop: NOTIFY pickgrid_events
+                              --> the LISTEN thread of every process (this one included)
+                              --> every client of that process
 
 With SQLite there is one API process and the hub fans out in it. With PostgreSQL `publish` hands the
-event to a sender thread that NOTIFYs it on its own connection; every process (this one too) LISTENs
-and fans out what arrives, so every browser sees the same events in the same order whichever process
-made the change. NOTIFY payloads stop at 8000 bytes: a larger event is written to `broadcast_events`
-and the notification carries its id. `publish` is safe to call from any thread and never blocks; each
-event is serialised once, not once per client.
+event to a sender task on the event loop that NOTIFYs it on its own connection, after the change
+committed and in a transaction of its own (a NOTIFY inside a writing transaction would hold
+PostgreSQL's notify lock through that commit's WAL flush, and so commit concurrent label changes one
+at a time); every process (this one too) LISTENs and fans out what arrives, so every browser sees the
+same events in the same order whichever process made the change. NOTIFY payloads stop at 8000 bytes:
+a larger event is written to `broadcast_events` and the notification carries its id. `publish` is
+safe to call from any thread and never blocks; each event is serialised once, not once per client.
 """
 
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
+import contextlib
 import json
 import logging
-import queue
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -48,7 +52,7 @@ class Hub:
         """Start delivering on `loop` (and, with PostgreSQL, start the relay's threads)."""
         self._loop = loop
         if self._relay is not None:
-            self._relay.start(self.deliver)
+            self._relay.start(self.deliver, loop)
 
     def close(self) -> None:
         if self._relay is not None:
@@ -107,7 +111,16 @@ class Hub:
 
 
 class PostgresRelay:
-    """NOTIFY from a sender thread, LISTEN in a listener thread, each on its own connection."""
+    """NOTIFY from a task on the event loop, LISTEN in a listener thread, each on its own
+    connection.
+
+    The sender is a task of the hub's loop on an `AsyncConnection`: an event published on the loop
+    (the label routes on PostgreSQL run there, store/loop_db.py) is queued without any hand-over,
+    one published in a worker thread with one `call_soon_threadsafe` (a sender thread cost a
+    hand-over to it and its GIL for every event). Events are sent in the order they reach the
+    loop; a thread's event is queued before the loop learns that the thread's route finished,
+    so it goes out before that request's response, as before.
+    """
 
     def __init__(self, database_url: str) -> None:
         self._conninfo = (
@@ -115,15 +128,19 @@ class PostgresRelay:
             .set(drivername="postgresql")
             .render_as_string(hide_password=False)
         )
-        self._outgoing: queue.Queue[str | None] = queue.Queue()
+        self._outgoing: asyncio.Queue[str | None] = asyncio.Queue()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._loop_thread: int | None = None  # the loop's thread, once the sender runs
+        self._sender: concurrent.futures.Future[None] | None = None
         self._stopping = threading.Event()
         self._threads: list[threading.Thread] = []
         self.listening = threading.Event()  # set while LISTEN is in force
 
-    def start(self, deliver: Callable[[str], None]) -> None:
+    def start(self, deliver: Callable[[str], None], loop: asyncio.AbstractEventLoop) -> None:
         self._stopping.clear()
+        self._loop = loop
+        self._sender = asyncio.run_coroutine_threadsafe(self._send_loop(), loop)
         self._threads = [
-            threading.Thread(target=self._send_loop, name="pickgrid-notify", daemon=True),
             threading.Thread(
                 target=self._listen_loop, args=(deliver,), name="pickgrid-listen", daemon=True
             ),
@@ -134,52 +151,73 @@ class PostgresRelay:
             logger.warning("not yet listening for events from other API processes")
 
     def stop(self) -> None:
+        """(From a thread other than the loop's, while the loop runs: it waits for the sender.)"""
         self._stopping.set()
-        self._outgoing.put(None)
+        self.send(None)
+        if self._sender is not None:
+            with contextlib.suppress(Exception):
+                self._sender.result(timeout=5.0)
         for thread in self._threads:
             thread.join(timeout=5.0)
 
-    def send(self, text: str) -> None:
-        self._outgoing.put(text)
+    def send(self, text: str | None) -> None:
+        """Queue `text` for the sender (None: stop it); from any thread, never blocks."""
+        if threading.get_ident() == self._loop_thread:
+            self._outgoing.put_nowait(text)
+            return
+        if self._loop is None:
+            return
+        try:
+            self._loop.call_soon_threadsafe(self._outgoing.put_nowait, text)
+        except RuntimeError:  # the loop has closed: nobody is left to tell
+            logger.warning("event dropped: the event loop has closed")
 
     def _connect(self) -> Any:
         import psycopg
 
         return psycopg.connect(self._conninfo, autocommit=True)
 
-    def _send_loop(self) -> None:
+    async def _send_loop(self) -> None:
+        import psycopg
+
+        self._loop_thread = threading.get_ident()
         pending: str | None = None
-        while not self._stopping.is_set():
+        while True:
             try:
-                with self._connect() as conn:
+                async with await psycopg.AsyncConnection.connect(
+                    self._conninfo, autocommit=True
+                ) as conn:
                     while True:
                         if pending is None:
-                            pending = self._outgoing.get()
+                            pending = await self._outgoing.get()
                         if pending is None:  # stop() was called
                             return
-                        self._notify(conn, pending)
+                        await self._notify(conn, pending)
                         pending = None
             except Exception:
+                if self._stopping.is_set():
+                    return
                 logger.exception("cannot NOTIFY events; retrying in %.0f s", RECONNECT_SECONDS)
-                self._stopping.wait(RECONNECT_SECONDS)
+                await asyncio.sleep(RECONNECT_SECONDS)
 
     @staticmethod
-    def _notify(conn: Any, text: str) -> None:
+    async def _notify(conn: Any, text: str) -> None:
         if len(text.encode()) <= NOTIFY_LIMIT:
-            conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, text))
+            await conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, text))
             return
-        with conn.transaction():
-            row = conn.execute(
+        async with conn.transaction():
+            cursor = await conn.execute(
                 "INSERT INTO broadcast_events (payload, created_at) "
                 "VALUES (%s, timezone('utc', now())) RETURNING id",
                 (text,),
-            ).fetchone()
-            conn.execute(
+            )
+            row = await cursor.fetchone()
+            await conn.execute(
                 "DELETE FROM broadcast_events WHERE created_at < "
                 "timezone('utc', now()) - make_interval(secs => %s)",
                 (BROADCAST_KEEP_SECONDS,),
             )
-            conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
+            await conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
 
     def _listen_loop(self, deliver: Callable[[str], None]) -> None:
         while not self._stopping.is_set():
