@@ -2,7 +2,7 @@
 
     route --publish--> Hub --(SQLite)-------------------------------> every client of this process
                         \\--(PostgreSQL) sender task on the loop: NOTIFY pickgrid_events
-                              --> the LISTEN thread of every process (this one included)
+                              --> the LISTEN task of every process (this one included)
                               --> every client of that process
 
 With SQLite there is one API process and the hub fans out in it. With PostgreSQL `publish` hands the
@@ -52,7 +52,7 @@ class Hub:
         """Start delivering on `loop` (and, with PostgreSQL, start the relay's threads)."""
         self._loop = loop
         if self._relay is not None:
-            self._relay.start(self.deliver, loop)
+            self._relay.start(self.deliver_on_loop, loop)
 
     def close(self) -> None:
         if self._relay is not None:
@@ -99,10 +99,24 @@ class Hub:
                 self._pending.clear()
                 self._wake_scheduled = False
 
+    def deliver_on_loop(self, text: str) -> None:
+        """`deliver`, called on the loop itself (the relay's listener): fanned out at once, unless
+        events handed over by threads wait for their wake-up (then after them, in order)."""
+        if not self._queues:
+            return
+        with self._pending_lock:
+            if self._wake_scheduled:
+                self._pending.append(text)
+                return
+        self._put([text])
+
     def _fan_out(self) -> None:
         with self._pending_lock:
             texts, self._pending = self._pending, []
             self._wake_scheduled = False
+        self._put(texts)
+
+    def _put(self, texts: list[str]) -> None:
         for events in list(self._queues):
             for text in texts:
                 if events.full():
@@ -111,13 +125,13 @@ class Hub:
 
 
 class PostgresRelay:
-    """NOTIFY from a task on the event loop, LISTEN in a listener thread, each on its own
-    connection.
+    """NOTIFY from a task on the event loop, LISTEN in another, each on its own connection.
 
     The sender is a task of the hub's loop on an `AsyncConnection`: an event published on the loop
     (the label routes on PostgreSQL run there, store/loop_db.py) is queued without any hand-over,
     one published in a worker thread with one `call_soon_threadsafe` (a sender thread cost a
-    hand-over to it and its GIL for every event). Events are sent in the order they reach the
+    hand-over to it and its GIL for every event; so did a listener thread, which also had to hand
+    each event it received over to the loop). Events are sent in the order they reach the
     loop; a thread's event is queued before the loop learns that the thread's route finished,
     so it goes out before that request's response, as before.
     """
@@ -132,33 +146,30 @@ class PostgresRelay:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._loop_thread: int | None = None  # the loop's thread, once the sender runs
         self._sender: concurrent.futures.Future[None] | None = None
+        self._listener: concurrent.futures.Future[None] | None = None
         self._stopping = threading.Event()
-        self._threads: list[threading.Thread] = []
         self.listening = threading.Event()  # set while LISTEN is in force
 
     def start(self, deliver: Callable[[str], None], loop: asyncio.AbstractEventLoop) -> None:
+        """Start the sender and the listener on `loop` (from another thread: it waits until
+        LISTEN is in force); `deliver` is called on the loop with each event that arrives."""
         self._stopping.clear()
         self._loop = loop
         self._sender = asyncio.run_coroutine_threadsafe(self._send_loop(), loop)
-        self._threads = [
-            threading.Thread(
-                target=self._listen_loop, args=(deliver,), name="pickgrid-listen", daemon=True
-            ),
-        ]
-        for thread in self._threads:
-            thread.start()
+        self._listener = asyncio.run_coroutine_threadsafe(self._listen_loop(deliver), loop)
         if not self.listening.wait(timeout=10.0):
             logger.warning("not yet listening for events from other API processes")
 
     def stop(self) -> None:
-        """(From a thread other than the loop's, while the loop runs: it waits for the sender.)"""
+        """(From a thread other than the loop's, while the loop runs: it waits for both tasks.)"""
         self._stopping.set()
         self.send(None)
-        if self._sender is not None:
-            with contextlib.suppress(Exception):
-                self._sender.result(timeout=5.0)
-        for thread in self._threads:
-            thread.join(timeout=5.0)
+        if self._listener is not None:
+            self._listener.cancel()
+        for task in (self._sender, self._listener):
+            if task is not None:
+                with contextlib.suppress(BaseException):
+                    task.result(timeout=5.0)
 
     def send(self, text: str | None) -> None:
         """Queue `text` for the sender (None: stop it); from any thread, never blocks."""
@@ -219,15 +230,18 @@ class PostgresRelay:
             )
             await conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
 
-    def _listen_loop(self, deliver: Callable[[str], None]) -> None:
+    async def _listen_loop(self, deliver: Callable[[str], None]) -> None:
+        import psycopg
+
         while not self._stopping.is_set():
             try:
-                with self._connect() as conn:
-                    conn.execute(f"LISTEN {CHANNEL}")
+                async with await psycopg.AsyncConnection.connect(
+                    self._conninfo, autocommit=True
+                ) as conn:
+                    await conn.execute(f"LISTEN {CHANNEL}")
                     self.listening.set()
-                    while not self._stopping.is_set():
-                        for note in conn.notifies(timeout=0.5):
-                            deliver(self._resolve(note.payload))
+                    async for note in conn.notifies():
+                        deliver(await self._resolve(note.payload))
             except Exception:
                 self.listening.clear()
                 if self._stopping.is_set():
@@ -235,18 +249,23 @@ class PostgresRelay:
                 logger.exception(
                     "lost the event listener; events made meanwhile by other processes are missed"
                 )
-                self._stopping.wait(RECONNECT_SECONDS)
+                await asyncio.sleep(RECONNECT_SECONDS)
         self.listening.clear()
 
-    def _resolve(self, payload: str) -> str:
-        """The event itself, read from its row when the notification carries only its id."""
+    async def _resolve(self, payload: str) -> str:
+        """The event itself, read from its row when the notification carries only its id (the
+        next notifications wait meanwhile: the order stays)."""
         if not payload.startswith('{"ref":'):
             return payload
+        import psycopg
+
         ref = json.loads(payload)["ref"]
-        with self._connect() as conn:  # not the listening one: it is iterating its notifications
-            row = conn.execute(
+        # not the listening connection: it is iterating its notifications
+        async with await psycopg.AsyncConnection.connect(self._conninfo, autocommit=True) as conn:
+            cursor = await conn.execute(
                 "SELECT payload FROM broadcast_events WHERE id = %s", (ref,)
-            ).fetchone()
+            )
+            row = await cursor.fetchone()
         return row[0] if row else json.dumps({"type": "events.missed", "ref": ref})
 
 
