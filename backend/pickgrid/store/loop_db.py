@@ -28,7 +28,8 @@ from sqlalchemy import Engine
 from pickgrid.store.db import server_spoke
 from pickgrid.store.direct import Direct
 
-LOOP_POOL_SIZE = 4  # connections (and statements at once) per process; one takes ~0.3 ms
+LOOP_POOL_SIZE = 12  # connections (statements at once) per process: a write holds one through its
+# commit's WAL flush (10-15 ms on a loaded machine), so 16 closed-loop labellers keep ~10 busy
 
 
 class LoopDatabase:
