@@ -46,7 +46,8 @@ class AppState:
     engine: (
         Engine  # the sessions' engine: the single-label routes write on a plain connection of it
     )
-    # PostgreSQL: single reads on the event loop itself (store.loop_db; the token lookups)
+    # PostgreSQL: single statements on the event loop itself (store.loop_db: token lookups,
+    # label clicks, the label list); None on SQLite
     loop_db: LoopDatabase | None = None
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
     compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)

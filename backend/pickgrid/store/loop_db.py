@@ -3,9 +3,9 @@
 A statement handed to a worker thread (`anyio.to_thread`, or FastAPI running a sync route) costs
 the API process two thread hand-overs (futex wake-ups, the loop's wake-up pipe, the GIL passed back
 and forth): more CPU than a one-round-trip statement itself. Here it is sent on a connection the
-event loop waits on like any socket: no thread, no hand-over. Two users: the request gate's token
-lookup, which must answer before a byte of the body is read (api/limits.py), and a labeller's click,
-one statement (store/labels_one_trip.py).
+event loop waits on like any socket: no thread, no hand-over. Its users: the request gate's token
+lookup, which must answer before a byte of the body is read (api/limits.py), a labeller's click, one
+statement (store/labels_one_trip.py), and the scan's label list (api/routes/labels.py).
 
 A `store.direct.Direct` statement (compiled by SQLAlchemy for the engine's dialect, its parameters
 and columns converted by SQLAlchemy's type processors, exactly as on the engine's own connections)
