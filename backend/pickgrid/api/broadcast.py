@@ -176,7 +176,8 @@ class PostgresRelay:
         if threading.get_ident() == self._loop_thread:
             self._outgoing.put_nowait(text)
             return
-        if self._loop is None:
+        if self._loop is None:  # not started: no sender takes from the queue yet, so no race
+            self._outgoing.put_nowait(text)
             return
         try:
             self._loop.call_soon_threadsafe(self._outgoing.put_nowait, text)
