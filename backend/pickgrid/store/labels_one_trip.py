@@ -23,10 +23,11 @@ from datetime import datetime
 from typing import Any, cast
 
 from sqlalchemy import JSON, Boolean, Connection, Float, Integer, String, Table, bindparam, text
-from sqlalchemy.sql.elements import TextClause
+from sqlalchemy.sql.selectable import TextualSelect
 
 from pickgrid.store.direct import Direct
 from pickgrid.store.labels import LabelRow, new_label_columns
+from pickgrid.store.loop_db import LoopDatabase
 from pickgrid.store.models import (
     Label,
     Role,
@@ -57,12 +58,12 @@ _INSIDE = """
     {u} BETWEEN -0.5 AND scans.width - 0.5 AND {v} BETWEEN -0.5 AND scans.height - 0.5"""
 
 
-def _typed(sql: str, **types: Any) -> TextClause:
+def _typed(sql: str, **types: Any) -> TextualSelect:
     """`sql` with the types of its parameters (so that Direct converts them as the ORM would) and
     the labels table's columns as its result."""
     common = {"lease_free": Boolean(), "user_id": Integer(), "now": UTCDateTime()}
     params = [bindparam(name, type_=type_) for name, type_ in {**common, **types}.items()]
-    return text(sql).bindparams(*params)
+    return text(sql).bindparams(*params).columns(*_LABELS.c)
 
 
 _CREATE = Direct(
@@ -86,7 +87,7 @@ WITH made AS (
 )
 SELECT * FROM made""",
         **{name: _LABELS.c[name].type for name in _NEW},
-    ).columns(*_LABELS.c),
+    ),
     write=True,
 )
 
@@ -115,7 +116,7 @@ SELECT * FROM changed""",
             yaw=Float(),
             status=String(),
             payload=JSON(),  # the events table's payload type
-        ).columns(*_LABELS.c),
+        ),
         write=True,
     )
 
@@ -137,7 +138,7 @@ WITH gone AS (
 )
 SELECT * FROM gone""",
         label_id=Integer(),
-    ).columns(*_LABELS.c),
+    ),
     write=True,
 )
 
@@ -151,39 +152,79 @@ def _who(user: User, now: datetime) -> dict[str, Any]:
     return {"lease_free": user.role != Role.labeller.value, "user_id": user.id, "now": now}
 
 
-def create(
-    connection: Connection, scan_id: int, item: dict[str, Any], user: User, now: datetime
-) -> LabelRow | None:
-    """The label made from `item` (as `store.labels.create_labels` takes it), with its event;
-    None when the statement made none (a check failed, or the client key is known: the general
-    path says which and answers)."""
-    columns = new_label_columns(scan_id, item, user.id, now)
-    rows = _CREATE.rows_alone(connection, **_who(user, now), **columns)
+def _label(rows: list[dict[str, Any]]) -> LabelRow | None:
     return LabelRow(**rows[0]) if rows else None
+
+
+# A click's statement and its parameters: run on an engine connection in a worker thread (`run`),
+# or on the event loop (`run_on_loop`, store/loop_db.py: the label routes on PostgreSQL).
+Click = tuple[Direct, dict[str, Any]]
+
+
+def run(connection: Connection, click: Click) -> LabelRow | None:
+    """The click's label, its statement run as a transaction of its own on `connection`; None
+    when the statement changed nothing (the general path says why)."""
+    statement, params = click
+    return _label(statement.rows_alone(connection, **params))
+
+
+async def run_on_loop(database: LoopDatabase, click: Click) -> LabelRow | None:
+    """`run` on the event loop's own connections; a client key's race raises
+    `database.integrity_error`."""
+    statement, params = click
+    return _label(await database.write_alone(statement, **params))
+
+
+def create_click(scan_id: int, item: dict[str, Any], user: User, now: datetime) -> Click:
+    """Making the label of `item` (as `store.labels.create_labels` takes it), with its event;
+    changes nothing when a check fails or the scan has the item's client key already."""
+    columns = new_label_columns(scan_id, item, user.id, now)
+    return _CREATE, {**_who(user, now), **columns}
+
+
+def patch_click(label_id: int, change: dict[str, Any], user: User, now: datetime) -> Click:
+    """Applying `change` (any of u, v, yaw, status; None or absent = unchanged), with its event."""
+    fields = {k: change[k] for k in ("u", "v", "yaw", "status") if change.get(k) is not None}
+    statement = _PATCH_MOVED if "u" in fields or "v" in fields else _PATCH_UNMOVED
+    return statement, {
+        **_who(user, now),
+        "label_id": label_id,
+        "u": fields.get("u"),
+        "v": fields.get("v"),
+        "yaw": fields.get("yaw"),
+        "status": fields.get("status"),
+        "payload": {"label_id": label_id, "fields": sorted(fields)},
+    }
+
+
+def delete_click(label_id: int, user: User, now: datetime) -> Click:
+    """Deleting the label, with its event."""
+    return _DELETE, {**_who(user, now), "label_id": label_id}
+
+
+def create(
+    connection: Connection,
+    scan_id: int,
+    item: dict[str, Any],
+    user: User,
+    now: datetime,
+) -> LabelRow | None:
+    """The label made from `item`, with its event; None when the statement made none (a check
+    failed, or the client key is known: the general path says which and answers)."""
+    return run(connection, create_click(scan_id, item, user, now))
 
 
 def patch(
-    connection: Connection, label_id: int, change: dict[str, Any], user: User, now: datetime
+    connection: Connection,
+    label_id: int,
+    change: dict[str, Any],
+    user: User,
+    now: datetime,
 ) -> LabelRow | None:
-    """The label after `change` (any of u, v, yaw, status; None or absent = unchanged), with its
-    event; None when the statement changed nothing (the general path says why)."""
-    fields = {k: change[k] for k in ("u", "v", "yaw", "status") if change.get(k) is not None}
-    statement = _PATCH_MOVED if "u" in fields or "v" in fields else _PATCH_UNMOVED
-    rows = statement.rows_alone(
-        connection,
-        **_who(user, now),
-        label_id=label_id,
-        u=fields.get("u"),
-        v=fields.get("v"),
-        yaw=fields.get("yaw"),
-        status=fields.get("status"),
-        payload={"label_id": label_id, "fields": sorted(fields)},
-    )
-    return LabelRow(**rows[0]) if rows else None
+    """The label after `change`, with its event; None when the statement changed nothing."""
+    return run(connection, patch_click(label_id, change, user, now))
 
 
 def delete(connection: Connection, label_id: int, user: User, now: datetime) -> LabelRow | None:
-    """The label deleted, its event appended; None when nothing was deleted (the general path
-    says why)."""
-    rows = _DELETE.rows_alone(connection, **_who(user, now), label_id=label_id)
-    return LabelRow(**rows[0]) if rows else None
+    """The label deleted, its event appended; None when nothing was deleted."""
+    return run(connection, delete_click(label_id, user, now))
