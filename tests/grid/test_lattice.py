@@ -6,12 +6,15 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from pickgrid.grid.lattice import (
+    PlaneLattice,
+    PlaneWarp,
     fit_lattice_2d,
     fit_step,
     integer_indices,
     period_candidates,
     rayleigh,
 )
+from pickgrid.grid.ours import _warp_smooth
 
 
 def test_rayleigh_of_two_points_is_the_cosine_comb():
@@ -94,3 +97,20 @@ def test_2d_fit_with_fixed_directions_keeps_them_and_fits_the_lengths():
     o, A1, A2 = fit_lattice_2d(pts, ij, 0.0, directions=dirs)
     assert A1[1] == 0.0 and A2[0] == 0.0
     assert_allclose([A1[0], A2[1]], [0.08, 0.1], atol=1e-3)
+
+
+def _tilt(g: float) -> PlaneWarp:
+    """A plane seen tilted about the u axis: v' = v / (1 + g v), the pitch along v changing by
+    about (1 - g)^2 from one cell to the next."""
+    return PlaneWarp(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, g, 1.0]]))
+
+
+def test_a_perspective_correction_that_changes_the_pitch_fast_is_refused():
+    # the pitch shrinks 11% from one row to the next, though within 1.35x of the lattice's
+    # around the cell: a homography refitted on one ring of located sites (one row clicked)
+    # that extrapolates them; the strongest perspective of the photographs changes it 7% a row
+    lat = PlaneLattice(np.zeros(2), np.array([1.0, 0.0]), np.array([0.0, 1.0]))
+    cells = np.array([[0, 0]])
+    assert not _warp_smooth(lat, _tilt(0.06), cells)
+    assert _warp_smooth(lat, _tilt(0.03), cells)
+    assert _warp_smooth(lat, PlaneWarp.identity(), cells)

@@ -49,6 +49,19 @@ def test_pots_placed_by_hand_are_followed_site_by_site():
     assert score.precision >= 0.9
 
 
+def test_a_perspective_refit_that_shrinks_the_pitch_fast_is_not_followed():
+    """The same pots, the first row clicked. The warp refitted on the fill's first ring of pots
+    shrank the row step 11% from one row to the next (within 1.35x around those cells), and the
+    next rows' sites fell between the pots; perspective changes the pitch slowly, so that refit
+    is refused. Before: 16 of 18 pots."""
+    photo = grid_real.load_photo("plant_pots")
+    cells = grid_real.seed_cells(photo, "row", np.random.default_rng(0))
+    score = grid_real.run(photo, grid_real.click_seeds(photo, cells), "ours")
+    assert score.error is None
+    assert round(score.recall * len(photo.truth)) >= 17
+    assert score.precision >= 0.95
+
+
 def test_a_case_located_by_the_fill_keeps_its_place_where_depth_tells():
     """The benchmark's RGB-D frame of six cases on a pallet, the top row clicked. The fill
     located the lower left case on its top face (5 px from its centre); the final snap, searching

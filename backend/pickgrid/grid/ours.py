@@ -107,6 +107,7 @@ LOCATE_REACH = (
 SHARP_SHARE = 0.75  # share of the other seeds the first seed's patch must locate to be relied on
 SHARP_SEEDS = 2  # ... taken over this many other seeds at least
 WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
+WARP_RATE = 1.1  # ... and from one cell to the next by at most this factor (`_warp_smooth`)
 ALIGN_ROUNDS = 6  # refits of the row's line as it takes in more of the row's points
 LEARNED_REACH = 0.2  # footprints: a site no template locates moves to the learned centre this near
 LEARNED_PLACED = 0.1  # footprints: a learned centre this near a site's place puts it on its product
@@ -900,17 +901,24 @@ def _refit_warp(lat: PlaneLattice, warp: PlaneWarp, located: set, pos: dict) -> 
 
 def _warp_smooth(lat: PlaneLattice, warp: PlaneWarp, cells: np.ndarray) -> bool:
     """Whether `warp` keeps both lattice steps within WARP_SCALE of their length at and one ring
-    around `cells` (K, 2): perspective changes the pitch slowly; a fit that shrinks or stretches
-    it more is extrapolating a wrong set of sites."""
+    around `cells` (K, 2), and changes each lattice vector's length from one cell to the next by
+    at most WARP_RATE: perspective changes the pitch slowly; a fit that shrinks or stretches it
+    more, or faster, is extrapolating a wrong set of sites."""
     ring = np.unique((cells[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 2), axis=0)
-    here = warp.apply(lat.at(ring))
-    for step in (np.array([1, 0]), np.array([0, 1])):
+    nominal = lat.at(ring)
+    here = warp.apply(nominal)
+    for step, vec in ((np.array([1, 0]), lat.A1), (np.array([0, 1]), lat.A2)):
         d = np.linalg.norm(warp.apply(lat.at(ring + step)) - here, axis=1)
         ratio = d / np.linalg.norm(lat.at(step[None])[0] - lat.at(np.zeros((1, 2)))[0])
+        one, two = warp.apply(nominal + vec), warp.apply(nominal + 2 * vec)
+        rate = np.linalg.norm(two - one, axis=1) / np.linalg.norm(one - here, axis=1)
         if (
             not np.all(np.isfinite(ratio))
+            or not np.all(np.isfinite(rate))
             or ratio.min() < 1 / WARP_SCALE
             or ratio.max() > WARP_SCALE
+            or rate.min() < 1 / WARP_RATE
+            or rate.max() > WARP_RATE
         ):
             return False
     return True
