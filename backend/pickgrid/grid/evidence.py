@@ -94,6 +94,8 @@ class Evidence:
     # (h, w) float32 downscaled grey image for `repetition`; None where the other cues tell at
     # the seeds (then a site they are silent on is unlike the clicked products, not unseen)
     grey: np.ndarray | None = None
+    # (h, w) float32 downscaled grey image, for `patch_match` (None: it cannot tell)
+    image_grey: np.ndarray | None = None
     _localisation: np.ndarray | None = None
     _shape_localisation: np.ndarray | None = None
     _learned_map: tuple[np.ndarray, np.ndarray] | None = None  # learned score, a centre (h, w)
@@ -439,6 +441,43 @@ class Evidence:
             score[k] = peak[k]
         return out, score
 
+    def patch_match(
+        self, a_uv: np.ndarray, b_uv: np.ndarray, radius_frac: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Where the footprint-sized grey patch centred at pixels `a_uv` (N, 2) matches best within
+        `radius_frac` footprints of pixels `b_uv` (N, 2) (full resolution; (N, 2), `b` where it
+        cannot tell), and that best NCC (N,): whether the product at `b` looks like the one at
+        `a`, whatever the first seed looks like. -1 where the best is no distinct peak
+        (`_distinct_peak`, as a template's peak must be to locate a product); NaN where it
+        cannot tell (no image, a patch or window off the image, a plain patch)."""
+        a = np.asarray(a_uv, dtype=float).reshape(-1, 2)
+        b = np.asarray(b_uv, dtype=float).reshape(-1, 2)
+        out, at = np.full(len(a), np.nan), b.copy()
+        img = self.image_grey
+        if img is None:
+            return at, out
+        h, w = img.shape
+        half = max(3, int(round(0.5 * self.footprint_px)))
+        r = max(1, int(round(radius_frac * self.footprint_px)))
+        sa, ok_a = self.small_pixels(a)
+        sb, ok_b = self.small_pixels(b)
+        for k in np.nonzero(ok_a & ok_b)[0]:
+            (ua, va), (ub, vb) = sa[k], sb[k]
+            if min(ua - half, va - half) < 0 or ua + half >= w or va + half >= h:
+                continue
+            if min(ub - half - r, vb - half - r) < 0 or ub + half + r >= w or vb + half + r >= h:
+                continue
+            tmpl = img[va - half : va + half + 1, ua - half : ua + half + 1]
+            if float(tmpl.std()) < MIN_TEXTURE:
+                continue
+            win = img[vb - half - r : vb + half + r + 1, ub - half - r : ub + half + r + 1]
+            res = np.nan_to_num(cv2.matchTemplate(win, tmpl, cv2.TM_CCOEFF_NORMED), nan=-1.0)
+            distinct, peak = _distinct_peak(res)
+            out[k] = peak if distinct else -1.0
+            dv, du = np.unravel_index(int(np.argmax(res)), res.shape)
+            at[k] = self.to_full(np.array([ub - r + du, vb - r + dv], dtype=float))
+        return at, out
+
     def repetition(self, a_uv: np.ndarray, b_uv: np.ndarray) -> np.ndarray:
         """(N,) whether the image repeats from pixels `a_uv` (N, 2) to `b_uv` (N, 2) (full resolution),
         scaled like `presence` (>= 1: it repeats, NaN: cannot tell).
@@ -725,8 +764,9 @@ def build_evidence(
         depth_contrast=float(np.mean(np.isfinite(depth_match))),
         nms_kernel=nms_kernel,
     )
+    ev.image_grey = cv2.cvtColor(small_rgb, cv2.COLOR_RGB2GRAY)
     if seeds_uv is not None and _blind_at_seeds(ev, np.asarray(seeds_uv, dtype=float)):
-        ev.grey = cv2.cvtColor(small_rgb, cv2.COLOR_RGB2GRAY)
+        ev.grey = ev.image_grey
     return ev
 
 

@@ -106,6 +106,9 @@ LOCATE_REACH = (
 )
 SHARP_SHARE = 0.75  # share of the other seeds the first seed's patch must locate to be relied on
 SHARP_SEEDS = 2  # ... taken over this many other seeds at least
+NEIGHBOUR_NCC = (
+    SNAP_LOCAL  # past the clicks' unspanned axis: a neighbour's patch locates a site's product
+)
 WARP_SCALE = 1.35  # a perspective correction changes a lattice step by at most this factor
 ALIGN_ROUNDS = 6  # refits of the row's line as it takes in more of the row's points
 LEARNED_REACH = 0.2  # footprints: a site no template locates moves to the learned centre this near
@@ -684,7 +687,21 @@ def extent(
                 ok[plain] = ev.learned_centre(guv[plain], radius_frac=LEARNED_CENTRE_RADIUS)
         if sharp:  # depth, where it tells, speaks for itself; elsewhere the template must locate
             near = _onto_products(ev, frame, guess, LOCATE_REACH)[1]
-            ok &= near | _depth_tells(ev, frame.pixels(guess))
+            depth = _depth_tells(ev, frame.pixels(guess))
+            # beyond the clicks along an axis they do not span, the first seed's patch was cut
+            # in the clicked row's light only (a clear plate's wells look otherwise a row on):
+            # there a site's product located by an accepted neighbour's own patch counts too
+            far = ok & ~depth & _unspanned(cand, ij_seeds)
+            if np.any(far):
+                like, at = _like_neighbour(cand[far], guess[far], pos, ev, frame)
+                idx = np.nonzero(far)[0]
+                new_ = like & ~near[idx]
+                xy[idx[new_]], snapped[idx[new_]] = at[new_], True
+                near[idx] |= like
+                # a site neither locates is looked at again once more of its neighbours are
+                # accepted (those in its own row, seen in its own light)
+                visited.difference_update(map(tuple, cand[idx[~near[idx]]].tolist()))
+            ok &= near | depth
         past = ok & ~_unspanned(cand, ij_seeds)
         if patch_rules and np.any(past):
             # where a template tells the products, the look alone does not carry the fill past
@@ -768,6 +785,38 @@ def _unspanned(cand: np.ndarray, ij_seeds: np.ndarray) -> np.ndarray:
         if hi > lo:
             out &= (cand[:, k] >= lo) & (cand[:, k] <= hi)
     return out
+
+
+def _like_neighbour(
+    cand: np.ndarray, xy: np.ndarray, pos: dict, ev: Evidence, frame: _Frame
+) -> tuple[np.ndarray, np.ndarray]:
+    """Whether the product near each new site `cand` (K, 2) at plane points `xy` (K, 2) looks like
+    the product of one of its accepted 4-neighbours (at `pos`): that neighbour's own patch has a
+    distinct peak within LOCATE_REACH footprints (NCC >= NEIGHBOUR_NCC) farther than
+    DUPLICATE_FRACTION footprints from every accepted product ((K,) bool), and where (K, 2)."""
+    owner, src, dst = [], [], []
+    for k, (i, j) in enumerate(cand):
+        for a, b in _FOUR:
+            nb = (int(i + a), int(j + b))
+            if nb in pos:
+                owner.append(k)
+                src.append(pos[nb])
+                dst.append(xy[k])
+    out, at = np.zeros(len(cand), dtype=bool), np.array(xy, dtype=float, copy=True)
+    if not owner:
+        return out, at
+    uv, ncc = ev.patch_match(frame.pixels(np.array(src)), frame.pixels(np.array(dst)), LOCATE_REACH)
+    seen = frame.from_pixels(uv)
+    taken = frame.pixels(np.array(list(pos.values())))
+    gap = np.linalg.norm(uv[:, None, :] - taken[None], axis=2).min(axis=1)
+    apart = gap > DUPLICATE_FRACTION * ev.footprint_px * ev.factor
+    good = (np.nan_to_num(ncc, nan=-1.0) >= NEIGHBOUR_NCC) & apart
+    good &= np.all(np.isfinite(seen), axis=1)
+    for n in np.argsort(-np.nan_to_num(ncc, nan=-1.0)):
+        k = owner[n]
+        if good[n] and not out[k]:
+            out[k], at[k] = True, seen[n]
+    return out, at
 
 
 def _repeats_from_accepted(
