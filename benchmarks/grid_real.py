@@ -235,8 +235,11 @@ class Score:
 
 
 def score(photo: Photo, uv: np.ndarray) -> Score:
-    """Hungarian match of the suggestions `uv` (N, 2) to the true centres. A suggestion on an
-    ignored site (within the tolerance, nearer to it than to any product) is left out."""
+    """Hungarian match of the suggestions `uv` (N, 2) to the true centres: the most pairs within
+    the tolerance, and among those the nearest (a match that only minimised the summed distance
+    paired a suggestion with a centre past the tolerance to keep another pair short, and a
+    correct suggestion more could lower the score). A suggestion on an ignored site (within the
+    tolerance, nearer to it than to any product) is left out."""
     truth = photo.truth
     ignored = photo.ignored_uv
     if len(uv) and len(ignored):
@@ -246,7 +249,9 @@ def score(photo: Photo, uv: np.ndarray) -> Score:
     if len(uv) == 0:
         return Score(uv=uv)
     d = np.linalg.norm(uv[:, None] - truth[None], axis=2)
-    rows, cols = linear_sum_assignment(d)
+    far = d >= photo.tolerance_px
+    # a pair past the tolerance costs more than every pair within it together
+    rows, cols = linear_sum_assignment(np.where(far, d + far.size * photo.tolerance_px, d))
     good = d[rows, cols] < photo.tolerance_px
     return Score(
         recall=good.sum() / len(truth),

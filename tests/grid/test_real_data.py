@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import re
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -107,6 +108,16 @@ def test_scoring_counts_suggestions_within_the_tolerance_only():
     doubled = grid_real.score(photo, np.vstack([photo.truth, photo.truth + 0.1]))
     assert doubled.recall == 1.0 and doubled.precision == pytest.approx(0.5)
     assert grid_real.score(photo, np.zeros((0, 2))).f1 == 0.0
+
+
+def test_scoring_pairs_as_many_suggestions_within_the_tolerance_as_it_can():
+    """Suggestion p lies 0.9 tolerances from centre a and 0.1 from b, q 0.9 from b and 1.35 from
+    a: both are right (p on a, q on b), though p-b plus q-a is the shorter sum."""
+    t = 10.0
+    truth = t * np.array([[0.0, 0.9], [0.1, 0.0]])
+    photo = SimpleNamespace(truth=truth, ignored_uv=np.zeros((0, 2)), tolerance_px=t)
+    got = grid_real.score(photo, t * np.array([[0.0, 0.0], [1.0, 0.0]]))
+    assert got.recall == got.precision == 1.0
 
 
 def test_harness_runs_on_one_photo_and_writes_its_overlay(tmp_path):
