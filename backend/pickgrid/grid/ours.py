@@ -691,16 +691,13 @@ def extent(
             # beyond the clicks along an axis they do not span, the first seed's patch was cut
             # in the clicked row's light only (a clear plate's wells look otherwise a row on):
             # there a site's product located by an accepted neighbour's own patch counts too
-            far = ok & ~depth & _unspanned(cand, ij_seeds)
-            if np.any(far):
+            far = np.nonzero(ok & ~near & ~depth & _unspanned(cand, ij_seeds))[0]
+            if len(far):
                 like, at = _like_neighbour(cand[far], guess[far], pos, ev, frame)
-                idx = np.nonzero(far)[0]
-                new_ = like & ~near[idx]
-                xy[idx[new_]], snapped[idx[new_]] = at[new_], True
-                near[idx] |= like
+                xy[far[like]], snapped[far[like]], near[far] = at[like], True, like
                 # a site neither locates is looked at again once more of its neighbours are
                 # accepted (those in its own row, seen in its own light)
-                visited.difference_update(map(tuple, cand[idx[~near[idx]]].tolist()))
+                visited.difference_update(map(tuple, cand[far[~like]].tolist()))
             ok &= near | depth
         past = ok & ~_unspanned(cand, ij_seeds)
         if patch_rules and np.any(past):
