@@ -151,7 +151,11 @@ class Tally:
             self.precision.append(0.0)
             return
         d = np.linalg.norm(positions[:, None] - truth[None], axis=2)
-        rows, cols = linear_sum_assignment(d)
+        # the most pairs within the tolerance, then the nearest (as benchmarks/grid_real.py): a
+        # match that only minimised the summed distance could pair a suggestion past the
+        # tolerance to keep another pair short
+        far = d >= TOLERANCE
+        rows, cols = linear_sum_assignment(np.where(far, d + far.size * TOLERANCE, d))
         good = d[rows, cols] < TOLERANCE
         self.recall.append(good.sum() / len(truth))
         self.precision.append(good.sum() / len(positions))
