@@ -7,9 +7,7 @@ import asyncio
 import os
 import signal
 import threading
-from collections.abc import Awaitable, Callable
 from pathlib import Path
-from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -20,23 +18,7 @@ from pickgrid.api.compute import ComputePool, ScanRef
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.sim.tray import TraySpec, render_tray_scan
 from pickgrid.store.blobs import BlobStore
-
-T = TypeVar("T")
-
-
-def run_on_own_loop(scenario: Callable[[], Awaitable[T]]) -> T:
-    """`asyncio.run(scenario())` in a thread of its own: the test process may already run an event
-    loop in its main thread (Playwright's sync API does, for the browser tests in one worker)."""
-    box: dict[str, T] = {}
-
-    async def main() -> None:
-        box["result"] = await scenario()
-
-    thread = threading.Thread(target=asyncio.run, args=(main(),))
-    thread.start()
-    thread.join()
-    assert "result" in box, "the scenario raised (its traceback is printed above)"
-    return box["result"]
+from tests.own_loop import run_on_own_loop
 
 
 @pytest.fixture(scope="module")

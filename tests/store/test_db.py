@@ -15,6 +15,7 @@ from sqlalchemy import Connection, Engine, create_engine, event, func, select, t
 from pickgrid.store.db import SQLITE_BUSY_TIMEOUT_MS, make_engine, read, reader, sqlite_settings
 from pickgrid.store.direct import Direct
 from tests.conftest import postgres_database
+from tests.own_loop import run_on_own_loop
 
 
 def test_sqlite_connections_use_wal_normal_sync_foreign_keys_and_a_busy_timeout(
@@ -224,7 +225,7 @@ def test_a_loop_db_reads_on_the_loop_and_replaces_connections_the_database_dropp
             return [first, again, replaced, after_error]
 
         try:
-            first, again, replaced, after_error = asyncio.run(pids())
+            first, again, replaced, after_error = run_on_own_loop(pids)
         finally:
             engine.dispose()
     assert again == first
