@@ -90,6 +90,9 @@ DUPLICATE_FRACTION = 0.3  # seeds closer than this share of the footprint are on
 LEARNED_CENTRE_RADIUS = 0.25
 PERIOD_RANGE = (0.92, 3.5)  # allowed pitch, times the footprint along the axis
 ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
+# on a plane whose pose is assumed (no depth) an oblique view foreshortens the rows: a spacing
+# down to this share of the footprint is offered where the seeds fill its rows (`_fills_rows`)
+FORESHORTENED_MIN = 0.6
 RECT_MARGIN = 0.05  # share of its nodes by which the scan must prefer rectangular to hexagonal
 PERIOD_KEEP = (
     0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
@@ -418,6 +421,19 @@ def _lattice_from(a1: float, s1: float, s2: float, stagger: float, sigma: float)
     )
 
 
+def _fills_rows(y: np.ndarray, seeds: np.ndarray, s2: float) -> bool:
+    """Whether the seeds' offsets across the rows `y` (N,) (`seeds` (N,) bool marks them) are
+    all on rows of spacing `s2` and hold rows a coarser spacing would skip: one seed in a row no
+    multiple of 2 and one in a row no multiple of 3 (rows counted from the first seed's). A
+    fraction 1/m of the true spacing fits every point as well, the detections too where they
+    lie on rims between rows, but puts every clicked product in every m-th row."""
+    t = (y[seeds] - y[seeds][0]) / s2
+    k = np.round(t).astype(int)
+    if np.any(np.abs(t - k) >= 0.25):
+        return False
+    return all(bool(np.any(k % m != 0)) for m in (2, 3))
+
+
 def second_axis(
     xy: np.ndarray,
     w: np.ndarray,
@@ -432,6 +448,9 @@ def second_axis(
     """The lattice with the row spacing and row shift chosen from the points and the scan."""
     lo, hi = ROW_SPACING_MIN * fp_v, PERIOD_RANGE[1] * fp_v
     cands = period_candidates(xy[:, 1], (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
+    if len(cands) and not bool(np.any(np.isfinite(ev.depth_match))):
+        short = period_candidates(xy[:, 1], (FORESHORTENED_MIN * fp_v, lo), w, keep=PERIOD_KEEP)
+        cands += [c for c in short[:MAX_CANDIDATES] if _fills_rows(xy[:, 1], w >= 2, c[0])]
     options = []
     handicap: list[float] = []  # share of its box's nodes an option must win by
     for s2, _ in cands:
