@@ -100,10 +100,11 @@ def test_empty_cups_of_a_fruit_tray_get_no_suggestions(name, before):
 
 def test_empty_cups_are_dropped_where_the_learned_look_calls_fewer_fruit_centres():
     """A corner's neighbours clicked: the learned look calls 73 % of the fruit past the seeds
-    centres (not 80 %). Before: precision 0.56, F1 0.71."""
+    centres (not 80 %). Before: precision 0.56, F1 0.71. Recall 0.875 since the oblique index
+    box's cells past the seeds' hull where presence cannot tell are dropped (F1 0.80 -> 0.84)."""
     out = ours_on_photo("nectarine_tray_2", "neighbours")
     assert out.precision >= 0.68
-    assert out.recall >= 0.9
+    assert out.recall >= 0.85
 
 
 def test_empty_cups_are_dropped_where_the_learned_look_calls_most_of_them_centres():

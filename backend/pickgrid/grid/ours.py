@@ -114,6 +114,9 @@ WARP_RATE = 1.1  # ... and from one cell to the next by at most this factor (`_w
 ALIGN_ROUNDS = 6  # refits of the row's line as it takes in more of the row's points
 LEARNED_REACH = 0.2  # footprints: a site no template locates moves to the learned centre this near
 LEARNED_PLACED = 0.1  # footprints: a learned centre this near a site's place puts it on its product
+OBLIQUE_COS = 0.1  # |cos| of the angle between the lattice axes past which the index box is oblique
+HULL_SLACK = 0.25  # steps: a cell this far past the seeds' hull lies outside it
+HULL_CORNERS = 4  # corners of the seeds' hull at least for it to bound the array
 DRIFT_MAX = 0.2  # a site found from its neighbours lies at most this many steps off the lattice
 SNAP_MAX = 0.25  # a suggestion snaps at most this share of the smaller footprint side ...
 SNAP_MAX_TEMPLATE = 0.5  # ... or this share where the template's sharp peak locates the products
@@ -605,6 +608,9 @@ def extent(
         at = warp.apply(lat.at(box))
         pres, inside = _site_presence(lat, box, ev, frame, at)
         keep = inside & ~(np.isfinite(pres) & (pres < 1.0))
+        # where presence cannot tell, a cell past the seeds' outline on an oblique lattice is no
+        # cell of the array's own: the index box's acute corners run past a tray's edges
+        keep &= ~(~np.isfinite(pres) & _outside_seeds_hull(lat, ij_seeds, box))
         # a cell no template locates is placed by the learned look's centre near it (a tray's
         # rows of unequal pitch); not where the products are told by their shape: the final
         # snap's shape peaks place those, and the look moved a marker or orange onto another
@@ -756,6 +762,24 @@ def extent(
     on_product = np.array([(int(i), int(j)) in located for i, j in cells], dtype=bool)
     on_look = np.array([(int(i), int(j)) in placed for i, j in cells], dtype=bool)
     return ij_seeds, cells, box_out, told, points, on_product, on_look
+
+
+def _outside_seeds_hull(lat: PlaneLattice, ij_seeds: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(K,) bool: lattice `cells` (K, 2) more than HULL_SLACK steps outside the convex hull of the
+    seeds' cells `ij_seeds` (N, 2), on a lattice whose index box is no rectangle (axes off
+    perpendicular by more than OBLIQUE_COS, or rows staggered) and only where the seeds' hull has
+    HULL_CORNERS corners at least (a triangle or a line is no array's outline: all False)."""
+    out = np.zeros(len(cells), dtype=bool)
+    cos = float(np.dot(lat.A1, lat.A2) / (np.linalg.norm(lat.A1) * np.linalg.norm(lat.A2)))
+    if abs(cos) < OBLIQUE_COS and lat.stagger == 0 or len(cells) == 0:
+        return out
+    step = lat.min_step
+    hull = cv2.convexHull((lat.at(ij_seeds) / step).astype(np.float32))
+    if len(hull) < HULL_CORNERS or cv2.contourArea(hull) < 0.5:
+        return out
+    q = lat.at(cells) / step
+    d = np.array([cv2.pointPolygonTest(hull, (float(a), float(b)), True) for a, b in q])
+    return d < -HULL_SLACK
 
 
 def _onto_learned(ev: Evidence, frame: _Frame, xy: np.ndarray, free: np.ndarray) -> np.ndarray:
