@@ -6,7 +6,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -93,16 +97,44 @@ def write_recording(path, depth_raw: np.ndarray, rgb: np.ndarray, frames: int = 
     del recorder  # the recorder writes the file out when it goes away
 
 
-@pytest.fixture
-def recording(tmp_path):
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def scene() -> tuple[np.ndarray, np.ndarray]:
+    """The recorded frame: depth (H, W) uint16 and colour (H, W, 3) uint8."""
     depth = np.full((H, W), 1600, np.uint16)  # 0.8 m at 0.5 mm per unit
     depth[20:40, 30:50] = 1000  # a 0.5 m box in the middle
     depth[0:5, 0:5] = 0  # no depth
     rgb = np.zeros((H, W, 3), np.uint8)
     rgb[..., 0] = 200
     rgb[20:40, 30:50] = (10, 220, 30)
+    return depth, rgb
+
+
+def _write_in_child(path: Path, attempts: int = 3) -> None:
+    """`write_recording` of `scene()` in a child process, tried up to `attempts` times: the
+    recorder over a software device is test scaffolding, and librealsense crashed natively in it
+    once under a loaded CI run, taking the test worker with it; a child's crash is only a retry."""
+    code = (
+        "import sys; from tests.worker.test_realsense_recording import scene, write_recording; "
+        "write_recording(sys.argv[1], *scene())"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "backend")])}
+    for _ in range(attempts):
+        done = subprocess.run(
+            [sys.executable, "-c", code, str(path)], cwd=ROOT, env=env, timeout=60
+        )
+        if done.returncode == 0 and path.exists():
+            return
+        path.unlink(missing_ok=True)
+    pytest.fail(f"the synthetic recording could not be written in {attempts} attempts")
+
+
+@pytest.fixture
+def recording(tmp_path):
+    depth, rgb = scene()
     path = tmp_path / "synthetic.db3"
-    write_recording(path, depth, rgb)
+    _write_in_child(path)
     return path, depth, rgb
 
 
