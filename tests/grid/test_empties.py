@@ -152,3 +152,49 @@ def test_empty_cups_the_learned_look_calls_centres_go_where_their_fruit_look_is_
     out = ours_on_photo("nectarine_tray", protocol, rng_seed=rng_seed)
     assert out.precision >= before + 0.08
     assert out.recall >= 0.9
+
+
+def test_an_outlier_past_the_array_does_not_take_the_empty_cups_group_start():
+    """Two sites on the box's green cardboard past the tray lie farther from every seed than the
+    empty cups: the group started there held those two only (below MIN_GROUP), and the cups were
+    never grouped. A start whose group stays too small is set aside and the next farthest tried."""
+    rng = np.random.default_rng(5)
+    z, is_seed, empty = _tray(rng)
+    cardboard = rng.normal([2.7, 8.5, 4.2, 9.0, 3.2, 2.2, 10.0], 0.2, (2, 7))
+    z = np.vstack([z, cardboard])
+    is_seed = np.concatenate([is_seed, [False, False]])
+    empty = np.concatenate([empty, [False, False]])
+    assert np.array_equal(split_empty(z, is_seed), empty)
+    centre = ~empty
+    drop = empty_lookalikes(z, is_seed, centre, _scores(centre))
+    assert np.array_equal(drop, empty)
+
+
+def test_a_compact_group_mostly_of_borrowed_centres_is_dropped_though_scored_like_the_fruit():
+    """One row of nectarines clicked: the learned look calls 7 of 10 empty cups centres and scores
+    them below the fruit in only 76 % of pairs, so the group was not believed; but at 5 of those
+    7 the fruit's look is borrowed (it rises past the window). A compact group most of whose
+    sites would be dropped (no centre, or a centre with a borrowed look) is believed too."""
+    rng = np.random.default_rng(6)
+    z, is_seed, empty = _tray(rng)
+    centre = np.ones(len(z), dtype=bool)
+    centre[-2:] = False
+    score = rng.uniform(0.0, 2.0, len(z))  # cups and fruit scored alike
+    borrowed = np.zeros(len(z), dtype=bool)
+    borrowed[-7:-2] = True  # 5 of the 6 empty cups called centres
+    borrowed[3] = True  # a fruit: not in the group, it stays
+    assert float(np.mean(score[empty][:, None] < score[~empty & ~is_seed][None])) < 0.8
+    drop = empty_lookalikes(z, is_seed, centre, score, borrowed)
+    assert np.array_equal(drop, empty & (~centre | borrowed))
+    # without the borrowed looks the look does not speak against the group: nothing is dropped
+    assert not empty_lookalikes(z, is_seed, centre, score).any()
+
+
+@pytest.mark.parametrize(("name", "before"), [("nectarine_tray", 0.62), ("nectarine_tray_2", 0.60)])
+def test_empty_cups_beyond_one_clicked_row_get_no_suggestions(name, before):
+    """One row clicked. Before: precision 0.62 and 0.60, the empty cups' group either never
+    formed (the box's cardboard past the tray took its start) or was not believed (the look
+    calls most cups centres and scores them like the fruit, but their fruit look is borrowed)."""
+    out = ours_on_photo(name, "row")
+    assert out.precision >= before + 0.12
+    assert out.recall >= 0.74

@@ -10,7 +10,8 @@ other group's mean).
 
 The group is only believed where the learned look speaks for the products' group (most of its
 sites past the seeds are centres) and against the group (many of its sites are no centre, or a
-compact group scores below the products nearly always), and of its sites only those the learned
+compact group scores below the products nearly always or is mostly no centre or a centre whose
+products' look is borrowed), and of its sites only those the learned
 look does not call a centre are dropped, or that it calls one while the products' look there is
 only the neighbours' (it rises past the site's window): on an array whose learned look misses
 many products (caps of many colours) nothing is dropped.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 SPLIT_ROUNDS = 10  # reassignment rounds of the two-group clustering at most
+SPLIT_STARTS = 3  # starts tried: a start whose group stays below MIN_GROUP was an outlier
 PRODUCT_CENTRE_SHARE = 0.65  # share of the products' group (past the seeds) called centres
 EMPTY_NOT_CENTRE_SHARE = 0.5  # share of the empty group the learned look must not call centres
 SCORE_ORDER = 0.8  # share of (empty, product) site pairs the learned look scores in that order
@@ -37,7 +39,9 @@ def split_empty(z: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
     """(K,) bool: the sites of the group away from the seeds, among sites with descriptors `z`
     (K, F) float (feature spreads), `is_seed` (K,) bool holding the clicked products. The group
     starts at the site farthest from every seed; a site joins it when it is nearer to the group's
-    mean than to its nearest seed. Empty when there are fewer than two sites past the seeds."""
+    mean than to its nearest seed. A start whose group stays below MIN_GROUP sites is an outlier
+    (the box's cardboard past a tray): its sites are set aside and the farthest site left starts
+    again, SPLIT_STARTS times at most. Empty when no group of MIN_GROUP sites forms."""
     z = np.asarray(z, dtype=float)
     is_seed = np.asarray(is_seed, dtype=bool)
     if z.ndim != 2 or is_seed.shape != (len(z),):
@@ -49,13 +53,21 @@ def split_empty(z: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
     if free.sum() < MIN_GROUP or not is_seed.any():
         return group
     d_seed = _rms(z[:, None], z[is_seed][None]).min(axis=1)
-    group[np.argmax(np.where(free, d_seed, -np.inf))] = True
-    for _ in range(SPLIT_ROUNDS):
-        nearer = free & (_rms(z, z[group].mean(axis=0)) < d_seed)
-        if np.array_equal(nearer, group) or not nearer.any():
+    tried = np.zeros(len(z), dtype=bool)
+    for _ in range(SPLIT_STARTS):
+        if not (free & ~tried).any():
             break
-        group = nearer
-    return group if group.sum() >= MIN_GROUP else np.zeros(len(z), dtype=bool)
+        group = np.zeros(len(z), dtype=bool)
+        group[np.argmax(np.where(free & ~tried, d_seed, -np.inf))] = True
+        for _ in range(SPLIT_ROUNDS):
+            nearer = free & ~tried & (_rms(z, z[group].mean(axis=0)) < d_seed)
+            if np.array_equal(nearer, group) or not nearer.any():
+                break
+            group = nearer
+        if group.sum() >= MIN_GROUP:
+            return group
+        tried |= group
+    return np.zeros(len(z), dtype=bool)
 
 
 def empty_lookalikes(
@@ -73,8 +85,9 @@ def empty_lookalikes(
     borrowed, where the group has at least MIN_GROUP sites and is the array's smaller part,
     the learned look calls at least PRODUCT_CENTRE_SHARE of the other group's sites past the
     seeds centres, and it speaks against the group: it calls at least EMPTY_NOT_CENTRE_SHARE of
-    the group no centre, or the group is compact (spread below GROUP_SPREAD) and scored below the
-    other group in at least SCORE_ORDER of the (group, other) pairs."""
+    the group no centre, or the group is compact (spread below GROUP_SPREAD) and either scored
+    below the other group in at least SCORE_ORDER of the (group, other) pairs or at least
+    EMPTY_NOT_CENTRE_SHARE of it would be dropped (no centre, or a borrowed centre)."""
     centre = np.asarray(centre, dtype=bool)
     score = np.nan_to_num(np.asarray(score, dtype=float), nan=-np.inf)
     group = split_empty(z, is_seed)
@@ -84,12 +97,15 @@ def empty_lookalikes(
         return none  # the products are the array's larger part
     if float(np.mean(centre[rest])) < PRODUCT_CENTRE_SHARE:
         return none  # the learned look does not speak for the products' group
-    if float(np.mean(~centre[group])) < EMPTY_NOT_CENTRE_SHARE:
-        order = float(np.mean(score[group][:, None] < score[rest][None]))
-        spread = float(np.sqrt(np.mean(_rms(z[group], z[group].mean(axis=0)) ** 2)))
-        if order < SCORE_ORDER or spread >= GROUP_SPREAD:
-            return none  # nor against the other group
     # a centre of the learned look stays, unless the products' look at it is a neighbour's: an
     # empty cup shaped like the fruit, the fruit's colour only at its window's edge
     kept = centre if borrowed is None else centre & ~np.asarray(borrowed, dtype=bool)
+    if float(np.mean(~centre[group])) < EMPTY_NOT_CENTRE_SHARE:
+        order = float(np.mean(score[group][:, None] < score[rest][None]))
+        spread = float(np.sqrt(np.mean(_rms(z[group], z[group].mean(axis=0)) ** 2)))
+        # a compact group is also believed where most of it would be dropped: no centre, or a
+        # centre with a borrowed look (an empty cup's lining curves like a fruit)
+        against = order >= SCORE_ORDER or float(np.mean(~kept[group])) >= EMPTY_NOT_CENTRE_SHARE
+        if not against or spread >= GROUP_SPREAD:
+            return none  # nor against the other group
     return group & ~kept
