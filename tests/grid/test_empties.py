@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pickgrid.grid.empties import empty_lookalikes, split_empty
+from pickgrid.grid.empties import colour_outliers, empty_lookalikes, split_empty
 from tests.grid.grid_helpers import ours_on_photo
 
 
@@ -152,3 +152,45 @@ def test_empty_cups_the_learned_look_calls_centres_go_where_their_fruit_look_is_
     out = ours_on_photo("nectarine_tray", protocol, rng_seed=rng_seed)
     assert out.precision >= before + 0.08
     assert out.recall >= 0.9
+
+
+def _colour_ratios() -> tuple[np.ndarray, np.ndarray]:
+    """Colour ratios (K,) of a tray of red apples (seeds 0-2, the rest within a tenth of the
+    seeds' colour reach) with one empty cup (its silver lining 1.2 reaches off), and `is_seed`."""
+    ratio = np.array([0.0, 0.0, 0.0, 0.05, 0.08, 0.02, 1.2, 0.06])
+    is_seed = np.zeros(len(ratio), dtype=bool)
+    is_seed[:3] = True
+    return ratio, is_seed
+
+
+def test_a_lone_cup_of_a_colour_no_fruit_has_is_an_outlier():
+    ratio, is_seed = _colour_ratios()
+    assert np.array_equal(colour_outliers(ratio, is_seed), ratio > 1.0)
+
+
+def test_fruit_whose_colours_spread_up_to_the_odd_one_keep_it():
+    """Fruit seen in another light (or of mixed colours) spread towards the site off the seeds'
+    colour: no gap, so the colour does not tell there."""
+    ratio, is_seed = _colour_ratios()
+    ratio[3:6] = [0.4, 0.7, 0.9]
+    assert not colour_outliers(ratio, is_seed).any()
+
+
+def test_four_cups_or_more_are_left_to_the_empty_group_and_seeds_never_drop():
+    ratio, is_seed = _colour_ratios()
+    ratio[3:6] = 1.5
+    assert not colour_outliers(ratio, is_seed).any()  # four sites off: `empty_lookalikes`' job
+    ratio, is_seed = _colour_ratios()
+    ratio[0] = 3.0  # a clicked apple in a light of its own
+    assert np.array_equal(colour_outliers(ratio, is_seed), (ratio > 1.0) & ~is_seed)
+    assert not colour_outliers(np.full(3, np.nan), np.zeros(3, dtype=bool)).any()
+
+
+@pytest.mark.parametrize("protocol", ["neighbours", "row"])
+def test_a_lone_empty_cup_among_red_apples_gets_no_suggestion(protocol):
+    """Red apples in a black tray, large cups: the fill reaches one empty cup (its silver lining),
+    too few for the empty cups' group; the learned look calls it a centre (the apple's rim beside
+    it, a quarter footprint off). Before: precision 0.71 (5 of 7), F1 0.77."""
+    out = ours_on_photo("red_apple_tray", protocol)
+    assert out.precision >= 0.8
+    assert out.recall >= 0.8

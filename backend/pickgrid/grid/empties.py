@@ -14,6 +14,11 @@ compact group scores below the products nearly always), and of its sites only th
 look does not call a centre are dropped, or that it calls one while the products' look there is
 only the neighbours' (it rises past the site's window): on an array whose learned look misses
 many products (caps of many colours) nothing is dropped.
+
+An empty cup or two among the fruit are too few for that group; `colour_outliers` takes them
+where their colour is unlike the whole array's: beyond the clicked products' colour reach, and
+well beyond that of every other site (fruit of mixed colours or seen in another light spread
+towards it, and then the colour does not tell).
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ EMPTY_NOT_CENTRE_SHARE = 0.5  # share of the empty group the learned look must n
 SCORE_ORDER = 0.8  # share of (empty, product) site pairs the learned look scores in that order
 GROUP_SPREAD = 0.9  # feature spreads: RMS distance of the group's sites to its mean, below
 MIN_GROUP = 4  # sites in the empty group at least
+COLOUR_GAP = 2.0  # a colour outlier lies this many times farther than every other site, at least
 
 
 def _rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -93,3 +99,23 @@ def empty_lookalikes(
     # empty cup shaped like the fruit, the fruit's colour only at its window's edge
     kept = centre if borrowed is None else centre & ~np.asarray(borrowed, dtype=bool)
     return group & ~kept
+
+
+def colour_outliers(ratio: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
+    """(K,) bool: the sites whose colour is unlike the whole array's, too few (under MIN_GROUP)
+    for `empty_lookalikes`' group: an empty cup or two among fruit of one colour. ratio (K,)
+    float is each site's colour distance from the clicked products' over their colour reach
+    (`Evidence.colour_ratio`; NaN unknown), `is_seed` (K,) bool. A site is an outlier when its
+    ratio is above 1 (a colour none of the seeds has) and above COLOUR_GAP times that of every
+    other site past the seeds that is not one: the rest of the array has the seeds' colour, so
+    the colour tells there (fruit seen in another light, or of mixed colours, spread up to the
+    outlier, and nothing is dropped)."""
+    ratio = np.nan_to_num(np.asarray(ratio, dtype=float), nan=0.0)
+    free = ~np.asarray(is_seed, dtype=bool)
+    off = free & (ratio > 1.0)
+    none = np.zeros(len(ratio), dtype=bool)
+    if not off.any() or off.sum() >= MIN_GROUP:
+        return none
+    rest = ratio[free & ~off]
+    inner = float(rest.max()) if len(rest) else 0.0
+    return off & (ratio > COLOUR_GAP * inner)

@@ -292,6 +292,21 @@ class Evidence:
         out[centre] = best[centre]
         return out
 
+    def colour_ratio(self, uv: np.ndarray, radius_frac: float = 0.25) -> np.ndarray:
+        """(N,) float: how far the colour nearest to the clicked products' within radius_frac *
+        footprint of pixels `uv` (N, 2) lies from it, over the seeds' colour reach
+        (`LearnedLook.colour_distance`; > 1: a colour none of them has); NaN where the learned
+        look is not fitted or off the image."""
+        out = np.full(len(uv), np.nan)
+        look = self.appearance
+        if len(uv) == 0 or look is None or look.learned is None:
+            return out
+        rows, cols, inside, centre = self._windows(uv, radius_frac)
+        d, reach = look.learned.colour_distance(rows // look.scale, cols // look.scale)
+        near = np.where(inside, d, np.inf).reshape(len(uv), -1).min(axis=1)
+        out[centre] = near[centre] / reach
+        return out
+
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
         """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`
         (N, 2), clipped onto the image; None without an appearance map."""

@@ -240,6 +240,18 @@ class LearnedLook:
                 out |= ((chroma - c.astype(np.float32)) ** 2).mean(axis=2) <= reach * reach
         return out
 
+    def colour_distance(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, float]:
+        """The chromaticity features' RMS distance (scan spreads) from the map's pixels (rows,
+        cols: int arrays of one shape, clipped onto the map) to the nearest seed's, and the
+        seeds' colour reach (`group_colours` of all seeds as one group): a site farther than the
+        reach has a colour none of the clicked products has, whatever their spread of colours."""
+        h, w = self.z.shape[:2]
+        chroma = self.z[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)][..., _CHROMA]
+        seeds = self.seeds_z[:, _CHROMA].astype(np.float32)
+        _, reach = group_colours(list(self.seeds_z), [list(range(len(self.seeds_z)))])[0]
+        d2 = ((chroma[..., None, :] - seeds) ** 2).mean(axis=-1).min(axis=-1)
+        return np.sqrt(d2), reach
+
     def within_reach(self) -> np.ndarray:
         """(h, w) bool: where the score reaches the half-way mark (>= 0), whether the features
         lie within the seeds' reach: an RMS distance over the brightness features (profile,

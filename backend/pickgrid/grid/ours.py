@@ -51,7 +51,7 @@ from scipy.ndimage import distance_transform_edt
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
-from pickgrid.grid.empties import empty_lookalikes
+from pickgrid.grid.empties import colour_outliers, empty_lookalikes
 from pickgrid.grid.errors import DepthError, GridBudgetError, ObjectSizeError, SeedError
 from pickgrid.grid.evidence import (
     REPEAT_NCC,
@@ -1347,8 +1347,8 @@ def _empty_sites(
     ev: Evidence, frame: _Frame, cells: np.ndarray, ij_seeds: np.ndarray, points: np.ndarray
 ) -> np.ndarray:
     """(K,) bool: the extent's sites (cells (K, 2), plane points (K, 2)) that are empty cells
-    looking alike (`pickgrid.grid.empties`); never a seed, nor a site where depth tells, nor
-    anything without a learned look."""
+    looking alike, or a few of a colour unlike the whole array's (`pickgrid.grid.empties`);
+    never a seed, nor a site where depth tells, nor anything without a learned look."""
     if ev.appearance is None or ev.appearance.learned is None or len(cells) == 0:
         return np.zeros(len(cells), dtype=bool)
     uv = frame.pixels(points)
@@ -1360,6 +1360,7 @@ def _empty_sites(
     score = ev.learned_score(uv, radius_frac=LEARNED_CENTRE_RADIUS)
     borrowed = ev.look_borrowed(uv, radius_frac=LEARNED_CENTRE_RADIUS)
     empty = empty_lookalikes(z, is_seed, centre, score, borrowed)
+    empty |= colour_outliers(ev.colour_ratio(uv, radius_frac=LEARNED_CENTRE_RADIUS), is_seed)
     return empty & ~is_seed & ~_depth_tells(ev, uv)
 
 
