@@ -154,36 +154,46 @@ def test_empty_cups_the_learned_look_calls_centres_go_where_their_fruit_look_is_
     assert out.recall >= 0.9
 
 
-def _colour_ratios() -> tuple[np.ndarray, np.ndarray]:
+def _colour_ratios() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Colour ratios (K,) of a tray of red apples (seeds 0-2, the rest within a tenth of the
-    seeds' colour reach) with one empty cup (its silver lining 1.2 reaches off), and `is_seed`."""
+    seeds' colour reach) with one empty cup (its silver lining 1.2 reaches off) that the learned
+    look calls a centre with the apples' look borrowed from its neighbour, `is_seed`, and
+    `borrowed` (every apple and the cup: the rule must ask the colour too)."""
     ratio = np.array([0.0, 0.0, 0.0, 0.05, 0.08, 0.02, 1.2, 0.06])
     is_seed = np.zeros(len(ratio), dtype=bool)
     is_seed[:3] = True
-    return ratio, is_seed
+    return ratio, is_seed, np.ones(len(ratio), dtype=bool)
 
 
 def test_a_lone_cup_of_a_colour_no_fruit_has_is_an_outlier():
-    ratio, is_seed = _colour_ratios()
-    assert np.array_equal(colour_outliers(ratio, is_seed), ratio > 1.0)
+    ratio, is_seed, borrowed = _colour_ratios()
+    assert np.array_equal(colour_outliers(ratio, is_seed, borrowed), ratio > 1.0)
+
+
+def test_a_product_of_a_flavour_no_seed_has_keeps_its_own_look():
+    """A pack of another flavour looks like itself in its window (its look is not borrowed)."""
+    ratio, is_seed, borrowed = _colour_ratios()
+    borrowed[6] = False
+    assert not colour_outliers(ratio, is_seed, borrowed).any()
 
 
 def test_fruit_whose_colours_spread_up_to_the_odd_one_keep_it():
     """Fruit seen in another light (or of mixed colours) spread towards the site off the seeds'
     colour: no gap, so the colour does not tell there."""
-    ratio, is_seed = _colour_ratios()
+    ratio, is_seed, borrowed = _colour_ratios()
     ratio[3:6] = [0.4, 0.7, 0.9]
-    assert not colour_outliers(ratio, is_seed).any()
+    assert not colour_outliers(ratio, is_seed, borrowed).any()
 
 
 def test_four_cups_or_more_are_left_to_the_empty_group_and_seeds_never_drop():
-    ratio, is_seed = _colour_ratios()
+    ratio, is_seed, borrowed = _colour_ratios()
     ratio[3:6] = 1.5
-    assert not colour_outliers(ratio, is_seed).any()  # four sites off: `empty_lookalikes`' job
-    ratio, is_seed = _colour_ratios()
+    assert not colour_outliers(ratio, is_seed, borrowed).any()  # `empty_lookalikes`' job
+    ratio, is_seed, borrowed = _colour_ratios()
     ratio[0] = 3.0  # a clicked apple in a light of its own
-    assert np.array_equal(colour_outliers(ratio, is_seed), (ratio > 1.0) & ~is_seed)
-    assert not colour_outliers(np.full(3, np.nan), np.zeros(3, dtype=bool)).any()
+    assert np.array_equal(colour_outliers(ratio, is_seed, borrowed), (ratio > 1.0) & ~is_seed)
+    nothing = np.full(3, np.nan)
+    assert not colour_outliers(nothing, np.zeros(3, dtype=bool), np.ones(3, dtype=bool)).any()
 
 
 @pytest.mark.parametrize("protocol", ["neighbours", "row"])

@@ -101,15 +101,19 @@ def empty_lookalikes(
     return group & ~kept
 
 
-def colour_outliers(ratio: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
+def colour_outliers(ratio: np.ndarray, is_seed: np.ndarray, borrowed: np.ndarray) -> np.ndarray:
     """(K,) bool: the sites whose colour is unlike the whole array's, too few (under MIN_GROUP)
-    for `empty_lookalikes`' group: an empty cup or two among fruit of one colour. ratio (K,)
-    float is each site's colour distance from the clicked products' over their colour reach
-    (`Evidence.colour_ratio`; NaN unknown), `is_seed` (K,) bool. A site is an outlier when its
-    ratio is above 1 (a colour none of the seeds has) and above COLOUR_GAP times that of every
-    other site past the seeds that is not one: the rest of the array has the seeds' colour, so
-    the colour tells there (fruit seen in another light, or of mixed colours, spread up to the
-    outlier, and nothing is dropped)."""
+    for `empty_lookalikes`' group, and whose products' look is a neighbour's: an empty cup or two
+    among fruit of one colour that the learned look calls centres (the fruit's rim beside them).
+    ratio (K,) float is each site's colour distance from the clicked products' over their colour
+    reach (`Evidence.colour_ratio`; NaN unknown), `is_seed` (K,) bool, `borrowed` (K,) bool the
+    sites the learned look calls centres whose products' look rises past their window
+    (`Evidence.look_borrowed`). A site is an outlier when its ratio is above 1 (a colour none of
+    the seeds has) and above COLOUR_GAP times that of every other site past the seeds that is
+    not one: the rest of the array has the seeds' colour, so the colour tells there (fruit seen
+    in another light, or of mixed colours, spread up to the outlier, and nothing is dropped). A
+    product of a flavour no seed has is kept: its look is its own (it peaks in its window), and
+    the learned look need not call it a centre."""
     ratio = np.nan_to_num(np.asarray(ratio, dtype=float), nan=0.0)
     free = ~np.asarray(is_seed, dtype=bool)
     off = free & (ratio > 1.0)
@@ -118,4 +122,4 @@ def colour_outliers(ratio: np.ndarray, is_seed: np.ndarray) -> np.ndarray:
         return none
     rest = ratio[free & ~off]
     inner = float(rest.max()) if len(rest) else 0.0
-    return off & (ratio > COLOUR_GAP * inner)
+    return off & (ratio > COLOUR_GAP * inner) & np.asarray(borrowed, dtype=bool)

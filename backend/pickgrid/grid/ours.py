@@ -1360,7 +1360,11 @@ def _empty_sites(
     score = ev.learned_score(uv, radius_frac=LEARNED_CENTRE_RADIUS)
     borrowed = ev.look_borrowed(uv, radius_frac=LEARNED_CENTRE_RADIUS)
     empty = empty_lookalikes(z, is_seed, centre, score, borrowed)
-    empty |= colour_outliers(ev.colour_ratio(uv, radius_frac=LEARNED_CENTRE_RADIUS), is_seed)
+    # a lone empty cup or two the learned look calls centres, of a colour unlike the array's
+    suspect = centre & borrowed & ~is_seed
+    if np.any(suspect):
+        ratio = ev.colour_ratio(uv, radius_frac=LEARNED_CENTRE_RADIUS)
+        empty |= colour_outliers(ratio, is_seed, suspect)
     return empty & ~is_seed & ~_depth_tells(ev, uv)
 
 
