@@ -15,6 +15,11 @@ products' look is borrowed), and of its sites only those the learned
 look does not call a centre are dropped, or that it calls one while the products' look there is
 only the neighbours' (it rises past the site's window): on an array whose learned look misses
 many products (caps of many colours) nothing is dropped.
+
+An empty cup or two among the fruit are too few for that group; `colour_outliers` takes them
+where their colour is unlike the whole array's: beyond the clicked products' colour reach, and
+well beyond that of every other site (fruit of mixed colours or seen in another light spread
+towards it, and then the colour does not tell).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ EMPTY_NOT_CENTRE_SHARE = 0.5  # share of the empty group the learned look must n
 SCORE_ORDER = 0.8  # share of (empty, product) site pairs the learned look scores in that order
 GROUP_SPREAD = 0.9  # feature spreads: RMS distance of the group's sites to its mean, below
 MIN_GROUP = 4  # sites in the empty group at least
+COLOUR_GAP = 2.0  # a colour outlier lies this many times farther than every other site, at least
 
 
 def _rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -109,3 +115,27 @@ def empty_lookalikes(
         if not against or spread >= GROUP_SPREAD:
             return none  # nor against the other group
     return group & ~kept
+
+
+def colour_outliers(ratio: np.ndarray, is_seed: np.ndarray, borrowed: np.ndarray) -> np.ndarray:
+    """(K,) bool: the sites whose colour is unlike the whole array's, too few (under MIN_GROUP)
+    for `empty_lookalikes`' group, and whose products' look is a neighbour's: an empty cup or two
+    among fruit of one colour that the learned look calls centres (the fruit's rim beside them).
+    ratio (K,) float is each site's colour distance from the clicked products' over their colour
+    reach (`Evidence.colour_ratio`; NaN unknown), `is_seed` (K,) bool, `borrowed` (K,) bool the
+    sites the learned look calls centres whose products' look rises past their window
+    (`Evidence.look_borrowed`). A site is an outlier when its ratio is above 1 (a colour none of
+    the seeds has) and above COLOUR_GAP times that of every other site past the seeds that is
+    not one: the rest of the array has the seeds' colour, so the colour tells there (fruit seen
+    in another light, or of mixed colours, spread up to the outlier, and nothing is dropped). A
+    product of a flavour no seed has is kept: its look is its own (it peaks in its window), and
+    the learned look need not call it a centre."""
+    ratio = np.nan_to_num(np.asarray(ratio, dtype=float), nan=0.0)
+    free = ~np.asarray(is_seed, dtype=bool)
+    off = free & (ratio > 1.0)
+    none = np.zeros(len(ratio), dtype=bool)
+    if not off.any() or off.sum() >= MIN_GROUP:
+        return none
+    rest = ratio[free & ~off]
+    inner = float(rest.max()) if len(rest) else 0.0
+    return off & (ratio > COLOUR_GAP * inner) & np.asarray(borrowed, dtype=bool)
