@@ -2,7 +2,8 @@
 
 1. Plane: RANSAC over valid depth only, in windows on the seeds' top faces (holes and tilt tolerated).
    Without depth near the seeds (an RGB-only scan) the pick face is the world plane z = height: the
-   camera pose gives the table frame and the product size its height.
+   camera pose gives the table frame and the product size its height; where the products that run
+   locates show that plane tilted (a tray seen obliquely), it runs again on the tilted plane.
 2. Seeds go onto the plane (ray intersection, no depth needed at the seed pixel itself).
 3. Evidence (`pickgrid.grid.evidence`): top-face depth where the scan has depth contrast, the first
    seed's patch, the seeds' shared shape (where their prints differ), and every seed's yaw- and
@@ -48,6 +49,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from scipy.ndimage import distance_transform_edt
+from scipy.optimize import minimize
 
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane, fit_plane_ransac
@@ -127,6 +129,10 @@ MIN_FOOTPRINT_PX = 6.0  # a product's smaller side must span this many pixels on
 MAX_SITES = 20000  # lattice sites looked at per request
 MAX_CANDIDATES = 40  # period candidates scored per axis
 TIME_BUDGET = 3.0  # seconds per request
+TILT_MIN_DEG = 10.0  # without depth, a pick face tilted less than this stays the posed one
+TILT_MAX_DEG = 45.0  # ... and one tilted more is no tray seen from above
+TILT_GAIN = 0.6  # the tilt must cut the located sites' lattice residual to this share at most
+TILT_SITES = 8  # located sites at least, in three rows and three columns, to measure the tilt
 NO_DEPTH = "no depth: suggestions from the image alone"
 FLAT_DEPTH = "depth shows no contrast here: suggestions from the image"
 
@@ -197,6 +203,64 @@ def pose_plane(camera: CameraModel, height: float) -> Plane:
     """The pick face without depth: the world plane z = `height` (the table is z = 0), facing the camera."""
     plane = Plane(np.array([0.0, 0.0, float(height)]), np.array([0.0, 0.0, 1.0]))
     return plane.facing(camera.T_world_camera[:3, 3])
+
+
+def tilted_plane(camera: CameraModel, plane: Plane, uv0: np.ndarray, normal: np.ndarray) -> Plane:
+    """The plane with world `normal` (3,) through the point where the ray of pixel `uv0` (2,) meets
+    `plane`, facing the camera (the scale at the first seed stays the posed plane's)."""
+    origin, dirs = camera.rays_world(np.asarray(uv0, dtype=float).reshape(1, 2))
+    point = plane.intersect(origin, dirs)[0]
+    return Plane(point, np.asarray(normal, dtype=float)).facing(camera.T_world_camera[:3, 3])
+
+
+def _lattice_residual(X: np.ndarray, F: np.ndarray) -> float:
+    """RMS residual of plane points X (K, 3), in-plane, of the least-squares lattice on the cells'
+    features F (K, 3) (column, row, 1), over the shorter lattice vector: 0 for a perfect lattice."""
+    centred = X - X.mean(axis=0)
+    basis = np.linalg.svd(centred, full_matrices=False)[2][:2]  # the points' own plane
+    P = centred @ basis.T
+    coef = np.linalg.lstsq(F, P, rcond=None)[0]
+    r = P - F @ coef
+    step = min(float(np.linalg.norm(coef[0])), float(np.linalg.norm(coef[1])))
+    return float(np.sqrt(np.mean(np.sum(r**2, axis=1)))) / max(step, 1e-12)
+
+
+def plane_tilt(
+    camera: CameraModel, uv: np.ndarray, ij: np.ndarray, stagger: float
+) -> np.ndarray | None:
+    """World normal (3,) of the pick face on which the products at pixels `uv` (K, 2), in lattice
+    cells `ij` (K, 2) (hexagonal rows shifted by `stagger`), lie on one affine lattice; None where
+    the sites are too few (TILT_SITES, three rows and columns), the tilt from the camera's axis is
+    below TILT_MIN_DEG or above TILT_MAX_DEG, or it does not cut the lattice residual to TILT_GAIN
+    of the camera-facing plane's. Without depth the plane's pose is assumed (looking straight
+    down); a tray seen obliquely foreshortens towards the far rows, so that no lattice fits its
+    products on that plane, and the plane through the same rays on which they fit one is its own."""
+    ij = np.asarray(ij, dtype=int).reshape(-1, 2)
+    if len(ij) < TILT_SITES or min(len(np.unique(ij[:, 0])), len(np.unique(ij[:, 1]))) < 3:
+        return None
+    _, dirs = camera.rays_world(np.asarray(uv, dtype=float).reshape(-1, 2))
+    R = camera.T_world_camera[:3, :3]  # camera axes in the world; the normal is tilted from z
+    F = np.column_stack([ij[:, 0] + stagger * np.mod(ij[:, 1], 2), ij[:, 1], np.ones(len(ij))])
+
+    def normal(p: np.ndarray) -> np.ndarray:
+        n = R @ np.array([p[0], p[1], 1.0])
+        return n / np.linalg.norm(n)
+
+    def cost(p: np.ndarray) -> float:
+        n = normal(p)
+        along = dirs @ n
+        if np.any(along <= 1e-6):  # the plane must lie in front of the camera along every ray
+            return np.inf
+        return _lattice_residual(dirs / along[:, None], F)
+
+    flat = cost(np.zeros(2))
+    start = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]])  # tan of 6 degrees about either axis
+    found = minimize(cost, np.zeros(2), method="Nelder-Mead", options={"initial_simplex": start})
+    n = normal(found.x)
+    tilt = float(np.degrees(np.arccos(np.clip(abs(n @ R[:, 2]), 0.0, 1.0))))
+    if not found.fun <= TILT_GAIN * flat or not TILT_MIN_DEG <= tilt <= TILT_MAX_DEG:
+        return None
+    return n
 
 
 def has_depth_near(depth_m: np.ndarray, uv: np.ndarray, half: int = 6) -> bool:
@@ -1237,8 +1301,43 @@ def suggest_ours(
     previous: Grid | None = None,
     time_budget: float | None = TIME_BUDGET,
 ) -> GridResult:
-    """Our method on checked inputs (see the module docstring). time_budget : seconds, or None."""
+    """Our method on checked inputs (see the module docstring). time_budget : seconds, or None.
+
+    Without depth, where the sites located on the camera-facing plane show it tilted
+    (`plane_tilt`), the method runs again on the tilted plane, and that result is kept where it
+    locates more products (and there is time left for it)."""
     deadline = Deadline(time_budget)
+    result, located, normal = _suggest_on(
+        rgb, depth_m, camera, seeds, object_size, snap, previous, deadline, None
+    )
+    if normal is None:
+        return result
+    try:
+        again, more, _ = _suggest_on(
+            rgb, depth_m, camera, seeds, object_size, snap, previous, deadline, normal
+        )
+    except GridBudgetError:  # the second run is a refinement: out of time, the first one stands
+        logger.info("tilted plane: no time left for the second run")
+        return result
+    return again if more > located else result
+
+
+def _suggest_on(
+    rgb: np.ndarray,
+    depth_m: np.ndarray,
+    camera: CameraModel,
+    seeds: np.ndarray,
+    object_size: tuple[float, float, float] | None,
+    snap: bool,
+    previous: Grid | None,
+    deadline: Deadline,
+    tilt: np.ndarray | None,
+) -> tuple[GridResult, int, np.ndarray | None]:
+    """One run of the method: its result, how many sites it located on their products (placed
+    on a template's peak or the learned look's centre), and, on a scan without depth and a
+    camera-facing plane (`tilt` None), the tilted pick face's world normal (3,) the located sites
+    show, else None. `tilt` : the pick face's world normal (3,) where depth is missing (through
+    the first seed's point on the posed plane), or None for the posed plane."""
     uv = seeds[:, :2]
     warnings: list[str] = []
     notice = None
@@ -1255,6 +1354,8 @@ def suggest_ours(
                 "height) is needed to place the pick face; give it or name the product"
             )
         plane = pose_plane(camera, size0[2])
+        if tilt is not None:
+            plane = tilted_plane(camera, plane, uv[0], tilt)
         pts = seeds_on_plane(camera, plane, uv)
         z = (pts - camera.T_world_camera[:3, 3]) @ camera.T_world_camera[:3, 2]
         ppm = pixels_per_metre(camera, float(np.median(z)))
@@ -1301,6 +1402,10 @@ def suggest_ours(
     (_, lat, sources, frame, ij_seeds, cells, box, told, points, on_product, on_look), ev = best
     keep = ~_empty_sites(ev, frame, cells, ij_seeds, points)
     cells, points, on_product, on_look = cells[keep], points[keep], on_product[keep], on_look[keep]
+    found = on_product | on_look
+    normal = None
+    if notice == NO_DEPTH and tilt is None:
+        normal = plane_tilt(camera, frame.pixels(points[found]), cells[found], lat.stagger)
     if notice is None and ev.depth_contrast < 0.05:
         notice = FLAT_DEPTH
     if not told:
@@ -1328,7 +1433,7 @@ def suggest_ours(
     else:
         suggestions = suggestion_dicts(grid, camera, depth_m.shape, ij=cells - origin_ij)
     support, more = axis_support(ij_seeds, sources)
-    return GridResult(
+    result = GridResult(
         grid=grid,
         suggestions=suggestions,
         axis_support=support,
@@ -1341,6 +1446,7 @@ def suggest_ours(
             "extent_from_scan": told,
         },
     )
+    return result, int(found.sum()), normal
 
 
 def _empty_sites(
