@@ -54,10 +54,16 @@ def test_a_tray_seen_from_above_keeps_the_posed_plane():
     camera = _camera()
     uv, cells, _ = _hex_tray(camera, 5.0)  # below TILT_MIN_DEG: the lattice's warp follows it
     assert plane_tilt(camera, uv, cells, 0.5) is None
-    assert plane_tilt(camera, uv[:6], cells[:6], 0.5) is None  # one row: no tilt to measure
+    assert plane_tilt(camera, uv[:6], cells[:6], 0.5) is None  # two lines of cells: too few
 
 
 def test_peaches_seen_close_and_obliquely_are_found_in_the_near_rows():
     out = ours_on_photo("peach_tray_3", "random", rng_seed=7)
     assert out.recall >= 0.7  # 0.50 on the camera-facing plane
     assert out.precision >= 0.85
+
+
+def test_a_corner_and_its_neighbours_clicked_on_peaches_seen_obliquely():
+    out = ours_on_photo("peach_tray_3", "neighbours")
+    assert out.recall >= 0.35  # 0.29 (8 of 28) on the camera-facing plane
+    assert out.precision >= 0.5

@@ -132,7 +132,7 @@ TIME_BUDGET = 3.0  # seconds per request
 TILT_MIN_DEG = 10.0  # without depth, a pick face tilted less than this stays the posed one
 TILT_MAX_DEG = 45.0  # ... and one tilted more is no tray seen from above
 TILT_GAIN = 0.6  # the tilt must cut the located sites' lattice residual to this share at most
-TILT_SITES = 8  # located sites at least, in three rows and three columns, to measure the tilt
+TILT_SITES = 6  # located sites at least, in three rows and three columns, to measure the tilt
 NO_DEPTH = "no depth: suggestions from the image alone"
 FLAT_DEPTH = "depth shows no contrast here: suggestions from the image"
 
