@@ -19,7 +19,9 @@ uses its own depth, intrinsics and camera pose; its product size is measured on 
 array without depth contrast), so that a depth-only method can run on them too. The random protocol
 averages `--trials` click draws.
 
-A method that raises on a row scores nothing there; the error is printed under the table.
+A method that raises on a row scores nothing there; the error is printed under the table. The
+request's time budget (`pickgrid.grid.TIME_BUDGET`, the API's guard) is lifted here, so that the
+scores do not depend on how busy the machine is; the time each row took is its own column.
 
 Photos whose truth says `"held_out": true` were added after the method was developed, to be scored
 once, as they come out (a held-out check: the method was tuned while watching the others); their
@@ -266,7 +268,13 @@ def run(photo: Photo, seeds: np.ndarray, method: str) -> Score:
     start = time.perf_counter()
     try:
         result = suggest_grid(
-            photo.rgb, photo.depth_m, photo.camera, seeds, photo.object_size, method=method
+            photo.rgb,
+            photo.depth_m,
+            photo.camera,
+            seeds,
+            photo.object_size,
+            method=method,
+            time_budget=None,  # accuracy must not depend on how busy the machine is
         )
     except Exception as exc:  # a method failing on valid input scores nothing on that row
         return Score(seconds=time.perf_counter() - start, error=f"{type(exc).__name__}: {exc}")

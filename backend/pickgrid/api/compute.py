@@ -36,7 +36,7 @@ import numpy as np
 from pickgrid.api.scan_data import ScanImages, camera_of
 from pickgrid.blas import limit_blas_threads
 from pickgrid.geometry import wrap_angle
-from pickgrid.grid import GridResult, suggest_grid
+from pickgrid.grid import TIME_BUDGET, GridResult, suggest_grid
 from pickgrid.repeat import Exemplar, detect_repeats, learn_appearance
 from pickgrid.store.blobs import BlobStore
 from pickgrid.store.models import SuggestionStatus
@@ -75,6 +75,7 @@ def _suggest_task(scan: ScanRef, seeds: np.ndarray, options: dict[str, Any]) -> 
 def _suggest_on(
     images: ScanImages, scan: ScanRef, seeds: np.ndarray, options: dict[str, Any]
 ) -> GridResult:
+    options = {"time_budget": TIME_BUDGET, **options}  # no request may take a core for long
     return suggest_grid(images.rgb(scan), images.depth_m(scan), camera_of(scan), seeds, **options)
 
 

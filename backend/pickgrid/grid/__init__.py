@@ -31,9 +31,11 @@ from pickgrid.grid.errors import (
     SeedError,
 )
 from pickgrid.grid.model import Grid, GridResult
+from pickgrid.grid.ours import TIME_BUDGET
 
 __all__ = [
     "METHODS",
+    "TIME_BUDGET",
     "DepthError",
     "Grid",
     "GridBudgetError",

@@ -13,7 +13,7 @@ from pickgrid.grid.errors import GridError, SeedError
 from pickgrid.grid.evidence import build_evidence
 from pickgrid.grid.inputs import check_camera, check_images, check_object_size, check_seeds
 from pickgrid.grid.model import Grid, GridResult
-from pickgrid.grid.ours import TIME_BUDGET, infer_size, ours_plane, snap_cells, suggest_ours
+from pickgrid.grid.ours import infer_size, ours_plane, snap_cells, suggest_ours
 from pickgrid.grid.scene import pixels_per_metre, seeds_on_plane, suggestion_dicts, typical_depth
 from pickgrid.grid.thesis import suggest_thesis
 
@@ -31,7 +31,7 @@ def suggest_grid(
     method: str = "ours",
     snap: bool = True,
     previous: Grid | dict[str, Any] | None = None,
-    time_budget: float | None = TIME_BUDGET,
+    time_budget: float | None = None,
 ) -> GridResult:
     """Infer the whole array of products from a labeller's clicks on one top-down RGB-D scan.
 
@@ -39,7 +39,8 @@ def suggest_grid(
     seeds : (N >= 2, 3) float [u, v, yaw] pixels and radians, in click order, the first two in one
     row or column.  object_size : (width, length, height) metres, or None to infer it.
     previous : the grid (or its dict) of the last call on this scan (online refinement, basis kept).
-    time_budget : seconds the method may take (GridBudgetError beyond), None for no limit.
+    time_budget : seconds the method may take (GridBudgetError beyond), None (the default) for no
+    limit: the API gives every request TIME_BUDGET; benchmarks and tests measure the method alone.
     Depth may be all missing (an RGB-only scan): ours then needs `object_size` and works from the
     camera pose and the image.
     Raises a GridError subclass with a message saying what is wrong.
