@@ -114,3 +114,23 @@ def test_the_nearest_packs_look_reached_from_the_shelf_edge_is_no_pack_there():
     out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=9)
     assert out.recall == 1.0
     assert out.count <= 10
+
+
+def test_a_shelfs_edge_past_the_clicks_is_no_pack():
+    """Light-blue multipacks, 2 x 4 under a shelf's white edge, one row clicked. The learned look
+    scores the edge alike all along it (a ridge at 1.0-1.3, the packs 0.4-2.5), and a bump on
+    the ridge passed as an isolated centre: the fill ran one row up onto the edge (13
+    suggestions for 8 packs, precision 0.62). The edge's grey level hardly changes along the
+    row (mean derivative 9-15 against the packs' 77-98): a site that is such a straight band
+    along a lattice axis is no product's centre."""
+    out = run("shelf_cyan_packs", "row")
+    assert out.recall == 1.0
+    assert out.precision >= 0.85  # 8 of 9 (the ninth, a blue pack of another kind)
+
+
+def test_a_shelfs_edge_past_the_clicked_corners_is_no_pack():
+    """The same packs, their corners clicked: two suggestions stood on the shelf's edge above
+    the packs (11 for 8, precision 0.73); a straight band along the rows is no pack's centre."""
+    out = run("shelf_cyan_packs", "corners")
+    assert out.recall == 1.0
+    assert out.count <= 9

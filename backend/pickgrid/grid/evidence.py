@@ -72,6 +72,8 @@ PEAK_MARGIN = 0.15  # footprints past a site's window in which the nearest seed'
 APPEARANCE_TOO_COMMON = (
     0.8  # share of the scan looking like a product above which looks cannot tell
 )
+BAND_RADIUS = 0.2  # footprints: half the side of the centre square whose gradients `banded` takes
+BAND_SHARE = 0.33  # share of the seeds' least gradient along an axis below which a site is a band
 REPEAT_NCC = 0.3  # profile correlation below which the image does not repeat under a step
 REPEAT_MARGIN = 0.5  # it repeats when the correlation also stands this far above half the step's
 REPEAT_SEARCH = 0.1  # steps: the repeat is looked for this far along the step either way
@@ -291,6 +293,46 @@ class Evidence:
         best = np.max(np.where(inside, sc, -np.inf).reshape(len(uv), -1), axis=1)
         out[centre] = best[centre]
         return out
+
+    def axis_gradients(self, uv: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """(N, D) mean magnitude of the grey image's derivative along each unit image direction
+        of `dirs` (D, 2) over the square of half-side BAND_RADIUS footprints centred at pixels
+        `uv` (N, 2) (8-bit grey levels per downscaled pixel); NaN off the image or without it."""
+        dirs = np.asarray(dirs, dtype=float).reshape(-1, 2)
+        out = np.full((len(uv), len(dirs)), np.nan)
+        if self.image_grey is None or len(uv) == 0:
+            return out
+        img = self.image_grey.astype(np.float32)
+        gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+        gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+        rows, cols, inside, centre = self._windows(uv, BAND_RADIUS)
+        n = len(rows)
+        ins = inside.reshape(n, -1)
+        for k, (dx, dy) in enumerate(dirs):
+            g = np.abs(gx[rows, cols] * dx + gy[rows, cols] * dy).reshape(n, -1)
+            with np.errstate(invalid="ignore"):
+                m = np.where(ins, g, 0.0).sum(axis=1) / ins.sum(axis=1)
+            out[:, k] = np.where(centre, m, np.nan)
+        return out
+
+    def banded(self, uv: np.ndarray, dirs: np.ndarray, seeds_uv: np.ndarray) -> np.ndarray:
+        """(N,) bool: whether the image at pixels `uv` (N, 2) is a straight band along one of the
+        lattice's image directions `dirs` (D, 2) (unit vectors): the grey level, over the centre
+        square, hardly changes along it (below BAND_SHARE of the least any seed at `seeds_uv`
+        (M, 2) shows along it) while the seeds' prints change along every axis. A shelf's edge,
+        a rail or a tray's wall runs straight across the array; a product's centre does not.
+        False where it cannot be told (off the image, no grey image, no seed on the image)."""
+        out = np.zeros(len(uv), dtype=bool)
+        if len(uv) == 0:
+            return out
+        at = self.axis_gradients(uv, dirs)
+        ref = self.axis_gradients(seeds_uv, dirs)
+        if not np.any(np.isfinite(ref)):
+            return out
+        low = np.nanmin(ref, axis=0)  # (D,) the seeds' least gradient along each direction
+        with np.errstate(invalid="ignore"):
+            flat = at < BAND_SHARE * low[None, :]
+        return np.any(flat & np.isfinite(at), axis=1)
 
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
         """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`

@@ -640,6 +640,7 @@ def extent(
             at = _onto_learned(ev, frame, at, free)
         for c, p in zip(box[keep], at[keep], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
+
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
     located = {(int(c[0]), int(c[1])) for c in ij_seeds}
@@ -752,6 +753,8 @@ def extent(
             held |= ev.cut_unseen(at, radius_frac=LEARNED_CENTRE_RADIUS)
             held |= _depth_tells(ev, at)
             ok[past] = held
+        if np.any(ok):
+            ok[ok] = ~_on_band(lat, ev, frame, xy[ok], xy_seeds)
         if np.any(gaps) and np.any(ok):
             ok[ok] = _gaps_clear(cand[ok], xy[ok], pos, ev, frame, gaps)
         new = cand[ok]
@@ -898,6 +901,19 @@ def _repeats_from_accepted(
     )
     out[told & ~broken & ~np.isfinite(pres)] = ring
     return out
+
+
+def _on_band(
+    lat: PlaneLattice, ev: Evidence, frame: _Frame, xy: np.ndarray, xy_seeds: np.ndarray
+) -> np.ndarray:
+    """(K,) bool: new sites at plane points `xy` (K, 2) whose image is a straight band along
+    one of the lattice's axes (`Evidence.banded`: a shelf's edge, a rail), where depth does not
+    tell there (a top face is a product whatever its print)."""
+    uv = frame.pixels(xy)
+    o = frame.pixels(xy_seeds[:1])
+    dirs = np.vstack([frame.pixels(xy_seeds[:1] + a) - o for a in (lat.A1, lat.A2)])
+    dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-9)
+    return ev.banded(uv, dirs, frame.pixels(xy_seeds)) & ~_depth_tells(ev, uv)
 
 
 def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
