@@ -50,3 +50,16 @@ def test_plain_products_make_no_band_of_a_plain_site():
     seeds = np.array([[14.0, 19.0], [36.0, 19.0]])
     dirs = np.array([[1.0, 0.0], [0.0, 1.0]])
     assert not np.any(ev.banded(np.array([[58.0, 19.0], [80.0, 19.0]]), dirs, seeds))
+
+
+def test_a_hole_is_plain_along_every_axis_a_band_along_one():
+    """`every`: the shelf's back through an empty slot is plain both ways; a shelf's edge only
+    along the row (its lip changes the grey level across it)."""
+    img = _shelf(np.random.default_rng(5))
+    img[30:48, 49:67] = 40.0  # the third pack taken away: the dark back shows
+    ev = _evidence(img, 18.0)
+    seeds = np.array([[14.0, 39.0], [36.0, 39.0]])
+    dirs = np.array([[1.0, 0.0], [0.0, 1.0]])
+    assert np.all(ev.banded(np.array([[58.0, 39.0]]), dirs, seeds, every=True))
+    assert not np.any(ev.banded(np.array([[30.0, 12.0]]), dirs, seeds, every=True))
+    assert np.all(ev.banded(np.array([[30.0, 12.0]]), dirs, seeds))

@@ -134,3 +134,17 @@ def test_a_shelfs_edge_past_the_clicked_corners_is_no_pack():
     out = run("shelf_cyan_packs", "corners")
     assert out.recall == 1.0
     assert out.count <= 9
+
+
+def test_an_empty_slot_between_the_clicked_cases_where_the_shelfs_back_shows_is_not_suggested():
+    """12-can cases in two liveries, the top row clicked (red, empty slot, white, white). The
+    empty slot lies between the clicks, a cell of their index box, and was kept where presence
+    cannot tell (neither livery's look speaks for the dark back of the shelf). Its image is
+    plain along both rows and columns (mean derivative 11 and 4 against the cases' prints'
+    41-106): a cell of the box that plain holds no product."""
+    photo = grid_real.load_photo("shelf_can_cases")
+    out = run("shelf_can_cases", "row")
+    empty = np.array([photo.sites[c] for c in photo.sites if c not in photo.present])
+    d = np.linalg.norm(out.uv[:, None] - empty[None], axis=2)
+    assert len(empty) == 1 and d.min() > photo.tolerance_px
+    assert out.recall >= 0.6

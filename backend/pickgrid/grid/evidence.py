@@ -315,13 +315,16 @@ class Evidence:
             out[:, k] = np.where(centre, m, np.nan)
         return out
 
-    def banded(self, uv: np.ndarray, dirs: np.ndarray, seeds_uv: np.ndarray) -> np.ndarray:
+    def banded(
+        self, uv: np.ndarray, dirs: np.ndarray, seeds_uv: np.ndarray, every: bool = False
+    ) -> np.ndarray:
         """(N,) bool: whether the image at pixels `uv` (N, 2) is a straight band along one of the
         lattice's image directions `dirs` (D, 2) (unit vectors): the grey level, over the centre
         square, hardly changes along it (below BAND_SHARE of the least any seed at `seeds_uv`
         (M, 2) shows along it) while the seeds' prints change along every axis. A shelf's edge,
         a rail or a tray's wall runs straight across the array; a product's centre does not.
-        False where it cannot be told (off the image, no grey image, no seed on the image)."""
+        every: plain along every direction instead (a hole: the shelf's back through an empty
+        slot). False where it cannot be told (off the image, no grey image, no seed on the image)."""
         out = np.zeros(len(uv), dtype=bool)
         if len(uv) == 0:
             return out
@@ -332,7 +335,8 @@ class Evidence:
         low = np.nanmin(ref, axis=0)  # (D,) the seeds' least gradient along each direction
         with np.errstate(invalid="ignore"):
             flat = at < BAND_SHARE * low[None, :]
-        return np.any(flat & np.isfinite(at), axis=1)
+        flat &= np.isfinite(at)
+        return np.all(flat, axis=1) if every else np.any(flat, axis=1)
 
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
         """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`

@@ -622,6 +622,7 @@ def extent(
     i0, j0 = ij_seeds.min(axis=0)
     i1, j1 = ij_seeds.max(axis=0)
     pos: dict[tuple[int, int], np.ndarray] = {}
+    empty: set[tuple[int, int]] = set()
     if (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_SITES:
         box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
         at = warp.apply(lat.at(box))
@@ -640,6 +641,11 @@ def extent(
             at = _onto_learned(ev, frame, at, free)
         for c, p in zip(box[keep], at[keep], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
+        # a cell between the seeds whose image is plain along both axes where every seed's
+        # print changes (the shelf's back through an empty slot) holds no product; it still
+        # places its neighbours in the fill, as any cell of the box does
+        band = keep & _on_band(lat, ev, frame, at, xy_seeds, every=True)
+        empty = {(int(c[0]), int(c[1])) for c in box[band]}
 
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
@@ -773,7 +779,8 @@ def extent(
         frontier = new
         if ev.ncc is not None:
             warp = _refit_warp(lat, warp, located, pos)
-    cells = np.array(sorted(accepted), dtype=int)
+    seeds = {(int(c[0]), int(c[1])) for c in ij_seeds}
+    cells = np.array(sorted(accepted - (empty - seeds)), dtype=int)
     box_out = (
         int(cells[:, 0].min()),
         int(cells[:, 0].max()),
@@ -904,16 +911,22 @@ def _repeats_from_accepted(
 
 
 def _on_band(
-    lat: PlaneLattice, ev: Evidence, frame: _Frame, xy: np.ndarray, xy_seeds: np.ndarray
+    lat: PlaneLattice,
+    ev: Evidence,
+    frame: _Frame,
+    xy: np.ndarray,
+    xy_seeds: np.ndarray,
+    every: bool = False,
 ) -> np.ndarray:
     """(K,) bool: new sites at plane points `xy` (K, 2) whose image is a straight band along
     one of the lattice's axes (`Evidence.banded`: a shelf's edge, a rail), where depth does not
-    tell there (a top face is a product whatever its print)."""
+    tell there (a top face is a product whatever its print). every: plain along both axes (a
+    hole, `Evidence.banded`)."""
     uv = frame.pixels(xy)
     o = frame.pixels(xy_seeds[:1])
     dirs = np.vstack([frame.pixels(xy_seeds[:1] + a) - o for a in (lat.A1, lat.A2)])
     dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-9)
-    return ev.banded(uv, dirs, frame.pixels(xy_seeds)) & ~_depth_tells(ev, uv)
+    return ev.banded(uv, dirs, frame.pixels(xy_seeds), every) & ~_depth_tells(ev, uv)
 
 
 def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
