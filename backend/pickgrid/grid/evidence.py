@@ -101,6 +101,7 @@ class Evidence:
     _localisation: np.ndarray | None = None
     _shape_localisation: np.ndarray | None = None
     _learned_map: tuple[np.ndarray, np.ndarray] | None = None  # learned score, a centre (h, w)
+    _gradients: tuple[np.ndarray, np.ndarray] | None = None  # d/du, d/dv of image_grey (h, w)
     # (2,) full-resolution pixels from a localisation peak to the product's centre as the
     # labeller clicks it: the template is cut around the first click, so every peak carries
     # that click's own offset from the product's centre (`anchor_offset`)
@@ -302,9 +303,13 @@ class Evidence:
         out = np.full((len(uv), len(dirs)), np.nan)
         if self.image_grey is None or len(uv) == 0:
             return out
-        img = self.image_grey.astype(np.float32)
-        gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-        gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+        if self._gradients is None:
+            img = self.image_grey.astype(np.float32)
+            self._gradients = (
+                cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0,
+                cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0,
+            )
+        gx, gy = self._gradients
         rows, cols, inside, centre = self._windows(uv, BAND_RADIUS)
         n = len(rows)
         ins = inside.reshape(n, -1)
