@@ -616,7 +616,9 @@ def extent(
     located products plus the lattice step), and moved onto the product seen there: the fill
     follows an array that bends or shrinks with perspective, which one affine lattice does not.
     `warp` (default: none) corrects the lattice's points for perspective; where the template
-    locates the products it is refitted after every ring on the sites located so far."""
+    locates the products it is refitted after every ring on the sites located so far.
+    A site whose image is a straight band along a lattice axis (a shelf's edge) is not added,
+    and a box cell plain along both (an empty slot's back) is left out (`_on_band`)."""
     warp = PlaneWarp.identity() if warp is None else warp
     ij_seeds = lat.cells(warp.inverse().apply(xy_seeds))
     i0, j0 = ij_seeds.min(axis=0)
