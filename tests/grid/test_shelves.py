@@ -148,3 +148,37 @@ def test_an_empty_slot_between_the_clicked_cases_where_the_shelfs_back_shows_is_
     d = np.linalg.norm(out.uv[:, None] - empty[None], axis=2)
     assert len(empty) == 1 and d.min() > photo.tolerance_px
     assert out.recall >= 0.6
+
+
+def test_a_pack_of_another_kind_beside_the_clicked_packs_is_not_suggested():
+    """Light-blue multipacks, their corners clicked; right of them stands a dark-blue pack of
+    another brand, of the same size and within the learned look's reach (whose features leave
+    chromaticity out, for mixed flavours), and the fill took it (9 suggestions for 8 packs).
+    The four cells between the clicks are all of the clicked packs' colour, so a site beyond
+    the clicks of another colour (chromaticity 1.56 spreads from the nearest seed's, the packs
+    0.00-0.11) is a product of another kind."""
+    out = run("shelf_cyan_packs", "corners")
+    assert out.recall == 1.0
+    assert out.count == 8
+
+
+def test_a_pack_of_another_colour_beside_the_clicked_orange_packs_is_not_suggested():
+    """Orange multipacks, a corner's neighbours and the far corner clicked; a red pack of
+    another kind beside them was suggested (precision 0.89)."""
+    out = run("shelf_orange_packs", "neighbours")
+    assert out.recall == 1.0
+    assert out.precision == 1.0
+
+
+def test_a_flavour_the_few_clicks_left_out_is_still_found_beyond_them():
+    """A rendered tray of mixed flavours on flat depth, five random clicks: one cell between
+    them, of the clicks' colours, says nothing of the flavours the clicks left out, and a rule
+    resting on it refused a can of another flavour beyond the clicks (11 of 12). The colours
+    between the clicks count from COLOUR_CELLS cells on."""
+    spec = grid.scene("flat depth (no contrast), mixed flavours", 2)
+    scan = render_tray_scan(spec)
+    truth = np.array([p.centre_world for p in scan.products])
+    seeds = click_seeds(scan, "random", 5, np.random.default_rng(7))
+    positions, _, _ = grid.run_method(scan, seeds, grid.object_size(spec), "ours")
+    d = np.linalg.norm(truth[:, None] - positions[None], axis=2)
+    assert len(truth) == 12 and np.all(d.min(axis=1) < grid.TOLERANCE)

@@ -48,7 +48,7 @@ import numpy as np
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
 from pickgrid.grid.errors import GridRangeError
-from pickgrid.grid.learned import LearnedLook, feature_maps, learn_look
+from pickgrid.grid.learned import _CHROMA, LearnedLook, feature_maps, group_colours, learn_look
 
 logger = logging.getLogger(__name__)
 
@@ -342,6 +342,30 @@ class Evidence:
             flat = at < BAND_SHARE * low[None, :]
         flat &= np.isfinite(at)
         return np.all(flat, axis=1) if every else np.any(flat, axis=1)
+
+    def off_colour(self, uv: np.ndarray, seeds_uv: np.ndarray) -> np.ndarray:
+        """(N,) bool: whether the chromaticity features at pixels `uv` (N, 2) lie beyond the
+        seeds' colour reach (`group_colours` over the seeds at `seeds_uv` (M, 2) as one group:
+        RMS distance to the nearest seed's above COLOUR_FLOOR, or COLOUR_LOO x the seeds' own
+        largest leave-one-out distance). False where the learned look's features are not
+        computed (no fitted look) or fewer than two seeds."""
+        out = np.zeros(len(uv), dtype=bool)
+        look = self.appearance
+        if len(uv) == 0 or len(seeds_uv) < 2 or look is None or look.learned is None:
+            return out
+        z = look.learned.z
+
+        def chroma(p: np.ndarray) -> np.ndarray:
+            s, _ = self.small_pixels(p)
+            r = np.clip(s[:, 1] // look.scale, 0, z.shape[0] - 1)
+            c = np.clip(s[:, 0] // look.scale, 0, z.shape[1] - 1)
+            return z[r, c].astype(float)
+
+        seeds_z = chroma(np.asarray(seeds_uv, dtype=float).reshape(-1, 2))
+        [(c, reach)] = group_colours(list(seeds_z), [list(range(len(seeds_z)))])
+        at = chroma(np.asarray(uv, dtype=float).reshape(-1, 2))[:, _CHROMA]
+        d = np.sqrt(((at[:, None] - c[None]) ** 2).mean(axis=2)).min(axis=1)
+        return d > reach
 
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
         """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`

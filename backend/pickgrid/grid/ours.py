@@ -102,6 +102,10 @@ DETECT_DEPTH = 0.8
 SNAP_NCC = 0.35
 SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
+# cells between the clicks (not clicked) that must all show the seeds' colours before a site
+# beyond the clicks of another colour is taken for a product of another kind (one or two such
+# cells are what a mixed tray's few clicks leave between them by chance)
+COLOUR_CELLS = 3
 MAX_GROW = 60  # rings of sites added around the seeds at most
 SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
 LOCATE_REACH = (
@@ -625,6 +629,7 @@ def extent(
     i1, j1 = ij_seeds.max(axis=0)
     pos: dict[tuple[int, int], np.ndarray] = {}
     empty: set[tuple[int, int]] = set()
+    one_colour = False  # whether the cells between the seeds are all of the seeds' colours
     if (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_SITES:
         box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
         at = warp.apply(lat.at(box))
@@ -648,6 +653,11 @@ def extent(
         # places its neighbours in the fill, as any cell of the box does
         band = keep & _on_band(lat, ev, frame, at, xy_seeds, every=True)
         empty = {(int(c[0]), int(c[1])) for c in box[band]}
+        # (a cell the seeds themselves hold says nothing of the colours the clicks left out)
+        clicked = {(int(c[0]), int(c[1])) for c in ij_seeds}
+        between = keep & ~band & np.array([(int(i), int(j)) not in clicked for i, j in box])
+        others = between & ev.off_colour(frame.pixels(at), frame.pixels(xy_seeds))
+        one_colour = int(np.sum(between)) >= COLOUR_CELLS and not bool(np.any(others))
 
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
@@ -763,6 +773,13 @@ def extent(
             ok[past] = held
         if np.any(ok):
             ok[ok] = ~_on_band(lat, ev, frame, xy[ok], xy_seeds)
+        beyond = np.nonzero(ok & ~_unspanned(cand, ij_seeds))[0]
+        if one_colour and len(beyond):
+            # the cells between the clicks show the array's colours: where all are the seeds'
+            # own, a site beyond the clicks of another colour is a product of another kind
+            # beside the array (a pack of another brand on the shelf), not a flavour of this one
+            at = frame.pixels(xy[beyond])
+            ok[beyond] = ~(ev.off_colour(at, frame.pixels(xy_seeds)) & ~_depth_tells(ev, at))
         if np.any(gaps) and np.any(ok):
             ok[ok] = _gaps_clear(cand[ok], xy[ok], pos, ev, frame, gaps)
         new = cand[ok]
