@@ -114,3 +114,71 @@ def test_the_nearest_packs_look_reached_from_the_shelf_edge_is_no_pack_there():
     out = ours_on_photo("shelf_cyan_packs", "random", rng_seed=9)
     assert out.recall == 1.0
     assert out.count <= 10
+
+
+def test_a_shelfs_edge_past_the_clicks_is_no_pack():
+    """Light-blue multipacks, 2 x 4 under a shelf's white edge, one row clicked. The learned look
+    scores the edge alike all along it (a ridge at 1.0-1.3, the packs 0.4-2.5), and a bump on
+    the ridge passed as an isolated centre: the fill ran one row up onto the edge (13
+    suggestions for 8 packs, precision 0.62). The edge's grey level hardly changes along the
+    row (mean derivative 9-15 against the packs' 77-98): a site that is such a straight band
+    along a lattice axis is no product's centre."""
+    out = run("shelf_cyan_packs", "row")
+    assert out.recall == 1.0
+    assert out.precision >= 0.85  # 8 of 9 (the ninth, a blue pack of another kind)
+
+
+def test_a_shelfs_edge_past_the_clicked_corners_is_no_pack():
+    """The same packs, their corners clicked: two suggestions stood on the shelf's edge above
+    the packs (11 for 8, precision 0.73); a straight band along the rows is no pack's centre."""
+    out = run("shelf_cyan_packs", "corners")
+    assert out.recall == 1.0
+    assert out.count <= 9
+
+
+def test_an_empty_slot_between_the_clicked_cases_where_the_shelfs_back_shows_is_not_suggested():
+    """12-can cases in two liveries, the top row clicked (red, empty slot, white, white). The
+    empty slot lies between the clicks, a cell of their index box, and was kept where presence
+    cannot tell (neither livery's look speaks for the dark back of the shelf). Its image is
+    plain along both rows and columns (mean derivative 11 and 4 against the cases' prints'
+    41-106): a cell of the box that plain holds no product."""
+    photo = grid_real.load_photo("shelf_can_cases")
+    out = run("shelf_can_cases", "row")
+    empty = np.array([photo.sites[c] for c in photo.sites if c not in photo.present])
+    d = np.linalg.norm(out.uv[:, None] - empty[None], axis=2)
+    assert len(empty) == 1 and d.min() > photo.tolerance_px
+    assert out.recall >= 0.6
+
+
+def test_a_pack_of_another_kind_beside_the_clicked_packs_is_not_suggested():
+    """Light-blue multipacks, their corners clicked; right of them stands a dark-blue pack of
+    another brand, of the same size and within the learned look's reach (whose features leave
+    chromaticity out, for mixed flavours), and the fill took it (9 suggestions for 8 packs).
+    The four cells between the clicks are all of the clicked packs' colour, so a site beyond
+    the clicks of another colour (chromaticity 1.56 spreads from the nearest seed's, the packs
+    0.00-0.11) is a product of another kind."""
+    out = run("shelf_cyan_packs", "corners")
+    assert out.recall == 1.0
+    assert out.count == 8
+
+
+def test_a_pack_of_another_colour_beside_the_clicked_orange_packs_is_not_suggested():
+    """Orange multipacks, a corner's neighbours and the far corner clicked; a red pack of
+    another kind beside them was suggested (precision 0.89)."""
+    out = run("shelf_orange_packs", "neighbours")
+    assert out.recall == 1.0
+    assert out.precision == 1.0
+
+
+def test_a_flavour_the_few_clicks_left_out_is_still_found_beyond_them():
+    """A rendered tray of mixed flavours on flat depth, five random clicks: one cell between
+    them, of the clicks' colours, says nothing of the flavours the clicks left out, and a rule
+    resting on it refused a can of another flavour beyond the clicks (11 of 12). The colours
+    between the clicks count from COLOUR_CELLS cells on."""
+    spec = grid.scene("flat depth (no contrast), mixed flavours", 2)
+    scan = render_tray_scan(spec)
+    truth = np.array([p.centre_world for p in scan.products])
+    seeds = click_seeds(scan, "random", 5, np.random.default_rng(7))
+    positions, _, _ = grid.run_method(scan, seeds, grid.object_size(spec), "ours")
+    d = np.linalg.norm(truth[:, None] - positions[None], axis=2)
+    assert len(truth) == 12 and np.all(d.min(axis=1) < grid.TOLERANCE)

@@ -48,7 +48,7 @@ import numpy as np
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
 from pickgrid.grid.errors import GridRangeError
-from pickgrid.grid.learned import LearnedLook, feature_maps, learn_look
+from pickgrid.grid.learned import _CHROMA, LearnedLook, feature_maps, group_colours, learn_look
 
 logger = logging.getLogger(__name__)
 
@@ -72,6 +72,8 @@ PEAK_MARGIN = 0.15  # footprints past a site's window in which the nearest seed'
 APPEARANCE_TOO_COMMON = (
     0.8  # share of the scan looking like a product above which looks cannot tell
 )
+BAND_RADIUS = 0.2  # footprints: half the side of the centre square whose gradients `banded` takes
+BAND_SHARE = 0.33  # share of the seeds' least gradient along an axis below which a site is a band
 REPEAT_NCC = 0.3  # profile correlation below which the image does not repeat under a step
 REPEAT_MARGIN = 0.5  # it repeats when the correlation also stands this far above half the step's
 REPEAT_SEARCH = 0.1  # steps: the repeat is looked for this far along the step either way
@@ -99,6 +101,7 @@ class Evidence:
     _localisation: np.ndarray | None = None
     _shape_localisation: np.ndarray | None = None
     _learned_map: tuple[np.ndarray, np.ndarray] | None = None  # learned score, a centre (h, w)
+    _gradients: tuple[np.ndarray, np.ndarray] | None = None  # d/du, d/dv of image_grey (h, w)
     # (2,) full-resolution pixels from a localisation peak to the product's centre as the
     # labeller clicks it: the template is cut around the first click, so every peak carries
     # that click's own offset from the product's centre (`anchor_offset`)
@@ -306,6 +309,78 @@ class Evidence:
         near = np.where(inside, d, np.inf).reshape(len(uv), -1).min(axis=1)
         out[centre] = near[centre] / reach
         return out
+
+    def axis_gradients(self, uv: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """(N, D) mean magnitude of the grey image's derivative along each unit image direction
+        of `dirs` (D, 2) over the square of half-side BAND_RADIUS footprints centred at pixels
+        `uv` (N, 2) (8-bit grey levels per downscaled pixel); NaN off the image or without it."""
+        dirs = np.asarray(dirs, dtype=float).reshape(-1, 2)
+        out = np.full((len(uv), len(dirs)), np.nan)
+        if self.image_grey is None or len(uv) == 0:
+            return out
+        if self._gradients is None:
+            img = self.image_grey.astype(np.float32)
+            self._gradients = (
+                cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0,
+                cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0,
+            )
+        gx, gy = self._gradients
+        rows, cols, inside, centre = self._windows(uv, BAND_RADIUS)
+        n = len(rows)
+        ins = inside.reshape(n, -1)
+        for k, (dx, dy) in enumerate(dirs):
+            g = np.abs(gx[rows, cols] * dx + gy[rows, cols] * dy).reshape(n, -1)
+            with np.errstate(invalid="ignore"):
+                m = np.where(ins, g, 0.0).sum(axis=1) / ins.sum(axis=1)
+            out[:, k] = np.where(centre, m, np.nan)
+        return out
+
+    def banded(
+        self, uv: np.ndarray, dirs: np.ndarray, seeds_uv: np.ndarray, every: bool = False
+    ) -> np.ndarray:
+        """(N,) bool: whether the image at pixels `uv` (N, 2) is a straight band along one of the
+        lattice's image directions `dirs` (D, 2) (unit vectors): the grey level, over the centre
+        square, hardly changes along it (below BAND_SHARE of the least any seed at `seeds_uv`
+        (M, 2) shows along it) while the seeds' prints change along every axis. A shelf's edge,
+        a rail or a tray's wall runs straight across the array; a product's centre does not.
+        every: plain along every direction instead (a hole: the shelf's back through an empty
+        slot). False where it cannot be told (off the image, no grey image, no seed on the image)."""
+        out = np.zeros(len(uv), dtype=bool)
+        if len(uv) == 0:
+            return out
+        at = self.axis_gradients(uv, dirs)
+        ref = self.axis_gradients(seeds_uv, dirs)
+        if not np.any(np.isfinite(ref)):
+            return out
+        low = np.nanmin(ref, axis=0)  # (D,) the seeds' least gradient along each direction
+        with np.errstate(invalid="ignore"):
+            flat = at < BAND_SHARE * low[None, :]
+        flat &= np.isfinite(at)
+        return np.all(flat, axis=1) if every else np.any(flat, axis=1)
+
+    def off_colour(self, uv: np.ndarray, seeds_uv: np.ndarray) -> np.ndarray:
+        """(N,) bool: whether the chromaticity features at pixels `uv` (N, 2) lie beyond the
+        seeds' colour reach (`group_colours` over the seeds at `seeds_uv` (M, 2) as one group:
+        RMS distance to the nearest seed's above COLOUR_FLOOR, or COLOUR_LOO x the seeds' own
+        largest leave-one-out distance). False where the learned look's features are not
+        computed (no fitted look) or fewer than two seeds."""
+        out = np.zeros(len(uv), dtype=bool)
+        look = self.appearance
+        if len(uv) == 0 or len(seeds_uv) < 2 or look is None or look.learned is None:
+            return out
+        z = look.learned.z
+
+        def chroma(p: np.ndarray) -> np.ndarray:
+            s, _ = self.small_pixels(p)
+            r = np.clip(s[:, 1] // look.scale, 0, z.shape[0] - 1)
+            c = np.clip(s[:, 0] // look.scale, 0, z.shape[1] - 1)
+            return z[r, c].astype(float)
+
+        seeds_z = chroma(np.asarray(seeds_uv, dtype=float).reshape(-1, 2))
+        [(c, reach)] = group_colours(list(seeds_z), [list(range(len(seeds_z)))])
+        at = chroma(np.asarray(uv, dtype=float).reshape(-1, 2))[:, _CHROMA]
+        d = np.sqrt(((at[:, None] - c[None]) ** 2).mean(axis=2)).min(axis=1)
+        return d > reach
 
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:
         """(N, F) float32 appearance descriptors (`Appearance.z`, feature spreads) at pixels `uv`

@@ -104,6 +104,10 @@ DETECT_DEPTH = 0.8
 SNAP_NCC = 0.35
 SNAP_DEPTH = 0.7
 SNAP_LOCAL = 0.35  # a localisation peak at least this high counts as a product centre
+# cells between the clicks (not clicked) that must all show the seeds' colours before a site
+# beyond the clicks of another colour is taken for a product of another kind (one or two such
+# cells are what a mixed tray's few clicks leave between them by chance)
+COLOUR_CELLS = 3
 MAX_GROW = 60  # rings of sites added around the seeds at most
 SEED_SNAP = 0.006  # metres: a seed's suggestion stays this close to the labeller's click
 LOCATE_REACH = (
@@ -680,12 +684,16 @@ def extent(
     located products plus the lattice step), and moved onto the product seen there: the fill
     follows an array that bends or shrinks with perspective, which one affine lattice does not.
     `warp` (default: none) corrects the lattice's points for perspective; where the template
-    locates the products it is refitted after every ring on the sites located so far."""
+    locates the products it is refitted after every ring on the sites located so far.
+    A site whose image is a straight band along a lattice axis (a shelf's edge) is not added,
+    and a box cell plain along both (an empty slot's back) is left out (`_on_band`)."""
     warp = PlaneWarp.identity() if warp is None else warp
     ij_seeds = lat.cells(warp.inverse().apply(xy_seeds))
     i0, j0 = ij_seeds.min(axis=0)
     i1, j1 = ij_seeds.max(axis=0)
     pos: dict[tuple[int, int], np.ndarray] = {}
+    empty: set[tuple[int, int]] = set()
+    one_colour = False  # whether the cells between the seeds are all of the seeds' colours
     if (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_SITES:
         box = np.array([(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)])
         at = warp.apply(lat.at(box))
@@ -704,6 +712,17 @@ def extent(
             at = _onto_learned(ev, frame, at, free)
         for c, p in zip(box[keep], at[keep], strict=True):
             pos[(int(c[0]), int(c[1]))] = p
+        # a cell between the seeds whose image is plain along both axes where every seed's
+        # print changes (the shelf's back through an empty slot) holds no product; it still
+        # places its neighbours in the fill, as any cell of the box does
+        band = keep & _on_band(lat, ev, frame, at, xy_seeds, every=True)
+        empty = {(int(c[0]), int(c[1])) for c in box[band]}
+        # (a cell the seeds themselves hold says nothing of the colours the clicks left out)
+        clicked = {(int(c[0]), int(c[1])) for c in ij_seeds}
+        between = keep & ~band & np.array([(int(i), int(j)) not in clicked for i, j in box])
+        others = between & ev.off_colour(frame.pixels(at), frame.pixels(xy_seeds))
+        one_colour = int(np.sum(between)) >= COLOUR_CELLS and not bool(np.any(others))
+
     for c, p in zip(ij_seeds, xy_seeds, strict=True):
         pos[(int(c[0]), int(c[1]))] = np.asarray(p, dtype=float)
     located = {(int(c[0]), int(c[1])) for c in ij_seeds}
@@ -816,6 +835,15 @@ def extent(
             held |= ev.cut_unseen(at, radius_frac=LEARNED_CENTRE_RADIUS)
             held |= _depth_tells(ev, at)
             ok[past] = held
+        if np.any(ok):
+            ok[ok] = ~_on_band(lat, ev, frame, xy[ok], xy_seeds)
+        beyond = np.nonzero(ok & ~_unspanned(cand, ij_seeds))[0]
+        if one_colour and len(beyond):
+            # the cells between the clicks show the array's colours: where all are the seeds'
+            # own, a site beyond the clicks of another colour is a product of another kind
+            # beside the array (a pack of another brand on the shelf), not a flavour of this one
+            at = frame.pixels(xy[beyond])
+            ok[beyond] = ~(ev.off_colour(at, frame.pixels(xy_seeds)) & ~_depth_tells(ev, at))
         if np.any(gaps) and np.any(ok):
             ok[ok] = _gaps_clear(cand[ok], xy[ok], pos, ev, frame, gaps)
         new = cand[ok]
@@ -834,7 +862,8 @@ def extent(
         frontier = new
         if ev.ncc is not None:
             warp = _refit_warp(lat, warp, located, pos)
-    cells = np.array(sorted(accepted), dtype=int)
+    seeds = {(int(c[0]), int(c[1])) for c in ij_seeds}
+    cells = np.array(sorted(accepted - (empty - seeds)), dtype=int)
     box_out = (
         int(cells[:, 0].min()),
         int(cells[:, 0].max()),
@@ -962,6 +991,25 @@ def _repeats_from_accepted(
     )
     out[told & ~broken & ~np.isfinite(pres)] = ring
     return out
+
+
+def _on_band(
+    lat: PlaneLattice,
+    ev: Evidence,
+    frame: _Frame,
+    xy: np.ndarray,
+    xy_seeds: np.ndarray,
+    every: bool = False,
+) -> np.ndarray:
+    """(K,) bool: new sites at plane points `xy` (K, 2) whose image is a straight band along
+    one of the lattice's axes (`Evidence.banded`: a shelf's edge, a rail), where depth does not
+    tell there (a top face is a product whatever its print). every: plain along both axes (a
+    hole, `Evidence.banded`)."""
+    uv = frame.pixels(xy)
+    o = frame.pixels(xy_seeds[:1])
+    dirs = np.vstack([frame.pixels(xy_seeds[:1] + a) - o for a in (lat.A1, lat.A2)])
+    dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-9)
+    return ev.banded(uv, dirs, frame.pixels(xy_seeds), every) & ~_depth_tells(ev, uv)
 
 
 def _depth_tells(ev: Evidence, uv: np.ndarray) -> np.ndarray:
