@@ -32,3 +32,13 @@ def test_a_fraction_of_the_row_spacing_is_refused_where_every_seed_sits_in_every
     odd = np.array([0.0, 1.0, 5.0, 6.0]) * spacing
     assert _fills_rows(odd, np.ones(4, dtype=bool), spacing)
     assert not _fills_rows(odd + np.array([0, 0, 0.015, 0]), np.ones(4, dtype=bool), spacing)
+
+
+def test_one_clicked_row_of_an_obliquely_seen_tray_takes_its_row_spacing_from_the_next_rows():
+    # the first row of nectarine_tray_3 clicked (three nectarines): no seed shows the spacing
+    # across the rows, the foreshortened spacings (below the floor) were offered only where the
+    # seeds fill rows, and the floor's spacing put the lattice's next row between the tray's
+    # second and third: the fill stopped after a few sites (recall 0.15, precision 0.75)
+    out = ours_on_photo("nectarine_tray_3", "row")
+    assert out.recall >= 0.3
+    assert out.precision >= 0.75

@@ -95,6 +95,7 @@ ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
 # on a plane whose pose is assumed (no depth) an oblique view foreshortens the rows: a spacing
 # down to this share of the footprint is offered where the seeds fill its rows (`_fills_rows`)
 FORESHORTENED_MIN = 0.6
+NEAR_ROWS = 2  # with one row clicked, a foreshortened spacing is judged on this many rows each side
 RECT_MARGIN = 0.05  # share of its nodes by which the scan must prefer rectangular to hexagonal
 PERIOD_KEEP = (
     0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
@@ -566,7 +567,52 @@ def second_axis(
     ok = [k for k, sc in enumerate(total) if sc >= best - 1e-9]
     # a tie: rectangular before staggered, then the largest row spacing
     k = min(ok, key=lambda k: (options[k][1].stagger != 0.0, -options[k][0]))
-    return options[k][1], source
+    lat = options[k][1]
+    if not bool(np.any(np.isfinite(ev.depth_match))) and _one_row(xy[w >= 2, 1], fp_v):
+        short = period_candidates(xy[:, 1], (FORESHORTENED_MIN * fp_v, lo), w, keep=PERIOD_KEEP)
+        lat = _foreshortened_rows(
+            lat, [c[0] for c in short[:MAX_CANDIDATES]], xy[w >= 2], ev, frame
+        )
+    return lat, source
+
+
+def _one_row(y_seeds: np.ndarray, fp_v: float) -> bool:
+    """Whether every seed's offset across the rows, `y_seeds` (N,), lies in the first seed's row
+    (the row band of `_estimate`, 0.35 footprints `fp_v`)."""
+    return bool(np.all(np.abs(y_seeds) < 0.35 * fp_v))
+
+
+def _near_rows(lat: PlaneLattice, xy_seeds: np.ndarray, side: int) -> np.ndarray:
+    """Cells (K, 2) of the `NEAR_ROWS` rows next to the seeds' row on one `side` (+1 or -1), over
+    the seeds' span along it (`xy_seeds` (N, 2), plane points, all in row 0)."""
+    i = lat.cells(xy_seeds)[:, 0]
+    return np.array(
+        [(a, side * b) for a in range(i.min(), i.max() + 1) for b in range(1, NEAR_ROWS + 1)]
+    )
+
+
+def _near_score(lat: PlaneLattice, xy_seeds: np.ndarray, ev: Evidence, frame: _Frame) -> float:
+    """`_centred` over the rows next to the clicked row (`_near_rows`), on the side where it is
+    higher: a clicked row at the array's edge has no products on its other side."""
+    return max(_centred(lat.at(_near_rows(lat, xy_seeds, side)), ev, frame) for side in (1, -1))
+
+
+def _foreshortened_rows(
+    lat: PlaneLattice, spacings: list[float], xy_seeds: np.ndarray, ev: Evidence, frame: _Frame
+) -> PlaneLattice:
+    """The lattice `lat`, or a hexagonal one at a row spacing of `spacings` (metres, below the
+    floor) where that one puts more of the rows next to the clicked row on product centres
+    (`_centred` over `_near_rows`). One clicked row shows no spacing across the rows, and no
+    seed fills the rows a foreshortened spacing needs (`_fills_rows`); the detections farther
+    down the tray, where an oblique view widens the rows, give the candidates, and the rows next
+    to the clicked one tell them apart. `xy_seeds` (N, 2) plane points, all in row 0."""
+    best, best_score = lat, max(_near_score(lat, xy_seeds, ev, frame), 0.0)
+    for s2 in spacings:
+        hexa = _lattice_from(float(lat.o[0]), float(lat.A1[0]), s2, 0.5, 0.0)
+        score = _near_score(hexa, xy_seeds, ev, frame)
+        if score > best_score:
+            best, best_score = hexa, score
+    return best
 
 
 # -- refinement, extent, suggestions ---------------------------------------------------------------
