@@ -93,6 +93,7 @@ ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
 # on a plane whose pose is assumed (no depth) an oblique view foreshortens the rows: a spacing
 # down to this share of the footprint is offered where the seeds fill its rows (`_fills_rows`)
 FORESHORTENED_MIN = 0.6
+PACKED = 0.85  # share of the smaller footprint side below which two products' centres overlap
 RECT_MARGIN = 0.05  # share of its nodes by which the scan must prefer rectangular to hexagonal
 PERIOD_KEEP = (
     0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
@@ -394,9 +395,15 @@ def row_step(
 
 
 def _shift_model(
-    xy: np.ndarray, w: np.ndarray, s1: float, a1: float, s2: float
+    xy: np.ndarray, w: np.ndarray, s1: float, a1: float, s2: float, side: float = 0.0
 ) -> tuple[float, float]:
-    """(stagger, sigma): hexagonal (0.5, 0), oblique (0, sigma) or rectangular (0, 0) from row phases."""
+    """(stagger, sigma): hexagonal (0.5, 0), oblique (0, sigma) or rectangular (0, 0) from row phases.
+
+    `xy` (N, 2) plane points with weights `w` (N,), row step `s1` and offset `a1` along e1, row
+    spacing `s2`; `side` the product's smaller footprint side (metres, 0: not asked). An oblique
+    shift that puts a product closer than PACKED sides to its neighbour in the next row cannot
+    hold the products: where the phases prefer hexagonal packing to rectangular, it is hexagonal.
+    """
     j = np.round(xy[:, 1] / s2)
     off = j != 0
     if not np.any(off):
@@ -415,7 +422,15 @@ def _shift_model(
         return 0.0, 0.0
     if hexa >= best - 0.05:
         return 0.5, 0.0
-    return 0.0, float(sigmas[int(np.argmax(obl))])
+    sigma = float(sigmas[int(np.argmax(obl))])
+    if np.hypot(sigma * s1, s2) < PACKED * side and hexa > rect:
+        # rows closer than a product's side interleave, half a pitch along: the phases of a
+        # hexagonal tray read with a step that perspective shortens at the first two clicks (its
+        # error grows along the row) fit a small free shear better than the half-pitch shift,
+        # and the refit then shrinks the step to put every seed on that shear (pink_lady_tray
+        # neighbours: rows 0.81 sides apart, shear 0.15 steps, the step 48 px for a 52-58 px pitch)
+        return 0.5, 0.0
+    return 0.0, sigma
 
 
 def _lattice_from(a1: float, s1: float, s2: float, stagger: float, sigma: float) -> PlaneLattice:
@@ -457,10 +472,12 @@ def second_axis(
     options = []
     handicap: list[float] = []  # share of its box's nodes an option must win by
     for s2, _ in cands:
-        stagger, sigma = _shift_model(xy, w, s1, a1, s2)
+        side = min(fp_v, s1 - gap)  # s1 - gap: the footprint along e1, or the step if shorter
+        stagger, sigma = _shift_model(xy, w, s1, a1, s2, side)
         options.append((s2, _lattice_from(a1, s1, s2, stagger, sigma)))
         handicap.append(0.0)
-        if stagger != 0.0:
+        # (rows closer than PACKED sides hold no products unshifted: no rectangle is offered)
+        if stagger != 0.0 and s2 >= PACKED * side:
             # the row phases chose hexagonal packing: every other row half a pitch along. The
             # phases are the seeds' and the detections' offsets along the row, and a detection
             # (a template peak) on the rim or wall between two products sits exactly half a
