@@ -121,3 +121,20 @@ def test_channel_sum_and_max_are_numpys_reductions_bit_for_bit():
             np.testing.assert_array_equal(_channel_sum(view), view.sum(axis=2))
             np.testing.assert_array_equal(_channel_max(view), view.max(axis=2))
             assert _channel_sum(view).dtype == dtype and _channel_max(view).shape == view.shape[:2]
+
+
+def test_two_clicks_make_no_mean_shape():
+    """With two seeds each one's template is the other's patch: one match says nothing of a
+    shared outline, and the shape took over the fill past the clicked row (issue 9,
+    pink_lady_tray row: the apples of the other rows, whose learned look is a centre, were
+    refused for not matching the two clicked apples' outline; recall 0.54)."""
+    caps = draw_caps(GRID, 0)
+    assert _evidence(caps, GRID[[0, 1]]).shape_ncc is None
+    assert _evidence(caps, GRID[[0, 1, COLS]]).shape_ncc is not None
+
+
+def test_the_pink_tray_clicked_along_one_row_is_filled_past_it():
+    from tests.grid.grid_helpers import ours_on_photo
+
+    out = ours_on_photo("pink_lady_tray", "row")
+    assert out.recall >= 0.8  # 0.54 with the two clicked apples' shape in charge

@@ -14,7 +14,7 @@ Everything is computed once per suggestion on a downscaled copy of the scan (pro
   patch of the contrast-normalised scan (`contrast_normalised`), turned and averaged, so that
   prints that differ from product to product (markers in many colours) average out and the
   outline stays (`shape_template`); kept only where it matches the seeds (each from the others'
-  template) better than the first seed's patch does, else None;
+  template) better than the first seed's patch does, else None; from SHAPE_SEEDS seeds or more;
 - appearance : how much each site looks like one of the clicked products, from a descriptor that
   does not change when a product turns or the light changes across the tray (`appearance_maps`):
   chromaticity r/(r+g+b), g/(r+g+b) inside a disc and in the ring around it, the log-brightness
@@ -60,6 +60,9 @@ MATCH_CONTRAST = 0.3  # a window whose spread is below this share of the patch's
 DEPTH_PRESENT = 0.6  # share of top-face pixels above which depth says "product here"
 RING_MARGIN = 0.03  # a detection stands this far above every value half a footprint away
 SHAPE_SHARE = 0.5  # share of the seeds the mean shape template must locate to count at all
+# seeds the mean shape is built from at least: with two, each seed's template is the other's
+# patch, no mean, and "it matches the seeds better than the first seed's patch" is one match
+SHAPE_SEEDS = 3
 LOCATED_PEAK = 0.35  # a template peak this high locates a product (SNAP_LOCAL in ours)
 MIN_CONTRAST = 0.1  # a snap target must stand this far above the median of its search window
 CONTRAST_FOOTPRINTS = 2.5  # window (in footprints) in which depth must show something off the face
@@ -729,7 +732,7 @@ def build_evidence(
     shape_ncc = None
     if (
         seeds_uv is not None
-        and len(seeds_uv) >= 2
+        and len(seeds_uv) >= SHAPE_SEEDS
         and not _depth_tells_at(depth_match, seeds_uv, f)
     ):
         seeds_small = (np.asarray(seeds_uv, dtype=float) - (f - 1) / 2) / f
