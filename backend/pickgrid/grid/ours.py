@@ -93,6 +93,8 @@ ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
 # on a plane whose pose is assumed (no depth) an oblique view foreshortens the rows: a spacing
 # down to this share of the footprint is offered where the seeds fill its rows (`_fills_rows`)
 FORESHORTENED_MIN = 0.6
+PAIR_STEPS = 2.5  # footprints: two seeds of another row this near tell the step (`row_step`)
+PAIR_SLACK = 0.25  # steps: ... a whole number of steps apart within this
 PACKED = 0.85  # share of the smaller footprint side below which two products' centres overlap
 RECT_MARGIN = 0.05  # share of its nodes by which the scan must prefer rectangular to hexagonal
 PERIOD_KEEP = (
@@ -369,10 +371,19 @@ def row_step(
     frame: _Frame,
     prior_gap: float,
     deadline: Deadline | None = None,
+    pairs: np.ndarray | None = None,
 ) -> tuple[float, float, str]:
-    """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,)."""
+    """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,).
+
+    `pairs` (M,): offsets along e1 between two seeds that share another row, at most
+    PAIR_STEPS footprints apart; a candidate that puts such a pair between two cells is refused
+    while another fits every pair (an empty cell between the first two clicks makes their double
+    distance a candidate the scan then prefers: nothing stands at the midpoint)."""
     lo, hi = PERIOD_RANGE[0] * fp, PERIOD_RANGE[1] * fp
     cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
+    if pairs is not None and len(pairs):
+        fits = [c for c in cands if _pairs_fit(pairs, c[0])]
+        cands = fits or cands
     if not cands:
         return fp + prior_gap, float(xs[0]), "prior"
     scores, votes = [], []
@@ -392,6 +403,28 @@ def row_step(
         return s, float(xs[0]), "prior"
     a, s = fit_step(xs, k, w)
     return s, a, "scan" if len(xs) > np.sum(w >= 2) else "seeds"
+
+
+def _pairs_fit(pairs: np.ndarray, step: float) -> bool:
+    """Whether every offset in `pairs` (M,) lies within PAIR_SLACK of a whole, nonzero number of
+    `step`s."""
+    n = np.abs(pairs) / step
+    k = np.round(n)
+    return bool(np.all((k >= 1) & (np.abs(n - k) < PAIR_SLACK)))
+
+
+def _pairs_in_rows(xy: np.ndarray, band: float, reach: float) -> np.ndarray:
+    """(M,) offsets along e1 between two seeds `xy` (N, 2) (frame points, the first row at
+    e2 = 0) that share a row other than the first (within `band` across) and lie at most
+    `reach` apart along it."""
+    off = np.nonzero(np.abs(xy[:, 1]) >= band)[0]
+    out = [
+        xy[b, 0] - xy[a, 0]
+        for a in off
+        for b in off
+        if b > a and abs(xy[b, 1] - xy[a, 1]) < band and abs(xy[b, 0] - xy[a, 0]) <= reach
+    ]
+    return np.array(out, dtype=float)
 
 
 def _shift_model(
@@ -1575,7 +1608,8 @@ def _estimate(
     frame (turned onto the fitted row direction) with the points in it."""
     band = np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
     in_row = np.abs(xy[:, 1]) < band
-    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002, deadline)
+    pairs = _pairs_in_rows(xy[:n_seeds], 0.35 * fp_v, PAIR_STEPS * fp_u)
+    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002, deadline, pairs)
     # the first two seeds fix u only roughly: the row's line is refitted on the row's points. On
     # a long clicked row a line through the first two clicks strays from the row by the click
     # noise times the distance along it, and the band then holds the next row's detections at
