@@ -96,6 +96,9 @@ ROW_SPACING_MIN = 0.8  # hexagonal rows of cylinders are 0.866 pitches apart
 # down to this share of the footprint is offered where the seeds fill its rows (`_fills_rows`)
 FORESHORTENED_MIN = 0.6
 NEAR_ROWS = 2  # with one row clicked, a foreshortened spacing is judged on this many rows each side
+PAIR_STEPS = 2.5  # footprints: two seeds of another row this near tell the step (`row_step`)
+PAIR_SLACK = 0.25  # steps: ... a whole number of steps apart within this
+PACKED = 0.85  # share of the smaller footprint side below which two products' centres overlap
 RECT_MARGIN = 0.05  # share of its nodes by which the scan must prefer rectangular to hexagonal
 PERIOD_KEEP = (
     0.9  # periods whose Rayleigh value is below this share of the best cannot explain the points
@@ -437,10 +440,19 @@ def row_step(
     frame: _Frame,
     prior_gap: float,
     deadline: Deadline | None = None,
+    pairs: np.ndarray | None = None,
 ) -> tuple[float, float, str]:
-    """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,)."""
+    """(step, offset, source) along e1 from row positions `xs` (N,) with weights `w` (N,).
+
+    `pairs` (M,): offsets along e1 between two seeds that share another row, at most
+    PAIR_STEPS footprints apart; a candidate that puts such a pair between two cells is refused
+    while another fits every pair (an empty cell between the first two clicks makes their double
+    distance a candidate the scan then prefers: nothing stands at the midpoint)."""
     lo, hi = PERIOD_RANGE[0] * fp, PERIOD_RANGE[1] * fp
     cands = period_candidates(xs, (lo, hi), w, keep=PERIOD_KEEP)[:MAX_CANDIDATES]
+    if pairs is not None and len(pairs):
+        fits = [c for c in cands if _pairs_fit(pairs, c[0])]
+        cands = fits or cands
     if not cands:
         return fp + prior_gap, float(xs[0]), "prior"
     scores, votes = [], []
@@ -462,10 +474,38 @@ def row_step(
     return s, a, "scan" if len(xs) > np.sum(w >= 2) else "seeds"
 
 
+def _pairs_fit(pairs: np.ndarray, step: float) -> bool:
+    """Whether every offset in `pairs` (M,) lies within PAIR_SLACK of a whole, nonzero number of
+    `step`s."""
+    n = np.abs(pairs) / step
+    k = np.round(n)
+    return bool(np.all((k >= 1) & (np.abs(n - k) < PAIR_SLACK)))
+
+
+def _pairs_in_rows(xy: np.ndarray, band: float, reach: float) -> np.ndarray:
+    """(M,) offsets along e1 between two seeds `xy` (N, 2) (frame points, the first row at
+    e2 = 0) that share a row other than the first (within `band` across) and lie at most
+    `reach` apart along it."""
+    off = np.nonzero(np.abs(xy[:, 1]) >= band)[0]
+    out = [
+        xy[b, 0] - xy[a, 0]
+        for a in off
+        for b in off
+        if b > a and abs(xy[b, 1] - xy[a, 1]) < band and abs(xy[b, 0] - xy[a, 0]) <= reach
+    ]
+    return np.array(out, dtype=float)
+
+
 def _shift_model(
-    xy: np.ndarray, w: np.ndarray, s1: float, a1: float, s2: float
+    xy: np.ndarray, w: np.ndarray, s1: float, a1: float, s2: float, side: float = 0.0
 ) -> tuple[float, float]:
-    """(stagger, sigma): hexagonal (0.5, 0), oblique (0, sigma) or rectangular (0, 0) from row phases."""
+    """(stagger, sigma): hexagonal (0.5, 0), oblique (0, sigma) or rectangular (0, 0) from row phases.
+
+    `xy` (N, 2) plane points with weights `w` (N,), row step `s1` and offset `a1` along e1, row
+    spacing `s2`; `side` the product's smaller footprint side (metres, 0: not asked). An oblique
+    shift that puts a product closer than PACKED sides to its neighbour in the next row cannot
+    hold the products: where the phases prefer hexagonal packing to rectangular, it is hexagonal.
+    """
     j = np.round(xy[:, 1] / s2)
     off = j != 0
     if not np.any(off):
@@ -484,7 +524,15 @@ def _shift_model(
         return 0.0, 0.0
     if hexa >= best - 0.05:
         return 0.5, 0.0
-    return 0.0, float(sigmas[int(np.argmax(obl))])
+    sigma = float(sigmas[int(np.argmax(obl))])
+    if np.hypot(sigma * s1, s2) < PACKED * side and hexa > rect:
+        # rows closer than a product's side interleave, half a pitch along: the phases of a
+        # hexagonal tray read with a step that perspective shortens at the first two clicks (its
+        # error grows along the row) fit a small free shear better than the half-pitch shift,
+        # and the refit then shrinks the step to put every seed on that shear (pink_lady_tray
+        # neighbours: rows 0.81 sides apart, shear 0.15 steps, the step 48 px for a 52-58 px pitch)
+        return 0.5, 0.0
+    return 0.0, sigma
 
 
 def _lattice_from(a1: float, s1: float, s2: float, stagger: float, sigma: float) -> PlaneLattice:
@@ -526,10 +574,12 @@ def second_axis(
     options = []
     handicap: list[float] = []  # share of its box's nodes an option must win by
     for s2, _ in cands:
-        stagger, sigma = _shift_model(xy, w, s1, a1, s2)
+        side = min(fp_v, s1 - gap)  # s1 - gap: the footprint along e1, or the step if shorter
+        stagger, sigma = _shift_model(xy, w, s1, a1, s2, side)
         options.append((s2, _lattice_from(a1, s1, s2, stagger, sigma)))
         handicap.append(0.0)
-        if stagger != 0.0:
+        # (rows closer than PACKED sides hold no products unshifted: no rectangle is offered)
+        if stagger != 0.0 and s2 >= PACKED * side:
             # the row phases chose hexagonal packing: every other row half a pitch along. The
             # phases are the seeds' and the detections' offsets along the row, and a detection
             # (a template peak) on the rim or wall between two products sits exactly half a
@@ -1758,7 +1808,8 @@ def _estimate(
     frame (turned onto the fitted row direction) with the points in it."""
     band = np.where(np.arange(len(xy)) < n_seeds, 0.35, 0.25) * fp_v
     in_row = np.abs(xy[:, 1]) < band
-    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002, deadline)
+    pairs = _pairs_in_rows(xy[:n_seeds], 0.35 * fp_v, PAIR_STEPS * fp_u)
+    s1, a1, src_u = row_step(xy[in_row, 0], w[in_row], fp_u, ev, frame, 0.002, deadline, pairs)
     # the first two seeds fix u only roughly: the row's line is refitted on the row's points. On
     # a long clicked row a line through the first two clicks strays from the row by the click
     # noise times the distance along it, and the band then holds the next row's detections at
