@@ -111,6 +111,7 @@ class Deployment:
     name: str
     urls: list[str]
     procs: list[subprocess.Popen]
+    database_url: str
 
     def cpu_seconds(self) -> float:
         """CPU seconds of the server processes and of every process they started (the grid
@@ -135,6 +136,81 @@ def _descendants(pid: int) -> list[int]:
                 found += children
                 todo += children
     return found
+
+
+def _proc_cpu(pid: int, children: bool = False) -> float:
+    """CPU seconds of `pid` (with `children`: plus those of its ended children it waited for)."""
+    with contextlib.suppress(OSError):
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return sum(int(fields[i]) for i in ((11, 12, 13, 14) if children else (11, 12))) / TICK
+    return 0.0
+
+
+class PostgresCpu:
+    """CPU seconds of the PostgreSQL server during a run, by part (read from /proc, so the server
+    must run on this machine): the client backends of the benchmark's database by what they do
+    (the LISTEN connections, the NOTIFY senders, the others: the API's statements), the background
+    processes (WAL writer, checkpointer, ...), and everything else (ended backends, autovacuum
+    workers, other databases: what the postmaster waited for, and its other live children);
+    with the database's transactions (commits) and its statements' row counts."""
+
+    def __init__(self, database_url: str) -> None:
+        self.database = database_url.rsplit("/", 1)[1]
+        self.engine = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
+        with self.engine.connect() as conn:
+            own = conn.execute(text("SELECT pg_backend_pid()")).scalar_one()
+        stat = Path(f"/proc/{own}/stat").read_text().rsplit(")", 1)[1].split()
+        self.postmaster = int(stat[1])
+        self.start = self._sample()
+
+    def _sample(self) -> tuple[dict[int, tuple[str, float]], float, int]:
+        with self.engine.connect() as conn:
+            rows = conn.execute(
+                text(
+                    "SELECT pid, backend_type, datname, query FROM pg_stat_activity "
+                    "WHERE pid <> pg_backend_pid()"
+                )
+            ).all()
+            commits = conn.execute(
+                text("SELECT xact_commit FROM pg_stat_database WHERE datname = :d"),
+                {"d": self.database},
+            ).scalar_one()
+        parts: dict[int, tuple[str, float]] = {}
+        for pid, backend_type, datname, query in rows:
+            if backend_type == "client backend" and datname != self.database:
+                part = "other"
+            elif backend_type == "client backend":
+                query = query or ""
+                part = (
+                    "LISTEN"
+                    if query.startswith("LISTEN")
+                    else "NOTIFY"
+                    if "pg_notify" in query
+                    else "API statements"
+                )
+            else:
+                part = backend_type
+            parts[pid] = (part, _proc_cpu(pid))
+        children = [
+            int(c)
+            for c in Path(f"/proc/{self.postmaster}/task/{self.postmaster}/children")
+            .read_text()
+            .split()
+        ]
+        rest = _proc_cpu(self.postmaster, children=True) + sum(
+            _proc_cpu(pid) for pid in children if pid not in parts
+        )
+        return parts, rest, int(commits)
+
+    def finish(self) -> tuple[dict[str, float], int]:
+        """CPU seconds by part since the start, and the database's transactions meanwhile."""
+        (before, rest0, commits0), (after, rest1, commits1) = self.start, self._sample()
+        self.engine.dispose()
+        parts: dict[str, float] = defaultdict(float)
+        for pid, (part, cpu) in after.items():
+            parts[part] += cpu - (before[pid][1] if pid in before else 0.0)
+        parts["other"] += rest1 - rest0  # ended backends included (the postmaster waited for them)
+        return dict(parts), commits1 - commits0
 
 
 @contextlib.contextmanager
@@ -169,7 +245,7 @@ def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deploym
             for url_, proc in zip(urls, procs, strict=True):
                 wait_healthy(url_, proc, timeout=60.0, poll=0.1)
             yield Deployment(
-                f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs
+                f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs, url
             )
         finally:
             for proc in procs:
@@ -656,6 +732,8 @@ class Outcome:
     job_problems: int
     starved: int
     load_average: float  # 1-minute load average of the machine at the end of the run
+    postgres_cpu: dict[str, float]  # PostgreSQL's CPU seconds by part (PostgresCpu), if used
+    transactions: int  # the database's commits during the run (PostgreSQL)
 
     @property
     def requests(self) -> int:
@@ -710,6 +788,7 @@ async def measure(
     await asyncio.wait_for(asyncio.gather(*(r.wait() for r in ready)), 30)
     robot_clients = [_client(urls[i % len(urls)], robot_tokens[i]) for i in range(robots)]
 
+    pg = PostgresCpu(dep.database_url) if dep.database_url.startswith("postgresql") else None
     cpu_server, cpu_self, started = dep.cpu_seconds(), _self_cpu(), time.monotonic()
     run.stop_at = started + seconds
     people = [Labeller(run, client, browsers[i], i) for i, client in enumerate(clients)]
@@ -719,6 +798,7 @@ async def measure(
     )
     elapsed = time.monotonic() - started
     server_cpu, generator_cpu = dep.cpu_seconds() - cpu_server, _self_cpu() - cpu_self
+    postgres_cpu, transactions = pg.finish() if pg is not None else ({}, 0)
     load_average = os.getloadavg()[0]
 
     if robots:  # let the robots finish what was submitted, then check every job
@@ -737,7 +817,7 @@ async def measure(
         await client.aclose()
     return Outcome(
         dep.name, mode, labellers, robots, elapsed, stats, server_cpu, generator_cpu,
-        lost, missing, job_problems, run.starved, load_average,
+        lost, missing, job_problems, run.starved, load_average, postgres_cpu, transactions,
     )  # fmt: skip
 
 
@@ -887,6 +967,19 @@ def outcome_summary(out: Outcome) -> str:
     )
 
 
+def cpu_per_request(out: Outcome) -> str:
+    """ms of CPU per request by component: the API processes, the load generator, PostgreSQL's
+    parts; and the database's transactions per request."""
+    n = max(out.requests, 1)
+    parts = {"server": out.server_cpu, "load generator": out.generator_cpu}
+    parts.update({f"pg {k}": v for k, v in sorted(out.postgres_cpu.items()) if abs(v) > 0.005})
+    text_ = ", ".join(f"{k} {1000 * v / n:.2f}" for k, v in parts.items())
+    if out.postgres_cpu:
+        text_ += f"; pg total {1000 * sum(out.postgres_cpu.values()) / n:.2f}"
+        text_ += f"; transactions/request {out.transactions / n:.2f}"
+    return f"{out.deployment}, {out.mode}: CPU ms per request: {text_}"
+
+
 def _run(main: Coroutine[Any, Any, Outcome]) -> Outcome:
     """asyncio.run, on uvloop when it is installed (the generator's own CPU is part of the budget)."""
     try:
@@ -938,6 +1031,7 @@ def main() -> int:
                 out = _run(measure(dep, trays, mode, n, robots if mode == "paced" else 0, s))
                 outcomes.append(out)
                 print(outcome_summary(out), flush=True)
+                print(cpu_per_request(out), flush=True)
                 for sample in out.stats.error_samples[:5]:
                     print("   error:", sample, flush=True)
     print()
@@ -952,6 +1046,7 @@ def main() -> int:
             "|---|---|---|---|---|---|---|---|---|---|---|---|"
         )
         print("\n".join(outcome_summary(o) for o in outcomes) + "\n")
+        print("\n".join(cpu_per_request(o) for o in outcomes) + "\n")
         print(
             "| deployment | mode | labellers+robots | request | count | p50 ms | p99 ms | errors |"
         )
