@@ -9,6 +9,7 @@ position outside the image, another labeller's lease) answers the same error and
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Iterator
 from typing import Any
@@ -195,3 +196,47 @@ def test_on_postgresql_a_valid_click_is_one_statement_and_a_refused_one_none(
         "label.updated",
         "label.deleted",
     ]
+
+
+@pytest.mark.parametrize("revocation", ["deactivated", "replaced", "made a robot"])
+def test_a_token_revoked_after_its_clicks_is_refused_at_once_and_changes_nothing(
+    server: LiveServer, events_of: Any, revocation: str
+) -> None:
+    """On PostgreSQL the gate takes a recent token's user from its cache: the click's statement
+    checks the token again, so a revocation made in the database (by any process or tool) stops
+    the very next click, and the general path answers 401 (403 for a changed role)."""
+    token = server.token("labeller")
+    with server.client() as admin:
+        scan_id = sf.new_scan(admin, cell=f"clicks-revoked-{revocation.replace(' ', '-')}")
+    with server.client(token) as labeller:
+        made = labeller.post(f"/api/scans/{scan_id}/labels", json={"kind": "pick", "u": 2, "v": 2})
+        assert made.status_code == 201  # the token is known (and cached) now
+        label_id = made.json()["id"]
+        assert labeller.patch(f"/api/labels/{label_id}", json={"u": 3}).status_code == 200
+        before = events_of(scan_id)
+        change = {
+            "deactivated": "SET active = false",
+            "replaced": "SET token_hash = :other",
+            "made a robot": "SET role = 'robot'",
+        }[revocation]
+        engine = create_engine(server.settings.resolved_database_url)
+        with engine.begin() as connection:
+            connection.execute(
+                text(f"UPDATE users {change} WHERE token_hash = :h"),  # noqa: S608
+                {
+                    "h": hashlib.sha256(token.encode()).hexdigest(),
+                    "other": hashlib.sha256(b"another token").hexdigest(),
+                },
+            )
+        engine.dispose()
+        refused = [
+            labeller.post(f"/api/scans/{scan_id}/labels", json={"kind": "pick", "u": 4, "v": 4}),
+            labeller.patch(f"/api/labels/{label_id}", json={"u": 5}),
+            labeller.delete(f"/api/labels/{label_id}"),
+        ]
+        expected = 403 if revocation == "made a robot" else 401
+        assert [r.status_code for r in refused] == [expected] * 3
+    with server.client() as admin:
+        labels = _labels(admin, scan_id)
+    assert [(label["id"], label["u"]) for label in labels] == [(label_id, 3)]
+    assert events_of(scan_id) == before

@@ -20,6 +20,7 @@ import httpx
 import numpy as np
 import pytest
 import websockets
+from sqlalchemy import create_engine, text
 
 from pickgrid.sim.tray import TraySpec, click_seeds, render_tray_scan
 from tests.api.test_ws import run_async
@@ -43,13 +44,21 @@ def serve(env: dict[str, str], *extra: str) -> Iterator[tuple[str, subprocess.Po
 
 
 @pytest.fixture(scope="module")
-def two_processes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, str]]:
-    """Two serve processes (migrated once beforehand) sharing a fresh database and data directory."""
+def shared_database() -> Iterator[str]:
+    """The fresh PostgreSQL database of `two_processes` (its SQLAlchemy URL)."""
     with postgres_database() as url:
-        env = _env(tmp_path_factory.mktemp("shared") / "data", url)
-        subprocess.run([str(PICKGRID), "migrate"], env=env, check=True)
-        with serve(env) as (first, _), serve(env) as (second, _):
-            yield first, second
+        yield url
+
+
+@pytest.fixture(scope="module")
+def two_processes(
+    tmp_path_factory: pytest.TempPathFactory, shared_database: str
+) -> Iterator[tuple[str, str]]:
+    """Two serve processes (migrated once beforehand) sharing a fresh database and data directory."""
+    env = _env(tmp_path_factory.mktemp("shared") / "data", shared_database)
+    subprocess.run([str(PICKGRID), "migrate"], env=env, check=True)
+    with serve(env) as (first, _), serve(env) as (second, _):
+        yield first, second
 
 
 def _client(url: str) -> httpx.Client:
@@ -163,3 +172,38 @@ def test_serve_workers_refuses_sqlite(tmp_path: Path) -> None:
     )
     assert done.returncode == 2
     assert "PostgreSQL" in done.stderr
+
+
+def test_a_token_revoked_in_the_database_stops_clicking_through_every_process_at_once(
+    two_processes: tuple[str, str], shared_database: str
+) -> None:
+    """Each process keeps the users of recent tokens (the gate's cache); the click's statement
+    checks the token again, so a revocation stops the next click in both at once, with a 401."""
+    first, second = two_processes
+    with _client(first) as admin:
+        made = admin.post("/api/tokens", json={"name": "revoked-labeller", "role": "labeller"})
+        made.raise_for_status()
+        token = made.json()["token"]
+        tray = render_tray_scan(TraySpec(rows=2, cols=2, width_px=320, height_px=240))
+        scan_id = _upload(admin, tray)
+    clicks = []
+    for base in (first, second):
+        with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {token}"}) as http:
+            label = http.post(f"/api/scans/{scan_id}/labels", json={"kind": "pick", "u": 9, "v": 9})
+            assert label.status_code == 201
+            clicks.append(label.json()["id"])
+    engine = create_engine(shared_database)
+    with engine.begin() as connection:
+        connection.execute(text("UPDATE users SET active = false WHERE name = 'revoked-labeller'"))
+    engine.dispose()
+    for base, label_id in zip((first, second), clicks, strict=True):
+        with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {token}"}) as http:
+            assert http.patch(f"/api/labels/{label_id}", json={"u": 20}).status_code == 401
+            assert http.delete(f"/api/labels/{label_id}").status_code == 401
+            created = http.post(
+                f"/api/scans/{scan_id}/labels", json={"kind": "pick", "u": 5, "v": 5}
+            )
+            assert created.status_code == 401
+    with _client(second) as admin:
+        labels = admin.get(f"/api/scans/{scan_id}/labels").json()
+    assert sorted((label["id"], label["u"]) for label in labels) == [(i, 9) for i in clicks]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import AsyncIterator, Awaitable, Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Annotated
 
 import anyio
@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from pickgrid.api.broadcast import Hub
 from pickgrid.api.caches import ObjectModels
-from pickgrid.api.limits import AUTHENTICATED, owner_of_token
+from pickgrid.api.limits import AUTHENTICATED, TokenCache, owner_of_token
 from pickgrid.api.scan_data import ScanImages
 from pickgrid.config import Settings
 from pickgrid.store.blobs import BlobStore
@@ -51,6 +51,7 @@ class AppState:
     loop_db: LoopDatabase | None = None
     repeat: RepeatRunner | None = None  # background repeat suggestions (set by create_app)
     compute: ComputePool | None = None  # grid suggestions in worker processes (set by create_app)
+    tokens: TokenCache = field(default_factory=TokenCache)  # PostgreSQL: users of recent tokens
 
 
 async def get_state(request: Request) -> AppState:
@@ -91,8 +92,9 @@ async def get_current_user(
 ) -> User:
     token = _bearer_token(credentials)
     known = request.scope.get(AUTHENTICATED)
-    if known is not None and known[0] == token:
-        # RequestLimits looked this token up a moment ago: adopt its detached row, no query
+    if known is not None and known[0] == token and not known[2]:
+        # RequestLimits looked this token up a moment ago: adopt its detached row, no query (a
+        # user from its token cache is not trusted here: looked up below)
         session.add(known[1])
         return known[1]
     if _local(session):  # an indexed SQLite read: cheaper here than a thread hop
@@ -141,11 +143,15 @@ def require(*roles: Role) -> Callable[..., Awaitable[User]]:
     return check
 
 
-def require_detached(*roles: Role) -> Callable[..., Awaitable[User]]:
+def require_detached(*roles: Role, cached: bool = False) -> Callable[..., Awaitable[User]]:
     """Like `require`, for routes that open their own session in their worker thread (the label
     routes' hot path): the user comes back detached, in no session, and no request session is made.
     FastAPI solves one dependency instead of three (the session's async generator, its exit stack
-    and the adoption of the user into it cost more than the route's own statements)."""
+    and the adoption of the user into it cost more than the route's own statements).
+
+    `cached`: the route may get the user from the request gate's token cache (api/limits.py), not
+    looked up for this request; only for routes whose statement checks the token again (the label
+    clicks, store/labels_one_trip.py) and that call `recheck` before anything else runs."""
     allowed = {role.value for role in roles} | {Role.admin.value}
 
     async def check(
@@ -154,8 +160,8 @@ def require_detached(*roles: Role) -> Callable[..., Awaitable[User]]:
     ) -> User:
         token = _bearer_token(credentials)
         known = request.scope.get(AUTHENTICATED)
-        if known is not None and known[0] == token:
-            user: User | None = known[1]  # RequestLimits looked it up a moment ago
+        if known is not None and known[0] == token and (cached or not known[2]):
+            user: User | None = known[1]  # RequestLimits looked it up a moment ago (or cached it)
         else:  # a GET: looked up here, as RequestLimits does
             user = await owner_of_token(request.app.state.pickgrid, token)
         return _check_role(_known(user), allowed)
@@ -163,8 +169,18 @@ def require_detached(*roles: Role) -> Callable[..., Awaitable[User]]:
     return check
 
 
+async def recheck(request: Request, user: User, *roles: Role) -> User:
+    """The user of the request's token looked up now (not from the token cache): before a label
+    click's general path, which runs when its one statement (the one that checks the token
+    again) changed nothing, so a revoked token is refused (401) and a changed role checked (403)."""
+    token = _bearer_token(await bearer(request))
+    fresh = _known(await owner_of_token(request.app.state.pickgrid, token))
+    return _check_role(fresh, {role.value for role in roles} | {Role.admin.value})
+
+
 Labeller = Annotated[User, Depends(require(Role.labeller))]
-LabellerDetached = Annotated[User, Depends(require_detached(Role.labeller))]
+# the label clicks: the user may come from the token cache (their statement checks the token)
+LabellerClick = Annotated[User, Depends(require_detached(Role.labeller, cached=True))]
 Robot = Annotated[User, Depends(require(Role.robot))]
 Admin = Annotated[User, Depends(require())]
 AnyRole = Annotated[User, Depends(require(Role.labeller, Role.robot))]

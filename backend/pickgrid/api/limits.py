@@ -6,6 +6,10 @@
 2. A request that may carry a body (POST, PUT, PATCH, DELETE) under `/api/` must present a known
    bearer token first: 401 without reading a byte of the body (the role is checked later, by the
    route's dependency, which reuses the user found here rather than looking the token up again).
+   On PostgreSQL a token let in lately is taken from the process's `TokenCache` without a lookup;
+   then only the label clicks, whose statement checks the token again, use that user, and every
+   other route looks the token up itself (a revoked token still cached gets its 401 there, after
+   the body was read).
    `GET /api/health` and the UI's pages need no token.
 3. Bodies are counted while they stream in, 413 past a limit (a `Content-Length` over it is refused
    before reading): JSON and other bodies up to `max_json_bytes` (then checked by
@@ -27,7 +31,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from pickgrid.api import jsonsafe
 from pickgrid.store.db import reads_inline
 from pickgrid.store.models import User
-from pickgrid.store.users import token_owner, token_owner_on_loop
+from pickgrid.store.users import detached_copy, hash_token, token_owner, token_owner_on_loop
 
 if TYPE_CHECKING:
     from pickgrid.api.deps import AppState
@@ -37,7 +41,8 @@ logger = logging.getLogger(__name__)
 BODY_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 PUBLIC_PATHS = frozenset({"/api/health"})
 PART_HEADER_ALLOWANCE = 16 * 1024  # bytes of part headers allowed on top of a file's size
-AUTHENTICATED = "pickgrid.authenticated"  # scope key: (token, the detached User it belongs to)
+AUTHENTICATED = "pickgrid.authenticated"  # scope key: (token, its detached User, from the cache?)
+TOKEN_CACHE_SIZE = 4096  # tokens remembered per API process (PostgreSQL)
 
 
 class BodyTooLarge(HTTPException):
@@ -139,10 +144,10 @@ class RequestLimits:
             return _reply(401, "missing bearer token", challenge)
         if "\x00" in token:
             return _reply(401, "unknown token", challenge)
-        user = await owner_of_token(scope["app"].state.pickgrid, token)
+        user, cached = await owner_of_token_cached(scope["app"].state.pickgrid, token)
         if user is None:
             return _reply(401, "unknown token", challenge)
-        scope[AUTHENTICATED] = (token, user)  # deps.get_current_user takes it from here
+        scope[AUTHENTICATED] = (token, user, cached)  # deps.get_current_user takes it from here
         return None
 
     async def _metered(self, scope: Scope, receive: Receive, send: Send) -> None:
@@ -187,15 +192,60 @@ class RequestLimits:
         await self.app(scope, _replay(body, receive), send)
 
 
+class TokenCache:
+    """The users of the tokens this process let in lately (PostgreSQL), by token hash: a hit saves
+    the request gate its lookup, a statement of the database's for every click.
+
+    Only for routes whose own statement checks the token again, atomically with the change
+    (`store.labels_one_trip`: the user row still active, with that token and role; the label
+    clicks): a revoked token's click changes nothing from the moment the revocation committed, in
+    every process, and its general path, which runs when the statement changed nothing, looks the
+    token up afresh (401). Every other route looks the token up itself (`deps`): a cached user is
+    never trusted there. Every lookup refreshes or evicts its entry; at most `size` entries, the
+    oldest dropped first."""
+
+    def __init__(self, size: int = TOKEN_CACHE_SIZE) -> None:
+        self._size = size
+        self._users: dict[str, User] = {}
+
+    def get(self, token: str) -> User | None:
+        return self._users.get(hash_token(token))
+
+    def put(self, token: str, user: User | None) -> None:
+        key = hash_token(token)
+        self._users.pop(key, None)
+        if user is None:
+            return
+        if len(self._users) >= self._size:
+            del self._users[next(iter(self._users))]
+        self._users[key] = detached_copy(user)  # the caller's own may join a session
+
+    def __len__(self) -> int:
+        return len(self._users)
+
+
 async def owner_of_token(state: AppState, token: str) -> User | None:
     """The active user of `token` (detached), looked up without blocking the event loop: on
-    PostgreSQL on the loop's own connections (store/loop_db.py: no thread hand-over), on SQLite
-    inline (an indexed local read, cheaper than a hand-over); in a worker thread otherwise."""
+    PostgreSQL on the loop's own connections (store/loop_db.py: no thread hand-over; the token
+    cache refreshed), on SQLite inline (an indexed local read, cheaper than a hand-over); in a
+    worker thread otherwise."""
     if state.loop_db is not None:
-        return await token_owner_on_loop(state.loop_db, token)
+        user = await token_owner_on_loop(state.loop_db, token)
+        state.tokens.put(token, user)
+        return user
     if reads_inline(state.reader):
         return token_owner(state.reader, token)
     return await anyio.to_thread.run_sync(token_owner, state.reader, token)
+
+
+async def owner_of_token_cached(state: AppState, token: str) -> tuple[User | None, bool]:
+    """`owner_of_token`, or on PostgreSQL the user the token cache holds for it; and whether it
+    came from the cache (then only a route that checks the token again may trust it)."""
+    if state.loop_db is not None:
+        user = state.tokens.get(token)
+        if user is not None:
+            return user, True
+    return await owner_of_token(state, token), False
 
 
 def _content_length(scope: Scope) -> int | None:

@@ -8,7 +8,8 @@ own transaction (`Direct.rows_alone`: autocommit, so no BEGIN and no COMMIT): da
 `WITH` clauses write the label and append its event together, and the statement's `WHERE` holds
 every check the general path makes in Python (the scan exists and is not submitted, no other
 labeller holds a live lease, the label stays inside the image; for a create, no label has its
-client key yet).
+client key yet), and the request's token is still its user's, active and of the same role (so the
+request gate may take the user from its cache, api/limits.py, instead of a lookup of its own).
 
 When any check fails the statement changes nothing and returns no row, and the caller runs the
 general path, which looks again and raises the precise error (or, if the scan changed in between,
@@ -49,11 +50,17 @@ _NEW_VALUES = ", ".join(  # in _NEW's order; JSON parameters cast (psycopg sends
 )
 
 # The scan checks of store.labels and store.scans, as SQL on the `scans` row (`:lease_free`: the
-# user is not a labeller, whom only a lease binds).
+# user is not a labeller, whom only a lease binds), and the token's: the user row the request was
+# let in as is still there, active, with the same token and role. So a click made with a token the
+# API process took from its cache (api/limits.py: no lookup of its own) changes nothing once the
+# token was revoked or replaced, in whichever process, from the moment that change committed.
 _SCAN_EDITABLE = f"""
     scans.status = '{ScanStatus.new.value}'
     AND (:lease_free OR scans.leased_to IS NULL OR scans.leased_to = :user_id
-         OR scans.lease_expires_at IS NULL OR scans.lease_expires_at <= :now)"""
+         OR scans.lease_expires_at IS NULL OR scans.lease_expires_at <= :now)
+    AND EXISTS (SELECT 1 FROM users
+                WHERE users.id = :user_id AND users.token_hash = :token_hash
+                  AND users.role = :role AND users.active)"""
 _INSIDE = """
     {u} BETWEEN -0.5 AND scans.width - 0.5 AND {v} BETWEEN -0.5 AND scans.height - 0.5"""
 
@@ -61,7 +68,13 @@ _INSIDE = """
 def _typed(sql: str, **types: Any) -> TextualSelect:
     """`sql` with the types of its parameters (so that Direct converts them as the ORM would) and
     the labels table's columns as its result."""
-    common = {"lease_free": Boolean(), "user_id": Integer(), "now": UTCDateTime()}
+    common = {
+        "lease_free": Boolean(),
+        "user_id": Integer(),
+        "now": UTCDateTime(),
+        "token_hash": String(),
+        "role": String(),
+    }
     params = [bindparam(name, type_=type_) for name, type_ in {**common, **types}.items()]
     return text(sql).bindparams(*params).columns(*_LABELS.c)
 
@@ -149,7 +162,13 @@ def applies(connection: Connection) -> bool:
 
 
 def _who(user: User, now: datetime) -> dict[str, Any]:
-    return {"lease_free": user.role != Role.labeller.value, "user_id": user.id, "now": now}
+    return {
+        "lease_free": user.role != Role.labeller.value,
+        "user_id": user.id,
+        "now": now,
+        "token_hash": user.token_hash,
+        "role": user.role,
+    }
 
 
 def _label(rows: list[dict[str, Any]]) -> LabelRow | None:

@@ -92,6 +92,15 @@ async def token_owner_on_loop(reader: LoopDatabase, token: str) -> User | None:
     return _owner(await reader.rows(_TOKEN_OWNER, token_hash=token_hash), token_hash)
 
 
+def detached_copy(user: User) -> User:
+    """Another detached instance of `user`'s row (its loaded columns), in no session: one that
+    many requests may read at once while each adopts its own."""
+    columns = {column.key: getattr(user, column.key) for column in User.__table__.c}
+    copy = User(**columns)
+    make_transient_to_detached(copy)
+    return copy
+
+
 def _owner(rows: list[dict[str, Any]], token_hash: str) -> User | None:
     if not rows or not hmac.compare_digest(rows[0]["token_hash"], token_hash):
         return None

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import anyio
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Request, Response
 from sqlalchemy import Connection
 
 from pickgrid.api import schemas
@@ -14,9 +14,10 @@ from pickgrid.api.deps import (
     AppState,
     IdPath,
     Labeller,
-    LabellerDetached,
+    LabellerClick,
     SessionDep,
     StateDep,
+    recheck,
 )
 from pickgrid.api.views import SCAN_LABELS, json_response, label_out, labels_body, labels_json
 from pickgrid.services import jobs as job_service
@@ -24,7 +25,7 @@ from pickgrid.services import labels as label_service
 from pickgrid.store import scans
 from pickgrid.store.db import read
 from pickgrid.store.labels import LabelRow
-from pickgrid.store.models import Label, User
+from pickgrid.store.models import Label, Role, User
 
 router = APIRouter(prefix="/api", tags=["labels"])
 
@@ -40,13 +41,14 @@ router = APIRouter(prefix="/api", tags=["labels"])
 
 @router.post("/scans/{scan_id}/labels", status_code=201, response_model=schemas.LabelOut)
 async def create_label(
-    state: StateDep, user: LabellerDetached, scan_id: IdPath, body: schemas.LabelIn
+    request: Request, state: StateDep, user: LabellerClick, scan_id: IdPath, body: schemas.LabelIn
 ) -> Response:
     item = body.model_dump()
     if state.loop_db is not None:
         made = await label_service.create_one_on_loop(state, state.loop_db, user, scan_id, item)
         if made is not None:
             return json_response(label_out(made), 201)
+        user = await recheck(request, user, Role.labeller)  # the token may be revoked
     label = await anyio.to_thread.run_sync(_create_one, state, user, scan_id, item)
     return json_response(label_out(label), 201)
 
@@ -92,7 +94,11 @@ async def list_labels(state: StateDep, _user: AnyRoleDetached, scan_id: IdPath) 
 
 @router.patch("/labels/{label_id}", response_model=schemas.LabelOut)
 async def patch_label(
-    state: StateDep, user: LabellerDetached, label_id: IdPath, body: schemas.LabelPatch
+    request: Request,
+    state: StateDep,
+    user: LabellerClick,
+    label_id: IdPath,
+    body: schemas.LabelPatch,
 ) -> Response:
     change = body.model_dump()
     if state.loop_db is not None:
@@ -101,6 +107,7 @@ async def patch_label(
         )
         if patched is not None:
             return json_response(label_out(patched))
+        user = await recheck(request, user, Role.labeller)  # the token may be revoked
     label = await anyio.to_thread.run_sync(_patch_one, state, user, label_id, change)
     return json_response(label_out(label))
 
@@ -135,11 +142,14 @@ def set_status(
 
 
 @router.delete("/labels/{label_id}", status_code=204)
-async def delete_label(state: StateDep, user: LabellerDetached, label_id: IdPath) -> Response:
-    if state.loop_db is None or not await label_service.delete_one_on_loop(
-        state, state.loop_db, user, label_id
-    ):
-        await anyio.to_thread.run_sync(_delete_one, state, user, label_id)
+async def delete_label(
+    request: Request, state: StateDep, user: LabellerClick, label_id: IdPath
+) -> Response:
+    if state.loop_db is not None:
+        if await label_service.delete_one_on_loop(state, state.loop_db, user, label_id):
+            return Response(status_code=204)
+        user = await recheck(request, user, Role.labeller)  # the token may be revoked
+    await anyio.to_thread.run_sync(_delete_one, state, user, label_id)
     return Response(status_code=204)
 
 
