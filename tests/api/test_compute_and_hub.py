@@ -190,3 +190,66 @@ def test_postgresql_relay_sends_events_from_the_loop_and_from_threads_in_order()
         mine = [text for text in received[0] if f'"source":"{name}"' in text]
         assert mine == [f'{{"type":"test","source":"{name}","i":{i}}}' for i in range(40)]
     assert received[0][-1] == f'{{"type":"test","source":"big","blob":"{"x" * NOTIFY_LIMIT}"}}'
+
+
+def test_pack_joins_events_in_order_within_the_notify_limit() -> None:
+    from pickgrid.api.broadcast import distinct_runs, pack, unpack
+
+    texts = [f'{{"type":"test","i":{i},"pad":"{"y" * (i % 7) * 50}"}}' for i in range(200)]
+    payloads = pack(texts, limit=1000)
+    assert len(payloads) < len(texts)
+    assert all(len(p.encode()) <= 1000 for p in payloads)
+    assert [text for p in payloads for text in unpack(p)] == texts
+    assert pack([], limit=1000) == [] and distinct_runs([]) == []
+    assert distinct_runs(["a", "b", "a", "a", "c"]) == [["a", "b"], ["a"], ["a", "c"]]
+
+
+def test_postgresql_relay_batches_one_loop_turns_events_and_loses_none() -> None:
+    """Events published in one turn of the loop go out as few notifications (one statement), yet
+    every client gets every one in the order published: small and large ones mixed, equal events
+    and equal batches too (PostgreSQL would deliver equal notifications of one transaction once)."""
+    import psycopg
+    from sqlalchemy import create_engine
+    from sqlalchemy.engine import make_url
+
+    from pickgrid.api.broadcast import CHANNEL, NOTIFY_LIMIT, PostgresRelay
+    from pickgrid.store.migrate import upgrade
+    from tests.conftest import postgres_database
+
+    with postgres_database() as url:
+        engine = create_engine(url)
+        upgrade(engine)
+        engine.dispose()
+        conninfo = make_url(url).set(drivername="postgresql").render_as_string(False)
+        # 20 events of 390 bytes fill one notification (21 do not): twice = two equal payloads
+        block = [f'{{"type":"test","i":{i:02d},"pad":"{"z" * 359}"}}' for i in range(20)]
+        assert {len(text) for text in block} == {390}
+        published = (
+            block * 2
+            + [f'{{"type":"test","i":{i},"pad":"{"z" * 300}"}}' for i in range(60)]
+            + ['{"type":"test","same":1}'] * 3
+            + [f'{{"type":"test","big":"{"x" * NOTIFY_LIMIT}"}}']
+        ) * 2
+
+        async def scenario() -> tuple[list[str], int]:
+            notes = await psycopg.AsyncConnection.connect(conninfo, autocommit=True)
+            await notes.execute(f"LISTEN {CHANNEL}")
+            hub = Hub(PostgresRelay(url))
+            await asyncio.to_thread(hub.bind, asyncio.get_running_loop())
+            queue = hub.subscribe()
+            for text in published:  # all in one turn: no await in between
+                hub._relay.send(text)  # type: ignore[union-attr]  # as publish, text as given
+            for _ in range(500):
+                if queue.qsize() >= len(published):
+                    break
+                await asyncio.sleep(0.01)
+            await asyncio.to_thread(hub.close)
+            count = 0
+            async for _note in notes.notifies(timeout=0.5):
+                count += 1
+            await notes.close()
+            return [queue.get_nowait() for _ in range(queue.qsize())], count
+
+        received, notifications = run_on_own_loop(scenario)
+    assert received == published
+    assert notifications < len(published) / 10

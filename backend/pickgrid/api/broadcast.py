@@ -10,8 +10,14 @@ event to a sender task on the event loop that NOTIFYs it on its own connection, 
 committed and in a transaction of its own (a NOTIFY inside a writing transaction would hold
 PostgreSQL's notify lock through that commit's WAL flush, and so commit concurrent label changes one
 at a time); every process (this one too) LISTENs and fans out what arrives, so every browser sees the
-same events in the same order whichever process made the change. NOTIFY payloads stop at 8000 bytes:
-a larger event is written to `broadcast_events` and the notification carries its id. `publish` is
+same events in the same order whichever process made the change. The sender takes every event queued
+by the time it runs (all that one turn of the loop published) and sends them as one statement: joined
+by line breaks into as few notifications as fit (`pack`), in one transaction of its own that does not
+wait for its WAL flush (`synchronous_commit = off`: notifications do not outlive the server anyway).
+One NOTIFY transaction per event cost the database a commit, and a WAL flush, per event. NOTIFY payloads
+stop at 8000 bytes: a larger event is written to `broadcast_events` and the notification carries its id.
+(A process of a version before batching would pass a joined notification on as one message: upgrade
+all processes together.) `publish` is
 safe to call from any thread and never blocks; each event is serialised once, not once per client.
 """
 
@@ -193,19 +199,27 @@ class PostgresRelay:
         import psycopg
 
         self._loop_thread = threading.get_ident()
-        pending: str | None = None
+        pending: list[str | None] = []
         while True:
             try:
                 async with await psycopg.AsyncConnection.connect(
                     self._conninfo, autocommit=True
                 ) as conn:
+                    # its transactions hold nothing but notifications (lost with the server
+                    # anyway) and the rows of large events: no need to wait for their WAL flush
+                    await conn.execute("SET synchronous_commit = off")
                     while True:
-                        if pending is None:
-                            pending = await self._outgoing.get()
-                        if pending is None:  # stop() was called
+                        if not pending:
+                            pending.append(await self._outgoing.get())
+                        while not self._outgoing.empty():  # all that one loop turn queued
+                            pending.append(self._outgoing.get_nowait())
+                        stop = None in pending  # stop() was called: send what came before
+                        batch = [t for t in pending[: pending.index(None) if stop else None] if t]
+                        if batch:
+                            await self._notify(conn, batch)
+                        if stop:
                             return
-                        await self._notify(conn, pending)
-                        pending = None
+                        pending = []
             except Exception:
                 if self._stopping.is_set():
                     return
@@ -213,23 +227,32 @@ class PostgresRelay:
                 await asyncio.sleep(RECONNECT_SECONDS)
 
     @staticmethod
-    async def _notify(conn: Any, text: str) -> None:
-        if len(text.encode()) <= NOTIFY_LIMIT:
-            await conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, text))
-            return
-        async with conn.transaction():
-            cursor = await conn.execute(
-                "INSERT INTO broadcast_events (payload, created_at) "
-                "VALUES (%s, timezone('utc', now())) RETURNING id",
-                (text,),
-            )
-            row = await cursor.fetchone()
-            await conn.execute(
-                "DELETE FROM broadcast_events WHERE created_at < "
-                "timezone('utc', now()) - make_interval(secs => %s)",
-                (BROADCAST_KEEP_SECONDS,),
-            )
-            await conn.execute("SELECT pg_notify(%s, %s)", (CHANNEL, json.dumps({"ref": row[0]})))
+    async def _notify(conn: Any, texts: list[str]) -> None:
+        """NOTIFY `texts` in their order: packed into as few notifications as fit (`pack`), sent
+        in one statement (one transaction) unless two payloads are equal; large events are
+        written to `broadcast_events` first and sent as their ids."""
+        notes = texts
+        if any(len(text.encode()) > NOTIFY_LIMIT for text in texts):
+            notes = []
+            async with conn.transaction():
+                for text in texts:
+                    if len(text.encode()) <= NOTIFY_LIMIT:
+                        notes.append(text)
+                        continue
+                    cursor = await conn.execute(
+                        "INSERT INTO broadcast_events (payload, created_at) "
+                        "VALUES (%s, timezone('utc', now())) RETURNING id",
+                        (text,),
+                    )
+                    row = await cursor.fetchone()
+                    notes.append(json.dumps({"ref": row[0]}))
+                await conn.execute(
+                    "DELETE FROM broadcast_events WHERE created_at < "
+                    "timezone('utc', now()) - make_interval(secs => %s)",
+                    (BROADCAST_KEEP_SECONDS,),
+                )
+        for payloads in distinct_runs(pack(notes)):
+            await conn.execute(_NOTIFY_ALL, (CHANNEL, payloads))
 
     async def _listen_loop(self, deliver: Callable[[str], None]) -> None:
         import psycopg
@@ -242,7 +265,8 @@ class PostgresRelay:
                     await conn.execute(f"LISTEN {CHANNEL}")
                     self.listening.set()
                     async for note in conn.notifies():
-                        deliver(await self._resolve(note.payload))
+                        for text in unpack(note.payload):
+                            deliver(await self._resolve(text))
             except Exception:
                 self.listening.clear()
                 if self._stopping.is_set():
@@ -268,6 +292,49 @@ class PostgresRelay:
             )
             row = await cursor.fetchone()
         return row[0] if row else json.dumps({"type": "events.missed", "ref": ref})
+
+
+# One statement for a batch: the notifications go out in the array's order (a function scan
+# yields its rows in order, and PostgreSQL delivers one transaction's notifications in the order
+# they were made).
+_NOTIFY_ALL = (
+    "SELECT pg_notify(%s, note) FROM unnest(%s::text[]) WITH ORDINALITY AS t(note, n) ORDER BY n"
+)
+SEPARATOR = "\n"  # between the events of one notification: compact JSON has no raw line break
+
+
+def pack(texts: list[str], limit: int = NOTIFY_LIMIT) -> list[str]:
+    """`texts` (events as compact JSON, each at most `limit` bytes) joined by `SEPARATOR` into as
+    few notification payloads of at most `limit` bytes as keep their order (greedily)."""
+    payloads: list[str] = []
+    current: list[str] = []
+    size = 0
+    for text in texts:
+        n = len(text.encode())
+        if current and size + len(SEPARATOR) + n > limit:
+            payloads.append(SEPARATOR.join(current))
+            current, size = [], 0
+        size += n + (len(SEPARATOR) if current else 0)
+        current.append(text)
+    if current:
+        payloads.append(SEPARATOR.join(current))
+    return payloads
+
+
+def distinct_runs(payloads: list[str]) -> list[list[str]]:
+    """`payloads` cut, in order, into runs without a repeated payload: PostgreSQL delivers equal
+    notifications of one transaction once, so each run is a transaction of its own."""
+    runs: list[list[str]] = [[]]
+    for payload in payloads:
+        if payload in runs[-1]:
+            runs.append([])
+        runs[-1].append(payload)
+    return runs if runs[0] else []
+
+
+def unpack(payload: str) -> list[str]:
+    """The events of one notification, in order (`pack`'s inverse)."""
+    return payload.split(SEPARATOR)
 
 
 def make_hub(database_url: str) -> Hub:
