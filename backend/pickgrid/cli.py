@@ -87,6 +87,10 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
         "log_level": settings.log_level.lower(),
         "access_log": settings.log_level.upper() == "DEBUG",  # else errors and slow requests only
         "ws": "websockets-sansio",
+        # events are ~100-byte JSON sent to every browser: compressing each (permessage-deflate,
+        # which browsers offer) cost the server ~5 us per frame and client, the client ~2 us, for
+        # a few dozen bytes saved
+        "ws_per_message_deflate": False,
     }
     if workers == 1:
         uvicorn.run(create_app(settings), **options)

@@ -123,3 +123,26 @@ def test_a_generated_admin_token_is_printed_once(tmp_path: Path) -> None:
         assert token.startswith("pg_admin_")
         headers = {"Authorization": f"Bearer {token}"}
         assert httpx.get(f"{live.url}/api/me", headers=headers).status_code == 200
+
+
+def test_websocket_events_are_sent_uncompressed_though_the_client_offers_deflate(
+    served: Served,
+) -> None:
+    """Events are small JSON sent to every browser: `pickgrid serve` declines permessage-deflate
+    (which browsers and the websockets client offer), so no frame costs a compression."""
+    import asyncio
+    import json
+
+    import websockets
+
+    async def handshake() -> tuple[str | None, str]:
+        url = served.url.replace("http", "ws", 1) + f"/api/ws?token={ADMIN}"
+        async with websockets.connect(url, compression="deflate") as ws:
+            assert ws.request is not None and ws.response is not None
+            assert "permessage-deflate" in ws.request.headers["Sec-WebSocket-Extensions"]
+            hello = json.loads(await ws.recv())
+            return ws.response.headers.get("Sec-WebSocket-Extensions"), hello["type"]
+
+    extensions, first = asyncio.run(handshake())
+    assert first == "hello"
+    assert extensions is None
