@@ -60,7 +60,6 @@ from urllib.parse import urlsplit
 import cv2
 import httpx
 import numpy as np
-import websockets
 from sqlalchemy import create_engine, text
 
 from pickgrid.serve_process import stop, wait_healthy
@@ -467,13 +466,118 @@ class Browser:
 
 
 async def listen(url: str, token: str, browser: Browser, ready: asyncio.Event) -> None:
-    ws_url = url.replace("http", "ws", 1) + f"/api/ws?token={token}"
-    async with websockets.connect(ws_url, max_size=2**24) as ws:
-        hello = json.loads(await ws.recv())
+    """A browser's WebSocket: every event parsed and given to `browser`; `ready` after hello.
+
+    A lean client (`LeanSocket`): every click's event reaches all the labellers' sockets (16 frames
+    per request in the closed run), and the websockets library's per-frame machinery cost the
+    generator more CPU than parsing the frames' JSON."""
+    socket_ = await LeanSocket.connect(url.replace("http", "ws", 1) + f"/api/ws?token={token}")
+    try:
+        messages = socket_.messages()
+        hello = json.loads(await anext(messages))
         assert hello["type"] == "hello", hello
         ready.set()
-        async for message in ws:
+        async for message in messages:
             browser.on(json.loads(message))
+    finally:
+        socket_.close()
+
+
+WS_GUID = b"258EAFA5-E914-47DA-95CA-C5AB0DC85B11"  # RFC 6455's handshake constant
+
+
+class LeanSocket:
+    """The client side of RFC 6455 for text events over plain TCP: the handshake (its accept key
+    checked), then frames parsed from whatever each read brings (unmasked, from the server; no
+    extension negotiated, so any RSV bit is an error), fragments joined, pings answered with a
+    masked pong, a close frame or EOF ending the messages."""
+
+    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.reader, self.writer = reader, writer
+
+    @classmethod
+    async def connect(cls, url: str) -> LeanSocket:
+        import base64
+        import hashlib
+
+        parts = urlsplit(url)
+        assert parts.hostname is not None and parts.port is not None, url
+        reader, writer = await asyncio.open_connection(parts.hostname, parts.port)
+        key = base64.b64encode(os.urandom(16))
+        target = parts.path + (f"?{parts.query}" if parts.query else "")
+        writer.write(
+            f"GET {target} HTTP/1.1\r\nHost: {parts.netloc}\r\nUpgrade: websocket\r\n"
+            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key.decode()}\r\n"
+            "Sec-WebSocket-Version: 13\r\n\r\n".encode()
+        )
+        status = await reader.readline()
+        assert status.split()[1:2] == [b"101"], status
+        headers = {}
+        while (line := await reader.readline()) not in (b"\r\n", b""):
+            name, _, value = line.partition(b":")
+            headers[name.strip().lower()] = value.strip()
+        accept = base64.b64encode(hashlib.sha1(key + WS_GUID).digest())
+        assert headers.get(b"sec-websocket-accept") == accept, headers
+        assert b"sec-websocket-extensions" not in headers, headers  # none was offered
+        return cls(reader, writer)
+
+    async def messages(self) -> Any:
+        """Each text message (str) as it arrives, until the server closes."""
+        buffer = bytearray()
+        fragments: list[bytes] = []
+        while chunk := await self.reader.read(1 << 16):
+            buffer += chunk
+            position = 0
+            while (frame := _frame(buffer, position)) is not None:
+                first, payload, position = frame
+                opcode = first & 0x0F
+                assert first & 0x70 == 0, f"RSV bits set: {first:#x}"
+                if opcode == 0x8:  # close
+                    return
+                if opcode == 0x9:  # ping: answer with a pong of the same payload (masked)
+                    self.writer.write(_masked(0x8A, payload))
+                elif opcode in (0x0, 0x1, 0x2):
+                    assert opcode != 0x2, "a binary frame"
+                    assert (opcode == 0x0) == bool(fragments), f"opcode {opcode} out of turn"
+                    fragments.append(payload)
+                    if first & 0x80:  # FIN
+                        yield b"".join(fragments).decode()
+                        fragments = []
+                elif opcode != 0xA:  # (pongs are ignored)
+                    raise AssertionError(f"unknown opcode {opcode}")
+            del buffer[:position]
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def _frame(buffer: bytearray, position: int) -> tuple[int, bytes, int] | None:
+    """(first byte, payload, the next frame's position) of the frame at `position`, or None while
+    it has not fully arrived."""
+    if len(buffer) - position < 2:
+        return None
+    first, second = buffer[position], buffer[position + 1]
+    assert not second & 0x80, "a masked frame from the server"
+    length, start = second & 0x7F, position + 2
+    if length == 126:
+        if len(buffer) - start < 2:
+            return None
+        (length,), start = struct.unpack_from(">H", buffer, start), start + 2
+    elif length == 127:
+        if len(buffer) - start < 8:
+            return None
+        (length,), start = struct.unpack_from(">Q", buffer, start), start + 8
+    end = start + length
+    if len(buffer) < end:
+        return None
+    return first, bytes(buffer[start:end]), end
+
+
+def _masked(first: int, payload: bytes) -> bytes:
+    """A client frame (masked, as RFC 6455 requires) with a payload of at most 125 bytes."""
+    mask = os.urandom(4)
+    body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+    return bytes([first, 0x80 | len(payload)]) + mask + body
 
 
 # -- the simulated people and robots --------------------------------------------------------------
