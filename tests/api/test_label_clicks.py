@@ -240,3 +240,33 @@ def test_a_token_revoked_after_its_clicks_is_refused_at_once_and_changes_nothing
         labels = _labels(admin, scan_id)
     assert [(label["id"], label["u"]) for label in labels] == [(label_id, 3)]
     assert events_of(scan_id) == before
+
+
+def test_the_token_cache_keeps_its_own_copy_refreshes_evicts_and_stays_bounded() -> None:
+    from sqlalchemy.orm import make_transient_to_detached
+
+    from pickgrid.api.limits import TokenCache
+    from pickgrid.store.models import User
+
+    def user(id_: int, role: str = "labeller") -> User:
+        row = User(**{column.key: None for column in User.__table__.c})
+        row.id, row.role = id_, role
+        make_transient_to_detached(row)
+        return row
+
+    cache = TokenCache(size=2)
+    first = user(1)
+    cache.put("a", first)
+    held = cache.get("a")
+    assert (
+        held is not None and held is not first and held.id == 1
+    )  # a copy: the caller's may join a session
+    cache.put("a", user(1))
+    assert cache.get("a") is held  # unchanged: kept, not copied again
+    cache.put("a", user(1, role="robot"))
+    assert cache.get("a").role == "robot"  # type: ignore[union-attr]
+    cache.put("a", None)  # a lookup that found no user evicts
+    assert cache.get("a") is None
+    for i, token in enumerate("bcd"):
+        cache.put(token, user(10 + i))
+    assert len(cache) == 2 and cache.get("b") is None and cache.get("d") is not None

@@ -213,6 +213,8 @@ class TokenCache:
 
     def put(self, token: str, user: User | None) -> None:
         key = hash_token(token)
+        if user is not None and _same_row(self._users.get(key), user):
+            return  # unchanged: no copy (making one costs ~50 us, more than the lookup's reply)
         self._users.pop(key, None)
         if user is None:
             return
@@ -222,6 +224,14 @@ class TokenCache:
 
     def __len__(self) -> int:
         return len(self._users)
+
+
+def _same_row(cached: User | None, user: User) -> bool:
+    if cached is None:
+        return False
+    return all(
+        getattr(cached, column.key) == getattr(user, column.key) for column in User.__table__.c
+    )
 
 
 async def owner_of_token(state: AppState, token: str) -> User | None:
