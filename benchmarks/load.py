@@ -60,7 +60,6 @@ from urllib.parse import urlsplit
 import cv2
 import httpx
 import numpy as np
-import websockets
 from sqlalchemy import create_engine, text
 
 from pickgrid.serve_process import stop, wait_healthy
@@ -111,6 +110,7 @@ class Deployment:
     name: str
     urls: list[str]
     procs: list[subprocess.Popen]
+    database_url: str
 
     def cpu_seconds(self) -> float:
         """CPU seconds of the server processes and of every process they started (the grid
@@ -135,6 +135,81 @@ def _descendants(pid: int) -> list[int]:
                 found += children
                 todo += children
     return found
+
+
+def _proc_cpu(pid: int, children: bool = False) -> float:
+    """CPU seconds of `pid` (with `children`: plus those of its ended children it waited for)."""
+    with contextlib.suppress(OSError):
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return sum(int(fields[i]) for i in ((11, 12, 13, 14) if children else (11, 12))) / TICK
+    return 0.0
+
+
+class PostgresCpu:
+    """CPU seconds of the PostgreSQL server during a run, by part (read from /proc, so the server
+    must run on this machine): the client backends of the benchmark's database by what they do
+    (the LISTEN connections, the NOTIFY senders, the others: the API's statements), the background
+    processes (WAL writer, checkpointer, ...), and everything else (ended backends, autovacuum
+    workers, other databases: what the postmaster waited for, and its other live children);
+    with the database's transactions (commits) and its statements' row counts."""
+
+    def __init__(self, database_url: str) -> None:
+        self.database = database_url.rsplit("/", 1)[1]
+        self.engine = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
+        with self.engine.connect() as conn:
+            own = conn.execute(text("SELECT pg_backend_pid()")).scalar_one()
+        stat = Path(f"/proc/{own}/stat").read_text().rsplit(")", 1)[1].split()
+        self.postmaster = int(stat[1])
+        self.start = self._sample()
+
+    def _sample(self) -> tuple[dict[int, tuple[str, float]], float, int]:
+        with self.engine.connect() as conn:
+            rows = conn.execute(
+                text(
+                    "SELECT pid, backend_type, datname, query FROM pg_stat_activity "
+                    "WHERE pid <> pg_backend_pid()"
+                )
+            ).all()
+            commits = conn.execute(
+                text("SELECT xact_commit FROM pg_stat_database WHERE datname = :d"),
+                {"d": self.database},
+            ).scalar_one()
+        parts: dict[int, tuple[str, float]] = {}
+        for pid, backend_type, datname, query in rows:
+            if backend_type == "client backend" and datname != self.database:
+                part = "other"
+            elif backend_type == "client backend":
+                query = query or ""
+                part = (
+                    "LISTEN"
+                    if query.startswith("LISTEN")
+                    else "NOTIFY"
+                    if "pg_notify" in query
+                    else "API statements"
+                )
+            else:
+                part = backend_type
+            parts[pid] = (part, _proc_cpu(pid))
+        children = [
+            int(c)
+            for c in Path(f"/proc/{self.postmaster}/task/{self.postmaster}/children")
+            .read_text()
+            .split()
+        ]
+        rest = _proc_cpu(self.postmaster, children=True) + sum(
+            _proc_cpu(pid) for pid in children if pid not in parts
+        )
+        return parts, rest, int(commits)
+
+    def finish(self) -> tuple[dict[str, float], int]:
+        """CPU seconds by part since the start, and the database's transactions meanwhile."""
+        (before, rest0, commits0), (after, rest1, commits1) = self.start, self._sample()
+        self.engine.dispose()
+        parts: dict[str, float] = defaultdict(float)
+        for pid, (part, cpu) in after.items():
+            parts[part] += cpu - (before[pid][1] if pid in before else 0.0)
+        parts["other"] += rest1 - rest0  # ended backends included (the postmaster waited for them)
+        return dict(parts), commits1 - commits0
 
 
 @contextlib.contextmanager
@@ -169,7 +244,7 @@ def deployment(database: str, processes: int, workdir: Path) -> Iterator[Deploym
             for url_, proc in zip(urls, procs, strict=True):
                 wait_healthy(url_, proc, timeout=60.0, poll=0.1)
             yield Deployment(
-                f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs
+                f"{database}, {processes} process{'es' * (processes > 1)}", urls, procs, url
             )
         finally:
             for proc in procs:
@@ -391,13 +466,118 @@ class Browser:
 
 
 async def listen(url: str, token: str, browser: Browser, ready: asyncio.Event) -> None:
-    ws_url = url.replace("http", "ws", 1) + f"/api/ws?token={token}"
-    async with websockets.connect(ws_url, max_size=2**24) as ws:
-        hello = json.loads(await ws.recv())
+    """A browser's WebSocket: every event parsed and given to `browser`; `ready` after hello.
+
+    A lean client (`LeanSocket`): every click's event reaches all the labellers' sockets (16 frames
+    per request in the closed run), and the websockets library's per-frame machinery cost the
+    generator more CPU than parsing the frames' JSON."""
+    socket_ = await LeanSocket.connect(url.replace("http", "ws", 1) + f"/api/ws?token={token}")
+    try:
+        messages = socket_.messages()
+        hello = json.loads(await anext(messages))
         assert hello["type"] == "hello", hello
         ready.set()
-        async for message in ws:
+        async for message in messages:
             browser.on(json.loads(message))
+    finally:
+        socket_.close()
+
+
+WS_GUID = b"258EAFA5-E914-47DA-95CA-C5AB0DC85B11"  # RFC 6455's handshake constant
+
+
+class LeanSocket:
+    """The client side of RFC 6455 for text events over plain TCP: the handshake (its accept key
+    checked), then frames parsed from whatever each read brings (unmasked, from the server; no
+    extension negotiated, so any RSV bit is an error), fragments joined, pings answered with a
+    masked pong, a close frame or EOF ending the messages."""
+
+    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.reader, self.writer = reader, writer
+
+    @classmethod
+    async def connect(cls, url: str) -> LeanSocket:
+        import base64
+        import hashlib
+
+        parts = urlsplit(url)
+        assert parts.hostname is not None and parts.port is not None, url
+        reader, writer = await asyncio.open_connection(parts.hostname, parts.port)
+        key = base64.b64encode(os.urandom(16))
+        target = parts.path + (f"?{parts.query}" if parts.query else "")
+        writer.write(
+            f"GET {target} HTTP/1.1\r\nHost: {parts.netloc}\r\nUpgrade: websocket\r\n"
+            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key.decode()}\r\n"
+            "Sec-WebSocket-Version: 13\r\n\r\n".encode()
+        )
+        status = await reader.readline()
+        assert status.split()[1:2] == [b"101"], status
+        headers = {}
+        while (line := await reader.readline()) not in (b"\r\n", b""):
+            name, _, value = line.partition(b":")
+            headers[name.strip().lower()] = value.strip()
+        accept = base64.b64encode(hashlib.sha1(key + WS_GUID).digest())
+        assert headers.get(b"sec-websocket-accept") == accept, headers
+        assert b"sec-websocket-extensions" not in headers, headers  # none was offered
+        return cls(reader, writer)
+
+    async def messages(self) -> Any:
+        """Each text message (str) as it arrives, until the server closes."""
+        buffer = bytearray()
+        fragments: list[bytes] = []
+        while chunk := await self.reader.read(1 << 16):
+            buffer += chunk
+            position = 0
+            while (frame := _frame(buffer, position)) is not None:
+                first, payload, position = frame
+                opcode = first & 0x0F
+                assert first & 0x70 == 0, f"RSV bits set: {first:#x}"
+                if opcode == 0x8:  # close
+                    return
+                if opcode == 0x9:  # ping: answer with a pong of the same payload (masked)
+                    self.writer.write(_masked(0x8A, payload))
+                elif opcode in (0x0, 0x1, 0x2):
+                    assert opcode != 0x2, "a binary frame"
+                    assert (opcode == 0x0) == bool(fragments), f"opcode {opcode} out of turn"
+                    fragments.append(payload)
+                    if first & 0x80:  # FIN
+                        yield b"".join(fragments).decode()
+                        fragments = []
+                elif opcode != 0xA:  # (pongs are ignored)
+                    raise AssertionError(f"unknown opcode {opcode}")
+            del buffer[:position]
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def _frame(buffer: bytearray, position: int) -> tuple[int, bytes, int] | None:
+    """(first byte, payload, the next frame's position) of the frame at `position`, or None while
+    it has not fully arrived."""
+    if len(buffer) - position < 2:
+        return None
+    first, second = buffer[position], buffer[position + 1]
+    assert not second & 0x80, "a masked frame from the server"
+    length, start = second & 0x7F, position + 2
+    if length == 126:
+        if len(buffer) - start < 2:
+            return None
+        (length,), start = struct.unpack_from(">H", buffer, start), start + 2
+    elif length == 127:
+        if len(buffer) - start < 8:
+            return None
+        (length,), start = struct.unpack_from(">Q", buffer, start), start + 8
+    end = start + length
+    if len(buffer) < end:
+        return None
+    return first, bytes(buffer[start:end]), end
+
+
+def _masked(first: int, payload: bytes) -> bytes:
+    """A client frame (masked, as RFC 6455 requires) with a payload of at most 125 bytes."""
+    mask = os.urandom(4)
+    body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+    return bytes([first, 0x80 | len(payload)]) + mask + body
 
 
 # -- the simulated people and robots --------------------------------------------------------------
@@ -656,6 +836,8 @@ class Outcome:
     job_problems: int
     starved: int
     load_average: float  # 1-minute load average of the machine at the end of the run
+    postgres_cpu: dict[str, float]  # PostgreSQL's CPU seconds by part (PostgresCpu), if used
+    transactions: int  # the database's commits during the run (PostgreSQL)
 
     @property
     def requests(self) -> int:
@@ -710,6 +892,7 @@ async def measure(
     await asyncio.wait_for(asyncio.gather(*(r.wait() for r in ready)), 30)
     robot_clients = [_client(urls[i % len(urls)], robot_tokens[i]) for i in range(robots)]
 
+    pg = PostgresCpu(dep.database_url) if dep.database_url.startswith("postgresql") else None
     cpu_server, cpu_self, started = dep.cpu_seconds(), _self_cpu(), time.monotonic()
     run.stop_at = started + seconds
     people = [Labeller(run, client, browsers[i], i) for i, client in enumerate(clients)]
@@ -719,6 +902,7 @@ async def measure(
     )
     elapsed = time.monotonic() - started
     server_cpu, generator_cpu = dep.cpu_seconds() - cpu_server, _self_cpu() - cpu_self
+    postgres_cpu, transactions = pg.finish() if pg is not None else ({}, 0)
     load_average = os.getloadavg()[0]
 
     if robots:  # let the robots finish what was submitted, then check every job
@@ -737,7 +921,7 @@ async def measure(
         await client.aclose()
     return Outcome(
         dep.name, mode, labellers, robots, elapsed, stats, server_cpu, generator_cpu,
-        lost, missing, job_problems, run.starved, load_average,
+        lost, missing, job_problems, run.starved, load_average, postgres_cpu, transactions,
     )  # fmt: skip
 
 
@@ -887,6 +1071,19 @@ def outcome_summary(out: Outcome) -> str:
     )
 
 
+def cpu_per_request(out: Outcome) -> str:
+    """ms of CPU per request by component: the API processes, the load generator, PostgreSQL's
+    parts; and the database's transactions per request."""
+    n = max(out.requests, 1)
+    parts = {"server": out.server_cpu, "load generator": out.generator_cpu}
+    parts.update({f"pg {k}": v for k, v in sorted(out.postgres_cpu.items()) if abs(v) > 0.005})
+    text_ = ", ".join(f"{k} {1000 * v / n:.2f}" for k, v in parts.items())
+    if out.postgres_cpu:
+        text_ += f"; pg total {1000 * sum(out.postgres_cpu.values()) / n:.2f}"
+        text_ += f"; transactions/request {out.transactions / n:.2f}"
+    return f"{out.deployment}, {out.mode}: CPU ms per request: {text_}"
+
+
 def _run(main: Coroutine[Any, Any, Outcome]) -> Outcome:
     """asyncio.run, on uvloop when it is installed (the generator's own CPU is part of the budget)."""
     try:
@@ -938,6 +1135,7 @@ def main() -> int:
                 out = _run(measure(dep, trays, mode, n, robots if mode == "paced" else 0, s))
                 outcomes.append(out)
                 print(outcome_summary(out), flush=True)
+                print(cpu_per_request(out), flush=True)
                 for sample in out.stats.error_samples[:5]:
                     print("   error:", sample, flush=True)
     print()
@@ -952,6 +1150,7 @@ def main() -> int:
             "|---|---|---|---|---|---|---|---|---|---|---|---|"
         )
         print("\n".join(outcome_summary(o) for o in outcomes) + "\n")
+        print("\n".join(cpu_per_request(o) for o in outcomes) + "\n")
         print(
             "| deployment | mode | labellers+robots | request | count | p50 ms | p99 ms | errors |"
         )
