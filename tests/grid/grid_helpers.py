@@ -4,6 +4,7 @@ import numpy as np
 from benchmarks import grid_real
 from scipy.optimize import linear_sum_assignment
 
+from pickgrid.grid.evidence import Evidence
 from pickgrid.sim.tray import TraySpec
 
 SMALL = dict(width_px=640, height_px=360)
@@ -34,3 +35,17 @@ def ours_on_photo(name: str, protocol: str, rng_seed: int = 7) -> grid_real.Scor
     out = grid_real.run(photo, grid_real.click_seeds(photo, cells), "ours")
     assert out.error is None
     return out
+
+
+def grey_evidence(grey: np.ndarray, footprint_px: float) -> Evidence:
+    """Evidence over a grey image (H, W) at full resolution (factor 1) with only its grey image set:
+    no depth, no template."""
+    h, w = grey.shape
+    return Evidence(
+        factor=1,
+        footprint_px=footprint_px,
+        valid=np.zeros((h, w), np.float32),
+        depth_match=np.full((h, w), np.nan, np.float32),
+        ncc=None,
+        image_grey=grey.astype(np.float32),
+    )

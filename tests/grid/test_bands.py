@@ -2,19 +2,7 @@
 
 import numpy as np
 
-from pickgrid.grid.evidence import Evidence
-
-
-def _evidence(img: np.ndarray, footprint_px: float) -> Evidence:
-    h, w = img.shape
-    return Evidence(
-        factor=1,
-        footprint_px=footprint_px,
-        valid=np.zeros((h, w), np.float32),
-        depth_match=np.full((h, w), np.nan, np.float32),
-        ncc=None,
-        image_grey=img.astype(np.uint8),
-    )
+from tests.grid.grid_helpers import grey_evidence
 
 
 def _shelf(rng: np.random.Generator) -> np.ndarray:
@@ -31,7 +19,7 @@ def _shelf(rng: np.random.Generator) -> np.ndarray:
 
 def test_a_plain_band_along_the_row_is_banded_and_the_packs_are_not():
     img = _shelf(np.random.default_rng(3))
-    ev = _evidence(img, 18.0)
+    ev = grey_evidence(img, 18.0)
     seeds = np.array([[14.0, 39.0], [36.0, 39.0]])
     dirs = np.array([[1.0, 0.0], [0.0, 1.0]])
     packs = np.array([[58.0, 39.0], [80.0, 39.0]])
@@ -46,7 +34,7 @@ def test_plain_products_make_no_band_of_a_plain_site():
     img = np.full((40, 100), 40.0)
     for k in range(4):
         img[10:28, 5 + 22 * k : 23 + 22 * k] = 200.0
-    ev = _evidence(img, 18.0)
+    ev = grey_evidence(img, 18.0)
     seeds = np.array([[14.0, 19.0], [36.0, 19.0]])
     dirs = np.array([[1.0, 0.0], [0.0, 1.0]])
     assert not np.any(ev.banded(np.array([[58.0, 19.0], [80.0, 19.0]]), dirs, seeds))
@@ -57,7 +45,7 @@ def test_a_hole_is_plain_along_every_axis_a_band_along_one():
     along the row (its lip changes the grey level across it)."""
     img = _shelf(np.random.default_rng(5))
     img[30:48, 49:67] = 40.0  # the third pack taken away: the dark back shows
-    ev = _evidence(img, 18.0)
+    ev = grey_evidence(img, 18.0)
     seeds = np.array([[14.0, 39.0], [36.0, 39.0]])
     dirs = np.array([[1.0, 0.0], [0.0, 1.0]])
     assert np.all(ev.banded(np.array([[58.0, 39.0]]), dirs, seeds, every=True))

@@ -35,12 +35,7 @@ def test_cans_turned_past_the_clicks_are_kept_by_the_learned_look():
     otherwise past them. The learned look's centres keep those (all 12 found), where a rule of
     the patch alone would refuse three."""
     spec = grid.scene("RGB only (no depth), lighting gradient", 2)
-    scan = render_tray_scan(spec)
-    truth = np.array([p.centre_world for p in scan.products])
-    seeds = click_seeds(scan, "random", 5, np.random.default_rng(7))
-    positions, _, _ = grid.run_method(scan, seeds, grid.object_size(spec), "ours")
-    d = np.linalg.norm(truth[:, None] - positions[None], axis=2)
-    assert len(truth) == 12 and np.all(d.min(axis=1) < grid.TOLERANCE)
+    _finds_all_twelve(spec)
 
 
 def test_past_the_clicks_a_weak_match_of_the_first_packs_patch_is_no_pack_by_itself():
@@ -176,6 +171,12 @@ def test_a_flavour_the_few_clicks_left_out_is_still_found_beyond_them():
     resting on it refused a can of another flavour beyond the clicks (11 of 12). The colours
     between the clicks count from COLOUR_CELLS cells on."""
     spec = grid.scene("flat depth (no contrast), mixed flavours", 2)
+    _finds_all_twelve(spec)
+
+
+def _finds_all_twelve(spec) -> None:
+    """Five random clicks (seed 7) on the rendered tray of 12 products `spec`: every product has
+    a suggestion within the rendered benchmark's tolerance."""
     scan = render_tray_scan(spec)
     truth = np.array([p.centre_world for p in scan.products])
     seeds = click_seeds(scan, "random", 5, np.random.default_rng(7))

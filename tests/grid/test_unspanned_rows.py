@@ -10,21 +10,7 @@ patch (`Evidence.patch_match`), and looked at again once more of its neighbours 
 
 import numpy as np
 
-from pickgrid.grid.evidence import Evidence
-from tests.grid.grid_helpers import ours_on_photo
-
-
-def _evidence(grey: np.ndarray, footprint_px: float) -> Evidence:
-    """Evidence over a grey image at full resolution (factor 1) with only its grey image set."""
-    h, w = grey.shape
-    return Evidence(
-        factor=1,
-        footprint_px=footprint_px,
-        valid=np.zeros((h, w), np.float32),
-        depth_match=np.full((h, w), np.nan, np.float32),
-        ncc=None,
-        image_grey=grey.astype(np.float32),
-    )
+from tests.grid.grid_helpers import grey_evidence, ours_on_photo
 
 
 def _ring(img: np.ndarray, u: float, v: float, gain: float, offset: float) -> None:
@@ -39,7 +25,7 @@ def test_a_neighbours_patch_locates_a_product_seen_in_other_light():
     img = np.full((80, 120), 60.0)
     _ring(img, 30.0, 40.0, 1.0, 60.0)
     _ring(img, 83.0, 42.0, 0.5, 90.0)  # the next well, dimmer, 3 px off the lattice
-    ev = _evidence(img, 18.0)
+    ev = grey_evidence(img, 18.0)
     at, ncc = ev.patch_match(np.array([[30.0, 40.0]]), np.array([[80.0, 40.0]]), 0.35)
     assert ncc[0] > 0.9
     np.testing.assert_allclose(at[0], [83.0, 42.0], atol=1.0)
