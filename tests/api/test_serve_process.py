@@ -17,6 +17,7 @@ import pytest
 
 from tests.api import scanfactory as sf
 from tests.api.bombs import png_bomb
+from tests.own_loop import run_on_own_loop
 from tests.served import Served, serve_process
 
 ADMIN = "pg_admin_from_the_environment_4d1f"
@@ -130,7 +131,6 @@ def test_websocket_events_are_sent_uncompressed_though_the_client_offers_deflate
 ) -> None:
     """Events are small JSON sent to every browser: `pickgrid serve` declines permessage-deflate
     (which browsers and the websockets client offer), so no frame costs a compression."""
-    import asyncio
     import json
 
     import websockets
@@ -143,6 +143,6 @@ def test_websocket_events_are_sent_uncompressed_though_the_client_offers_deflate
             hello = json.loads(await ws.recv())
             return ws.response.headers.get("Sec-WebSocket-Extensions"), hello["type"]
 
-    extensions, first = asyncio.run(handshake())
+    extensions, first = run_on_own_loop(handshake)
     assert first == "hello"
     assert extensions is None
