@@ -48,7 +48,7 @@ import numpy as np
 from pickgrid.geometry import CameraModel
 from pickgrid.geometry.plane import Plane
 from pickgrid.grid.errors import GridRangeError
-from pickgrid.grid.learned import _CHROMA, LearnedLook, feature_maps, group_colours, learn_look
+from pickgrid.grid.learned import _CHROMA, LearnedLook, feature_maps, learn_look, nearest_colour
 
 logger = logging.getLogger(__name__)
 
@@ -380,9 +380,8 @@ class Evidence:
             return z[r, c].astype(float)
 
         seeds_z = chroma(np.asarray(seeds_uv, dtype=float).reshape(-1, 2))
-        [(c, reach)] = group_colours(list(seeds_z), [list(range(len(seeds_z)))])
         at = chroma(np.asarray(uv, dtype=float).reshape(-1, 2))[:, _CHROMA]
-        d = np.sqrt(((at[:, None] - c[None]) ** 2).mean(axis=2)).min(axis=1)
+        d, reach = nearest_colour(at, seeds_z)
         return d > reach
 
     def look_descriptors(self, uv: np.ndarray) -> np.ndarray | None:

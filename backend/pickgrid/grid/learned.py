@@ -247,10 +247,7 @@ class LearnedLook:
         reach has a colour none of the clicked products has, whatever their spread of colours."""
         h, w = self.z.shape[:2]
         chroma = self.z[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)][..., _CHROMA]
-        seeds = self.seeds_z[:, _CHROMA].astype(np.float32)
-        _, reach = group_colours(list(self.seeds_z), [list(range(len(self.seeds_z)))])[0]
-        d2 = ((chroma[..., None, :] - seeds) ** 2).mean(axis=-1).min(axis=-1)
-        return np.sqrt(d2), reach
+        return nearest_colour(chroma, self.seeds_z)
 
     def within_reach(self) -> np.ndarray:
         """(h, w) bool: where the score reaches the half-way mark (>= 0), whether the features
@@ -483,6 +480,16 @@ def group_colours(
             reach = max(reach, COLOUR_LOO * float(d.min(axis=1).max()))
         out.append((c, reach))
     return out
+
+
+def nearest_colour(chroma: np.ndarray, seeds_z: np.ndarray) -> tuple[np.ndarray, float]:
+    """RMS distance of chromaticity features `chroma` (..., C) to the nearest seed's (`seeds_z`
+    (M, F), every feature of each seed; computed in `chroma`'s dtype), and the seeds' colour reach
+    (`group_colours` of all seeds as one group): a colour farther than the reach is none of theirs."""
+    seeds = seeds_z[:, _CHROMA].astype(chroma.dtype)
+    _, reach = group_colours(list(seeds_z), [list(range(len(seeds_z)))])[0]
+    d2 = ((chroma[..., None, :] - seeds) ** 2).mean(axis=-1).min(axis=-1)
+    return np.sqrt(d2), reach
 
 
 def learn_look(
